@@ -217,3 +217,27 @@ def test_beats_and_tables():
     assert report.beats(fs, "Depth") == (0, 0)
     lines = report.md_table(pd.DataFrame({"x": [1, 2], "y": [0.12345, np.nan], "z": ["a|b", True]}))
     assert lines[0] == "| x | y | z |" and lines[2] == "| 1 | 0.123 | a\\|b |" and lines[3] == "| 2 | - | yes |"
+
+
+def test_wide_f1_marks_scores_at_the_all_positive_floor():
+    fs = pd.DataFrame({"key": ["s"] * 3, "role": ["evaluation"] * 3, "method": ["Depth", "Intensity", "Thumbnail"],
+                       "best_f1": [0.929, 0.95, 0.93], "f1_ci_low": [0.92, 0.94, np.nan],
+                       "f1_ci_high": [0.94, 0.96, np.nan], "floor_f1": [0.929] * 3, "positive_rate": [0.868] * 3})
+    row = report._wide_f1(fs).iloc[0]
+    assert row["Depth"].endswith("\u00b0")            # interval reaches the floor
+    assert row["Intensity"] == "**0.950 [0.94, 0.96]**"  # clear of it, and the best of the row
+    assert row["Thumbnail"] == "0.930"                # no interval: judged by the point value
+
+
+def test_departures_count_synthetic_trajectories_and_state_l2_once(cfg, tmp_path):
+    inp = report.Inputs(overlap_keys=["a/t00", "a/t01", "tum/x"], import_keys=["tum/x"],
+                        other_roles={"b/t00": "posenet_train"})
+    d = report.departures(cfg, inp, [])
+    assert any(x.startswith("Trajectories: 3 in this run") for x in d)
+    from synthloc.descriptors import L2_DEPARTURE
+
+    meta = tmp_path / "meta.yaml"
+    meta.write_text(f"departures: ['{L2_DEPARTURE}', 'pool5 instead of fc6']\n")
+    declared = report.declared_departures([str(meta), str(meta)])
+    assert declared == ["Descriptors (as the stage records it): pool5 instead of fc6."]
+    assert sum("L2-normalised" in x for x in d + declared) == 1
