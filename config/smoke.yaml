@@ -38,6 +38,7 @@ siamese:
 joint:
   n_bootstrap: 5
   bootstrap_pairs: 200
+  per_sequence_bootstrap: 2
 
 posenet:
   scene: smoke_room

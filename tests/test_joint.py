@@ -213,3 +213,35 @@ def test_fit_and_summarise_jobs(tmp_path):
     joint.fit_model_job("I", [seqs[0]["depth"]], [seqs[0]["intensity"]], [seqs[0]["overlap"]], ["x/cal"],
                         str(again), n_bootstrap=3, bootstrap_pairs=120, positive_overlap=0.3, seed=1)
     pd.testing.assert_frame_equal(pd.read_csv(again), pd.read_csv(fits[0]))
+
+
+def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_sequences(tmp_path):
+    s = write_sequence(tmp_path, "seq", seed=2, n=50)
+    out = tmp_path / "per_seq.csv"
+    ps = joint.per_sequence_job("x/seq", "evaluation", str(s["depth"]), str(s["intensity"]), str(s["overlap"]),
+                                str(out), models=["D", "I", "I + D:I"], n_bootstrap=3, bootstrap_pairs=120,
+                                positive_overlap=0.3, seed=1)
+    assert set(ps["model"]) == {"D", "I", "I + D:I"} and set(ps["estimator"]) == {"OLS", "MM"}
+    assert (ps["sequence"] == "x/seq").all() and (ps["n_fits"] == 3).all()
+    O = np.load(s["overlap"])
+    i, j = joint.pair_index(len(O))
+    assert ps["positive_rate"].iloc[0] == pytest.approx((O[i, j] >= 0.3).mean())
+    # same seed, same samples: the numbers equal those of the calibration fit of that sequence
+    fit = joint.fit_model_job("I + D:I", [s["depth"]], [s["intensity"]], [s["overlap"]], ["x/seq"],
+                              str(tmp_path / "fit.csv"), n_bootstrap=3, bootstrap_pairs=120, positive_overlap=0.3,
+                              seed=1)
+    ref = joint.compare_models(fit).set_index("estimator")["adj_r2_mean"]
+    got = ps[ps["model"] == "I + D:I"].set_index("estimator")["adj_r2_mean"]
+    np.testing.assert_allclose(got[["OLS", "MM"]], ref[["OLS", "MM"]], rtol=1e-5)
+    pd.testing.assert_frame_equal(pd.read_csv(out)[["model", "estimator"]], ps[["model", "estimator"]])
+    # a sequence where every pair overlaps cannot be balanced: it is named with the reason, not dropped
+    full = tmp_path / "full"
+    full.mkdir()
+    np.save(full / "overlap.npy", np.ones((20, 20), np.float32))
+    for m in ("depth", "intensity"):
+        np.save(full / f"{m}.npy", np.eye(20, 8, dtype=np.float32))
+    bad = joint.per_sequence_job("x/full", "evaluation", str(full / "depth.npy"), str(full / "intensity.npy"),
+                                 str(full / "overlap.npy"), str(tmp_path / "full.csv"), models=["D"], n_bootstrap=2,
+                                 bootstrap_pairs=50, positive_overlap=0.3, seed=1)
+    assert (bad["n_fits"] == 0).all() and bad["note"].str.contains("balanced bootstrap needs both").all()
+    assert (tmp_path / "full.csv").exists()

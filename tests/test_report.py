@@ -83,6 +83,14 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
         models_json = str(jd / "models.json")
         inp.coefficients, inp.comparison, inp.models = (str(jd / "coefficients.csv"),
                                                         str(jd / "model_comparison.csv"), models_json)
+    inp.per_sequence = []
+    for key in ev_keys:
+        out = R / "joint" / "per_sequence" / f"{key}.csv"
+        joint.per_sequence_job(key, seqs[key], str(R / "descriptors" / key / "depth.npy"),
+                               str(R / "descriptors" / key / "intensity.npy"), str(R / "overlap" / key / "overlap.npy"),
+                               str(out), models=["D", "I"], n_bootstrap=2, bootstrap_pairs=80, positive_overlap=0.3,
+                               seed=1)
+        inp.per_sequence.append(str(out))
     e = R / "eval"
     ev.run_job(ev_keys, [seqs[k] for k in ev_keys], *[[str(R / "descriptors" / k / f"{m}.npy") for k in ev_keys]
                                                       for m in ("depth", "intensity", "thumbnail")],
@@ -171,6 +179,10 @@ def test_full_report(tmp_path, cfg):
     assert re.search(r"\| Joint-MM \(I \+ D:I\) \| \d of 2 \|", text)
     # findings with verdicts
     assert "intensity explains overlap better than depth" in text and "reproduced" in text
+    # the per-sequence refits: one row per evaluated sequence, OLS / MM cells, and their finding
+    assert "refitted on each evaluated sequence alone" in text
+    assert re.search(r"\| room/t03 \| evaluation \| [0-9.]+ \| [0-9.]+ / [0-9.]+ \| [0-9.]+ / [0-9.]+ \|", text)
+    assert re.search(r"I > D on \d of 3; median", text)
     assert "room: every depth encoding beats dim colour" in text
     # departures and provenance
     for s in ("SceneNet", "Gupta et al.", "L2-normalised", "less than 30 %", "Places205"):
@@ -194,6 +206,7 @@ def test_report_without_posenet_real_data_or_joint(tmp_path, cfg):
     assert "PoseNet is disabled" in text
     assert "No real data sets" in text
     assert "Not fitted: the configuration has no calibration sequence" in text
+    assert "refitted on each evaluated sequence alone" in text  # the diagnostic needs no calibration
     assert "not a git checkout" in text and "(no benchmark files found)" in text
     for p in links(text):
         assert (out.parent / p).exists(), p
@@ -241,3 +254,12 @@ def test_departures_count_synthetic_trajectories_and_state_l2_once(cfg, tmp_path
     declared = report.declared_departures([str(meta), str(meta)])
     assert declared == ["Descriptors (as the stage records it): pool5 instead of fc6."]
     assert sum("L2-normalised" in x for x in d + declared) == 1
+
+
+def test_every_benchmarked_rule_has_a_stage():
+    """The wall-time table groups rules by stage: a rule with a benchmark must be named in STAGE_OF_RULE."""
+    text = "\n".join(p.read_text() for p in sorted((ROOT / "workflow" / "rules").glob("*.smk")))
+    blocks = re.split(r"^(?:local)?rule (\w+):", text, flags=re.M)
+    benchmarked = {name for name, body in zip(blocks[1::2], blocks[2::2]) if "\n    benchmark:" in body}
+    assert {"render_sequence", "fit_joint_per_sequence", "write_report"} <= benchmarked
+    assert benchmarked <= set(report.STAGE_OF_RULE), benchmarked - set(report.STAGE_OF_RULE)

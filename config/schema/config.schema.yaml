@@ -289,6 +289,7 @@ properties:
     properties:
       n_bootstrap: {type: integer, minimum: 1, default: 100, description: "Bootstrap fits per model and estimator (paper 100)."}
       bootstrap_pairs: {type: integer, minimum: 10, default: 2000, description: "Pairs drawn with replacement per bootstrap fit, half with O >= eval.positive_overlap, half below."}
+      per_sequence_bootstrap: {type: integer, minimum: 0, default: 10, description: "Diagnostic (not in the paper, not used for scoring): bootstrap fits per model and estimator when the model comparison is refitted on each evaluated sequence alone; 0 = skip."}
       models:
         type: array
         items: {type: string, pattern: "^[ODI~:*+ ]+$"}

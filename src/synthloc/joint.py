@@ -540,6 +540,41 @@ def summarise_job(fit_csvs: Sequence[str], coefficients_csv: str, comparison_csv
                  "-" if np.isnan(r["paper_adj_r2"]) else f"{r['paper_adj_r2']:.2f}")
 
 
+def per_sequence_job(key: str, role: str, depth: str, intensity: str, overlap: str, out_csv: str, *,
+                     models: Sequence[str], n_bootstrap: int, bootstrap_pairs: int, positive_overlap: float,
+                     seed: int, efficiency: float = 0.95, breakdown_point: float = 0.5) -> pd.DataFrame:
+    """Rule fit_joint_per_sequence: the model comparison refitted on one evaluated sequence alone.
+
+    A diagnostic, not used for scoring: the calibration fit summarises one sequence, and how much depth and
+    intensity explain of overlap varies from room to room. The same balanced bootstrap and estimators as the
+    calibration fit, with `n_bootstrap` samples. A sequence without both overlapping and other pairs gets one
+    row per model with n_fits 0 and the reason, so the table still names it.
+    """
+    formulas = list(model_set(models, []).values())
+    pairs = calibration_pairs([depth], [intensity], [overlap], [key])
+    O = pairs["O"].to_numpy()
+    meta = {"sequence": key, "role": role, "n_pairs": len(pairs),
+            "positive_rate": float((O >= positive_overlap).mean()) if len(O) else np.nan}
+    try:
+        idx = bootstrap_indices(O, n_bootstrap, bootstrap_pairs, positive_overlap, seed)
+    except SynthlocError as e:
+        log.warning("%s: %s", key, e)
+        out = pd.DataFrame([{**meta, "model": f.text, "estimator": est, "n_fits": 0, "note": str(e)}
+                            for f in formulas for est in ESTIMATORS])
+    else:
+        settings = MMSettings(efficiency, breakdown_point)
+        fits = pd.concat([fit_bootstrap(f, pairs, idx, settings=settings) for f in formulas], ignore_index=True)
+        comp = compare_models(fits, settings)
+        out = comp[["model", "estimator", "adj_r2_mean", "adj_r2_sd", "n_fits", "n_failed", "pairs_per_fit",
+                    "r2_kind", "paper_adj_r2"]].assign(**meta, note="")
+        out = out[list(meta) + [c for c in out.columns if c not in meta]]
+        for _, r in out.iterrows():
+            log.info("%s O ~ %-12s %-3s adjusted R^2 %.3f", key, r["model"], r["estimator"], r["adj_r2_mean"])
+    with atomic_write(out_csv, "w") as fh:
+        out.to_csv(fh, index=False, float_format="%.6g")
+    return out
+
+
 def load_models(path: str | Path) -> dict:
     """models.json as written by `summarise_job`, checked."""
     try:

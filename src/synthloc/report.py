@@ -38,8 +38,9 @@ PAPER_POSENET = {"rgb": ("Dim color", 1.24, 29.10), "single": ("Single depth", 0
 STAGE_OF_RULE = {"make_scene": "scenes", "plan_trajectory": "trajectories", "render_sequence": "render",
                  "import_dataset": "datasets", "compute_overlap": "overlap", "encode_frames": "shards",
                  "build_shards": "shards", "train_siamese": "siamese", "extract_descriptors": "descriptors",
-                 "fit_joint_model": "joint", "summarise_joint": "joint", "evaluate_place_recognition": "evaluate",
-                 "train_posenet": "posenet", "evaluate_posenet": "posenet", "write_report": "report"}
+                 "fit_joint_model": "joint", "summarise_joint": "joint", "fit_joint_per_sequence": "joint",
+                 "evaluate_place_recognition": "evaluate", "encode_posenet": "posenet", "train_posenet": "posenet",
+                 "evaluate_posenet": "posenet", "summarise_posenet": "posenet", "write_report": "report"}
 PACKAGES = ("numpy", "scipy", "pandas", "statsmodels", "scikit-learn", "matplotlib", "torch", "snakemake",
             "trimesh", "embreex", "opencv-python-headless", "pillow", "pyarrow", "pyyaml")
 
@@ -117,6 +118,7 @@ class Inputs:
     posenet_cdfs: Sequence[str] = ()
     posenet_fig5s: Sequence[str] = ()
     other_roles: dict = field(default_factory=dict)  # key -> role of sequences without overlap (PoseNet)
+    per_sequence: Sequence[str] = ()  # joint/per_sequence/<seq>.csv: the model comparison refitted per sequence
 
 
 class Doc:
@@ -247,7 +249,7 @@ def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
     if comp is None or coefs is None:
         doc.add("Not fitted: the configuration has no calibration sequence (`roles.calibration` or a data set "
                 "with role `calibration`), so evaluation scores the single modalities only.")
-        return {}
+        return {"per_sequence": section_per_sequence(doc, inp, config)}
     meta = json.loads(Path(inp.models).read_text()) if inp.models and Path(inp.models).exists() else {}
     j = config["joint"]
     n_boot, n_pairs = meta.get("n_bootstrap", j["n_bootstrap"]), meta.get("bootstrap_pairs", j["bootstrap_pairs"])
@@ -275,7 +277,38 @@ def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
     if inp.models:
         doc.add("", f"Mean coefficients used for scoring: {doc.link(inp.models)} (models "
                     f"{', '.join(j['eval_models'])}).")
-    return {"comparison": comp, "coefficients": coefs}
+    return {"comparison": comp, "coefficients": coefs, "per_sequence": section_per_sequence(doc, inp, config)}
+
+
+def read_per_sequence(paths: Sequence[str]) -> pd.DataFrame | None:
+    """The per-sequence model comparisons (joint/per_sequence/*.csv) as one table, or None."""
+    frames = [f for f in (read_csv(p) for p in paths) if f is not None and not f.empty]
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
+def section_per_sequence(doc: Doc, inp: Inputs, config: dict) -> pd.DataFrame | None:
+    """Adjusted R^2 of every model refitted on each evaluated sequence alone (a diagnostic table)."""
+    ps = read_per_sequence(inp.per_sequence)
+    if ps is None:
+        return None
+    n = config["joint"].get("per_sequence_bootstrap", "?")
+    ok = ps[ps["n_fits"] > 0]
+    doc.add("", f"The same comparison refitted on each evaluated sequence alone ({n} balanced bootstrap fits per "
+                f"model and estimator; a diagnostic of how much depth and intensity explain of overlap from room to "
+                f"room, not used for scoring). Mean adjusted R^2, OLS / MM:", "")
+    if not ok.empty:
+        w = ok.pivot_table(index=["sequence", "role", "positive_rate"], columns=["model", "estimator"],
+                           values="adj_r2_mean", sort=False)
+        t = pd.DataFrame(index=w.index)
+        for model in dict.fromkeys(ok["model"]):
+            o = w.get((model, "OLS"), pd.Series(np.nan, index=w.index))
+            m = w.get((model, "MM"), pd.Series(np.nan, index=w.index))
+            t[f"O ~ {model}"] = [f"{fmt(a, 2)} / {fmt(b, 2)}" for a, b in zip(o, m)]
+        doc.add(*md_table(t.reset_index().rename(columns={"positive_rate": "p"})))
+    skipped = ps[ps["n_fits"] <= 0].drop_duplicates("sequence")
+    for _, r in skipped.iterrows():
+        doc.add("", f"- {r['sequence']}: not fitted ({r.get('note', '')}).")
+    return ps
 
 
 def _wide_f1(fs: pd.DataFrame) -> pd.DataFrame:
@@ -417,6 +450,18 @@ def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
             neg = bool(full.loc["D", "mean"] < 0 and full.loc["I", "mean"] < 0)
             add("overlap decreases with both distances (D, I coefficients < 0, MM)", "yes",
                 f"D {full.loc['D', 'mean']:.3f}, I {full.loc['I', 'mean']:.3f}", neg)
+    ps = joint_res.get("per_sequence")
+    if ps is not None and not ps.empty:
+        w = ps[(ps["estimator"] == "OLS") & (ps["n_fits"] > 0)].pivot_table(
+            index="sequence", columns="model", values="adj_r2_mean", sort=False)
+        if {"D", "I"} <= set(w.columns):
+            w = w[["D", "I"]].dropna()
+            k, n = int((w["I"] > w["D"]).sum()), len(w)
+            add("intensity explains overlap better than depth on each evaluated sequence refitted alone "
+                "(OLS; a diagnostic, not in the paper)",
+                "0.68 vs 0.30 on its one calibration sequence",
+                f"I > D on {k} of {n}; median {w['I'].median():.2f} vs {w['D'].median():.2f}",
+                bool(k > n / 2) if n else None)
     fs = eval_res.get("fscores")
     if fs is not None:
         places = eval_res.get("places", False)

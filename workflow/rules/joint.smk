@@ -82,9 +82,48 @@ rule summarise_joint:
         "../scripts/summarise_joint.py"
 
 
+# Diagnostic: the same model comparison refitted on each evaluated sequence alone (how much D and I explain of
+# overlap varies from room to room; the calibration fit above is one sequence's answer). Not used for scoring.
+JOINT_PER_SEQ = PLAN.eval_sequences() if config["joint"]["per_sequence_bootstrap"] > 0 else []
+JOINT_PER_SEQ_ROLE = {k.id: "calibration" if k in JOINT_CAL else "evaluation" for k in JOINT_PER_SEQ}
+
+
+rule fit_joint_per_sequence:
+    input:
+        depth=res("descriptors/{dataset}/{sequence}/depth.npy"),
+        intensity=res("descriptors/{dataset}/{sequence}/intensity.npy"),
+        overlap=res("overlap/{dataset}/{sequence}/overlap.npy"),
+    output:
+        table=res("joint/per_sequence/{dataset}/{sequence}.csv"),
+    params:
+        role=lambda wc: JOINT_PER_SEQ_ROLE.get(f"{wc.dataset}/{wc.sequence}", "evaluation"),
+        models=list(JOINT_MODELS[m].text for m in JOINT_MODELS),
+        n_bootstrap=config["joint"]["per_sequence_bootstrap"],
+        bootstrap_pairs=config["joint"]["bootstrap_pairs"],
+        positive_overlap=config["eval"]["positive_overlap"],
+        efficiency=config["joint"]["efficiency"],
+        breakdown_point=config["joint"]["breakdown_point"],
+        seed=config["seed"],
+        code=code("joint"),
+    log:
+        log_of("fit_joint_per_sequence", "{dataset}/{sequence}"),
+    benchmark:
+        bench_of("fit_joint_per_sequence", "{dataset}/{sequence}")
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=5 + int(config["joint"]["per_sequence_bootstrap"] * len(JOINT_MODELS) * 1.5
+                        * config["joint"]["bootstrap_pairs"] / 2000 / 60),
+    conda:
+        "../../envs/stats.yaml"
+    script:
+        "../scripts/fit_joint_per_sequence.py"
+
+
 # Without a calibration sequence there is nothing to fit: evaluation then scores the single modalities only.
-TARGETS["joint"] = [res(f"joint/{f}") for f in ("coefficients.csv", "model_comparison.csv", "models.json")] \
-    if JOINT_ENABLED else []
+JOINT_PER_SEQ_FILES = [res(f"joint/per_sequence/{k.id}.csv") for k in JOINT_PER_SEQ]
+TARGETS["joint"] = ([res(f"joint/{f}") for f in ("coefficients.csv", "model_comparison.csv", "models.json")]
+                    if JOINT_ENABLED else []) + JOINT_PER_SEQ_FILES
 
 
 rule joint:

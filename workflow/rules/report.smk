@@ -24,6 +24,7 @@ REPORT_INPUTS = {
     "loss_pngs": [res(f"models/siamese/{n}/loss.png") for n in REPORT_NETS],
     "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
     "meta": [res(f"descriptors/{k.id}/meta.yaml") for k in PLAN.eval_sequences()],
+    "per_sequence": JOINT_PER_SEQ_FILES,
     "posenet_tables": [f"{r}/table2.csv" for r in REPORT_POSENET],
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],
     "posenet_fig5s": [f"{r}/fig5.png" for r in REPORT_POSENET],

@@ -18,7 +18,7 @@ def main(smk):
         train_logs=list(i.train_logs), loss_pngs=list(i.loss_pngs), import_keys=list(p.import_keys),
         imports=[f"{d}/import.yaml" for d in i.imports], meta=list(i.meta), posenet_rooms=list(p.posenet_rooms),
         posenet_tables=list(i.posenet_tables), posenet_cdfs=list(i.posenet_cdfs), posenet_fig5s=list(i.posenet_fig5s),
-        other_roles=dict(p.other_roles))
+        other_roles=dict(p.other_roles), per_sequence=list(i.per_sequence))
     report.write_report(inp, dict(p.config), smk.output.report, smk.output.manifest, results_dir=str(Path(smk.output.report).parent),
                         digest=p.digest, root=p.root, bench_dir=p.bench_dir)
 
