@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,3 +69,19 @@ def kill_at_fsync(write_call: str, imports: str, while_stalled=None) -> None:
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def loop_sequence(n: int, seed: int, loops: float = 2.0, noise=(0.3, 0.2, 0.6)) -> dict:
+    """Frames on a closed loop: overlap falls with angular distance; depth / intensity / thumbnail descriptors
+    (16, 24, 12 dims) embed the angle plus Gaussian noise of the given sizes, L2-normalised."""
+    g = np.random.default_rng(seed)
+    a = np.linspace(0, 2 * np.pi * loops, n, endpoint=False)
+    gap = np.abs(np.angle(np.exp(1j * (a[:, None] - a[None, :]))))
+    O = np.clip(1 - gap / 1.2, 0, 1).astype(np.float32)
+
+    def desc(sd, f):
+        X = np.column_stack([np.cos(a), np.sin(a), g.normal(0, sd, (n, f - 2))])
+        return (X / np.linalg.norm(X, axis=1, keepdims=True)).astype(np.float32)
+
+    return {"depth": desc(noise[0], 16), "intensity": desc(noise[1], 24), "thumbnail": desc(noise[2], 12),
+            "overlap": O}

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 from sklearn.metrics import average_precision_score, f1_score, precision_score, recall_score
 
+from conftest import loop_sequence
 from synthloc import evaluate as ev
 from synthloc import joint
 from synthloc.utils import SynthlocError
@@ -125,24 +126,11 @@ def test_bootstrap_interval_seeded_and_brackets_best():
     assert reps[0] == pytest.approx(ev.best_f1(ev.pr_at(rs, ry, t))["f1"])
 
 
-def synthetic_sequence(n, seed, loops=2.0):
-    g = np.random.default_rng(seed)
-    a = np.linspace(0, 2 * np.pi * loops, n, endpoint=False)
-    gap = np.abs(np.angle(np.exp(1j * (a[:, None] - a[None, :]))))
-    O = np.clip(1 - gap / 1.2, 0, 1).astype(np.float32)
-
-    def desc(noise, f):
-        X = np.column_stack([np.cos(a), np.sin(a), g.normal(0, noise, (n, f - 2))])
-        return (X / np.linalg.norm(X, axis=1, keepdims=True)).astype(np.float32)
-
-    return {"depth": desc(0.3, 16), "intensity": desc(0.2, 24), "thumbnail": desc(0.6, 12), "overlap": O}
-
-
 def write(tmp_path, key, seed, n=36):
     folder = tmp_path / key
     folder.mkdir(parents=True)
     out = {}
-    for k, v in synthetic_sequence(n, seed).items():
+    for k, v in loop_sequence(n, seed).items():
         out[k] = str(folder / f"{k}.npy")
         np.save(out[k], v)
     out["meta"] = str(folder / "meta.yaml")

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from synthloc import config as slconfig
+from conftest import loop_sequence
 from synthloc import evaluate as ev
 from synthloc import joint, report
 
@@ -29,19 +30,6 @@ def png(path: Path) -> str:
     return str(path)
 
 
-def loop_sequence(n, seed):
-    g = np.random.default_rng(seed)
-    a = np.linspace(0, 4 * np.pi, n, endpoint=False)
-    gap = np.abs(np.angle(np.exp(1j * (a[:, None] - a[None, :]))))
-    O = np.clip(1 - gap / 1.2, 0, 1).astype(np.float32)
-
-    def desc(noise, f):
-        X = np.column_stack([np.cos(a), np.sin(a), g.normal(0, noise, (n, f - 2))])
-        return (X / np.linalg.norm(X, axis=1, keepdims=True)).astype(np.float32)
-
-    return {"depth": desc(0.4, 16), "intensity": desc(0.25, 24), "thumbnail": desc(0.6, 12), "overlap": O}
-
-
 def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tuple[report.Inputs, Path]:
     """A results tree as the stages write it, with small synthetic contents."""
     R = tmp_path / "results"
@@ -50,7 +38,7 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
         seqs["tum/cabinet"] = "evaluation"
     ov_npy, ov_png = [], []
     for k, (key, role) in enumerate(seqs.items()):
-        s = loop_sequence(30, k)
+        s = loop_sequence(30, k, noise=(0.4, 0.25, 0.6))
         d = R / "overlap" / key
         d.mkdir(parents=True)
         np.save(d / "overlap.npy", s["overlap"])
