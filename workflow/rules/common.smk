@@ -1,14 +1,16 @@
 # Shared by every stage: the plan derived from the config, wildcard constraints, path helpers, code hashes.
-# The lists live in synthloc.config.Plan (unit-tested); this file only exposes them to the rules.
+# Every list and decision lives in synthloc.plan.Plan (unit-tested); each rule file reads only PLAN and the helpers
+# below, never another rule file's globals, so the rule files can be included in any order.
 
 import sys
 from pathlib import Path
 
 from synthloc import config as slconfig
+from synthloc.plan import Plan, SeqKey
 from synthloc.utils import SynthlocError, source_hash
 
 try:
-    PLAN = slconfig.Plan(config, workflow.basedir)
+    PLAN = Plan(config, workflow.basedir)
 except SynthlocError as e:
     sys.exit(f"synthloc: invalid configuration: {e}")
 
@@ -33,6 +35,50 @@ def code(*modules):
     return source_hash(*modules)
 
 
+def fail(message):
+    """Stop at DAG time with a one-line configuration error."""
+    sys.exit(f"synthloc: invalid configuration: {message}")
+
+
+# -- path helpers: each file between stages is spelled here once ---------------------------------------------
+# `k` is a SeqKey, a "dataset/sequence" string, or left out for the rule's wildcards {dataset}/{sequence}.
+SEQ = "{dataset}/{sequence}"
+
+
+def _key(k):
+    return k.id if isinstance(k, SeqKey) else k
+
+
+def overlap_file(name="overlap.npy", k=SEQ):
+    """overlap/<dataset>/<sequence>/{overlap.npy, pairs.parquet, overlap.png}"""
+    return res(f"overlap/{_key(k)}/{name}")
+
+
+def frames_file(modality="{modality}", ext="npy", k=SEQ):
+    """shards/frames/<dataset>/<sequence>/<hha|rgb>.{npy,json}: frames at the Siamese input size"""
+    return res(f"shards/frames/{_key(k)}/{modality}.{ext}")
+
+
+def descriptor_file(name, k=SEQ):
+    """descriptors/<dataset>/<sequence>/{depth,intensity,thumbnail}.npy, frames.csv, meta.yaml"""
+    return res(f"descriptors/{_key(k)}/{name}")
+
+
+def per_sequence_file(k=SEQ):
+    """joint/per_sequence/<dataset>/<sequence>.csv: the model comparison refitted on one sequence"""
+    return res(f"joint/per_sequence/{_key(k)}.csv")
+
+
+def siamese_file(name, net="{net}"):
+    """models/siamese/<net>/{model.pt, train_log.csv, loss.png}"""
+    return res(f"models/siamese/{net}/{name}")
+
+
+def posenet_file(name, room="{scene}"):
+    """posenet/<room>/...: a PoseNet room's frames, models, predictions and tables"""
+    return res(f"posenet/{room}/{name}")
+
+
 def seq_dir(dataset, sequence):
     """The TUM folder of a sequence (synthetic render in lighting 'on', or an imported real dataset)."""
     return PLAN.seq_dir(dataset, sequence, R)
@@ -50,9 +96,15 @@ def bench_of(rule_name, pattern):
     return f"benchmarks/{rule_name}/{pattern}.tsv"
 
 
-# Each stage file registers the files its aggregate target builds: TARGETS["render"] = [...].
+# Each stage file registers the files its aggregate target builds: TARGETS["render"] = [...]. Read them only in
+# input functions (evaluated after every rule file is included), never at include time.
 TARGETS = {}
 
 
 def all_targets(wildcards):
     return [f for files in TARGETS.values() for f in files]
+
+
+def targets_except(*stages):
+    """An input function: every registered target but those of `stages` (the report's "everything")."""
+    return lambda wildcards: [f for stage, files in TARGETS.items() if stage not in stages for f in files]

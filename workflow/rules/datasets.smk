@@ -5,11 +5,6 @@
 
 from synthloc.io import datasets as sl_datasets
 
-try:
-    sl_datasets.check_entries(config.get("datasets", []))
-except SynthlocError as e:
-    sys.exit(f"synthloc: invalid configuration: {e}")
-
 
 rule import_dataset:
     input:

@@ -4,23 +4,20 @@
 from synthloc.descriptors import METHODS as DESCRIPTOR_METHODS
 from synthloc.descriptors import rule_inputs as descriptor_inputs
 
-PLACES_WEIGHTS = str(PLAN.path(config["intensity"]["weights"])) if config["intensity"]["weights"] else None
-PLACES_MEAN = str(PLAN.path(config["intensity"]["mean"])) if config["intensity"].get("mean") else None
-
 
 rule extract_descriptors:
     input:
         unpack(
             lambda wc: descriptor_inputs(
-                f"{wc.dataset}/{wc.sequence}", seq_dir(wc.dataset, wc.sequence), R, PLACES_WEIGHTS, PLACES_MEAN
+                f"{wc.dataset}/{wc.sequence}", seq_dir(wc.dataset, wc.sequence), R, *PLAN.places_files()
             )
         ),
     output:
-        depth=res("descriptors/{dataset}/{sequence}/depth.npy"),
-        intensity=res("descriptors/{dataset}/{sequence}/intensity.npy"),
-        thumbnail=res("descriptors/{dataset}/{sequence}/thumbnail.npy"),
-        frames=res("descriptors/{dataset}/{sequence}/frames.csv"),
-        meta=res("descriptors/{dataset}/{sequence}/meta.yaml"),
+        depth=descriptor_file("depth.npy"),
+        intensity=descriptor_file("intensity.npy"),
+        thumbnail=descriptor_file("thumbnail.npy"),
+        frames=descriptor_file("frames.csv"),
+        meta=descriptor_file("meta.yaml"),
     params:
         layer=config["descriptors"]["layer"],
         l2=config["descriptors"]["l2_normalise"],
@@ -43,7 +40,7 @@ rule extract_descriptors:
 
 
 TARGETS["descriptors"] = [
-    res(f"descriptors/{k.id}/{f}")
+    descriptor_file(f, k)
     for k in PLAN.eval_sequences()
     for f in [f"{m}.npy" for m in DESCRIPTOR_METHODS] + ["frames.csv", "meta.yaml"]
 ]

@@ -2,10 +2,10 @@
 # Intensity, a learning-free thumbnail baseline and the joint models, on every evaluation and calibration sequence.
 
 EVAL_SEQS = PLAN.eval_sequences()
-EVAL_INPUTS = {m: [res(f"descriptors/{k.id}/{m}.npy") for k in EVAL_SEQS] for m in ("depth", "intensity", "thumbnail")}
-EVAL_INPUTS["meta"] = [res(f"descriptors/{k.id}/meta.yaml") for k in EVAL_SEQS]
-EVAL_INPUTS["overlap"] = [res(f"overlap/{k.id}/overlap.npy") for k in EVAL_SEQS]
-if JOINT_ENABLED:
+EVAL_INPUTS = {m: [descriptor_file(f"{m}.npy", k) for k in EVAL_SEQS] for m in ("depth", "intensity", "thumbnail")}
+EVAL_INPUTS["meta"] = [descriptor_file("meta.yaml", k) for k in EVAL_SEQS]
+EVAL_INPUTS["overlap"] = [overlap_file(k=k) for k in EVAL_SEQS]
+if PLAN.joint_enabled():
     EVAL_INPUTS["models"] = res("joint/models.json")
 
 
@@ -19,7 +19,7 @@ rule evaluate_place_recognition:
         fig2=report(res("eval/fig2.png"), caption="../report/fig2.rst", category="Place recognition"),
     params:
         sequences=[k.id for k in EVAL_SEQS],
-        roles=["calibration" if k in JOINT_CAL else "evaluation" for k in EVAL_SEQS],
+        roles=[PLAN.eval_role(k.id) for k in EVAL_SEQS],
         positive_overlap=config["eval"]["positive_overlap"],
         thresholds=config["eval"]["thresholds"],
         exclude_window=config["eval"]["exclude_window"],

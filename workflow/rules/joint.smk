@@ -2,23 +2,18 @@
 # and by an MM-estimator on balanced bootstrap samples of the calibration pairs. One job per model (an MM fit
 # takes about 1 s, so the models run in parallel), then one job collects the tables and the mean coefficients.
 
-from synthloc import joint as sljoint
-
 try:
-    JOINT_MODELS = sljoint.model_set(config["joint"]["models"], config["joint"]["eval_models"])
+    JOINT_MODELS = PLAN.joint_models()
 except SynthlocError as e:
-    sys.exit(f"synthloc: invalid configuration: {e}")
-JOINT_CAL = PLAN.sequences("calibration")
-JOINT_ENABLED = bool(JOINT_CAL)
-# minutes for one model's bootstrap fits: ~1.5 s per MM fit of 2,000 pairs on a loaded core, plus margin
-JOINT_RUNTIME = 5 + int(config["joint"]["n_bootstrap"] * 1.5 * config["joint"]["bootstrap_pairs"] / 2000 / 60)
+    fail(e)
+JOINT_CAL = PLAN.calibration()
 
 
 rule fit_joint_model:
     input:
-        depth=[res(f"descriptors/{k.id}/depth.npy") for k in JOINT_CAL],
-        intensity=[res(f"descriptors/{k.id}/intensity.npy") for k in JOINT_CAL],
-        overlap=[res(f"overlap/{k.id}/overlap.npy") for k in JOINT_CAL],
+        depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
+        intensity=[descriptor_file("intensity.npy", k) for k in JOINT_CAL],
+        overlap=[overlap_file(k=k) for k in JOINT_CAL],
     output:
         fits=res("joint/fits/{model}.csv"),
     wildcard_constraints:
@@ -40,7 +35,7 @@ rule fit_joint_model:
     threads: 1
     resources:
         mem_mb=1500,
-        runtime=JOINT_RUNTIME,
+        runtime=PLAN.joint_runtime_min(config["joint"]["n_bootstrap"]),
     conda:
         "../../envs/stats.yaml"
     script:
@@ -84,19 +79,17 @@ rule summarise_joint:
 
 # Diagnostic: the same model comparison refitted on each evaluated sequence alone (how much D and I explain of
 # overlap varies from room to room; the calibration fit above is one sequence's answer). Not used for scoring.
-JOINT_PER_SEQ = PLAN.eval_sequences() if config["joint"]["per_sequence_bootstrap"] > 0 else []
-JOINT_PER_SEQ_ROLE = {k.id: "calibration" if k in JOINT_CAL else "evaluation" for k in JOINT_PER_SEQ}
 
 
 rule fit_joint_per_sequence:
     input:
-        depth=res("descriptors/{dataset}/{sequence}/depth.npy"),
-        intensity=res("descriptors/{dataset}/{sequence}/intensity.npy"),
-        overlap=res("overlap/{dataset}/{sequence}/overlap.npy"),
+        depth=descriptor_file("depth.npy"),
+        intensity=descriptor_file("intensity.npy"),
+        overlap=overlap_file(),
     output:
-        table=res("joint/per_sequence/{dataset}/{sequence}.csv"),
+        table=per_sequence_file(),
     params:
-        role=lambda wc: JOINT_PER_SEQ_ROLE.get(f"{wc.dataset}/{wc.sequence}", "evaluation"),
+        role=lambda wc: PLAN.eval_role(f"{wc.dataset}/{wc.sequence}"),
         models=list(JOINT_MODELS[m].text for m in JOINT_MODELS),
         n_bootstrap=config["joint"]["per_sequence_bootstrap"],
         bootstrap_pairs=config["joint"]["bootstrap_pairs"],
@@ -112,8 +105,7 @@ rule fit_joint_per_sequence:
     threads: 1
     resources:
         mem_mb=1500,
-        runtime=5 + int(config["joint"]["per_sequence_bootstrap"] * len(JOINT_MODELS) * 1.5
-                        * config["joint"]["bootstrap_pairs"] / 2000 / 60),
+        runtime=PLAN.joint_runtime_min(config["joint"]["per_sequence_bootstrap"] * len(JOINT_MODELS)),
     conda:
         "../../envs/stats.yaml"
     script:
@@ -121,9 +113,9 @@ rule fit_joint_per_sequence:
 
 
 # Without a calibration sequence there is nothing to fit: evaluation then scores the single modalities only.
-JOINT_PER_SEQ_FILES = [res(f"joint/per_sequence/{k.id}.csv") for k in JOINT_PER_SEQ]
-TARGETS["joint"] = ([res(f"joint/{f}") for f in ("coefficients.csv", "model_comparison.csv", "models.json")]
-                    if JOINT_ENABLED else []) + JOINT_PER_SEQ_FILES
+TARGETS["joint"] = [
+    res(f"joint/{f}") for f in ("coefficients.csv", "model_comparison.csv", "models.json") if PLAN.joint_enabled()
+] + [per_sequence_file(k) for k in PLAN.joint_per_sequence()]
 
 
 rule joint:

@@ -8,9 +8,9 @@ rule compute_overlap:
     input:
         seq=seq_dir_of,
     output:
-        overlap=res("overlap/{dataset}/{sequence}/overlap.npy"),
-        pairs=res("overlap/{dataset}/{sequence}/pairs.parquet"),
-        plot=res("overlap/{dataset}/{sequence}/overlap.png"),
+        overlap=overlap_file("overlap.npy"),
+        pairs=overlap_file("pairs.parquet"),
+        plot=overlap_file("overlap.png"),
     params:
         stride=config["overlap"]["stride"],
         max_depth=config["overlap"]["max_depth"],
@@ -32,7 +32,7 @@ rule compute_overlap:
         "../scripts/compute_overlap.py"
 
 
-TARGETS["overlap"] = [res(f"overlap/{k.id}/{f}") for k in PLAN.overlap_sequences() for f in OVERLAP_FILES]
+TARGETS["overlap"] = [overlap_file(f, k) for k in PLAN.overlap_sequences() for f in OVERLAP_FILES]
 
 
 rule overlap:

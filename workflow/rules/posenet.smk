@@ -5,32 +5,24 @@
 # Rooms: the synthetic `posenet.scene` (its posenet_train / posenet_test trajectories), plus every real dataset
 # whose `datasets:` entries name both posenet_train and posenet_test sequences (the room is then the dataset name).
 
-from synthloc import posenet as slposenet
-
 PN = config["posenet"]
-PN_INPUTS = list(PN["inputs"])
+PN_INPUTS = PLAN.posenet_inputs()
 # one small-network job per core by default (two OpenMP threads of a tiny net gain little, and lose badly when
 # the cores are shared); `posenet.threads: null` gives each job all of Snakemake's cores
 PN_THREADS = PN["threads"] or workflow.cores
-# the keys that change training (others, e.g. nn_size or the test cap, leave trained models alone)
-PN_TRAIN = {k: v for k, v in PN.items()
-            if k not in ("scene", "volume", "inputs", "nn_size", "max_test_frames", "threads")}
-
 
 try:
-    POSENET_ROOMS = slposenet.rooms(PLAN, R) if PN_INPUTS else {}
+    POSENET_ROOMS = PLAN.posenet_rooms(R)
 except SynthlocError as e:
-    sys.exit(f"synthloc: invalid configuration: {e}")
-# the user's GoogLeNet weights file (resolved against the project root), an input so that a new file retrains
-PN_WEIGHTS = [str(PLAN.path(PN["init_weights"]))] if PN["init_weights"] else []
+    fail(e)
 
 
 rule encode_posenet:
     input:
         seqs=lambda wc: POSENET_ROOMS[wc.scene][wc.split],
     output:
-        frames=res("posenet/{scene}/frames/{split}_{input}.npy"),
-        table=res("posenet/{scene}/frames/{split}_{input}.tsv"),
+        frames=posenet_file("frames/{split}_{input}.npy"),
+        table=posenet_file("frames/{split}_{input}.tsv"),
     wildcard_constraints:
         split="train|test",
         input="single|triple|normals|jet|rgb",
@@ -54,16 +46,16 @@ rule encode_posenet:
 
 rule train_posenet:
     input:
-        frames=res("posenet/{scene}/frames/train_{input}.npy"),
-        table=res("posenet/{scene}/frames/train_{input}.tsv"),
-        weights=PN_WEIGHTS,
+        frames=posenet_file("frames/train_{input}.npy"),
+        table=posenet_file("frames/train_{input}.tsv"),
+        weights=PLAN.posenet_weights(),
     output:
-        model=res("posenet/{scene}/{input}/model.pt"),
-        log=res("posenet/{scene}/{input}/train_log.csv"),
+        model=posenet_file("{input}/model.pt"),
+        log=posenet_file("{input}/train_log.csv"),
     wildcard_constraints:
         input="single|triple|normals|jet|rgb",
     params:
-        posenet=PN_TRAIN,
+        posenet=PLAN.posenet_train_settings(),
         seed=config["seed"],
         device=config["device"],
         code=code("posenet", "nets.googlenet"),
@@ -84,12 +76,12 @@ rule train_posenet:
 
 rule evaluate_posenet:
     input:
-        model=res("posenet/{scene}/{input}/model.pt"),
-        frames=res("posenet/{scene}/frames/test_{input}.npy"),
-        table=res("posenet/{scene}/frames/test_{input}.tsv"),
+        model=posenet_file("{input}/model.pt"),
+        frames=posenet_file("frames/test_{input}.npy"),
+        table=posenet_file("frames/test_{input}.tsv"),
     output:
-        predictions=res("posenet/{scene}/{input}/predictions.txt"),
-        metrics=res("posenet/{scene}/{input}/metrics.json"),
+        predictions=posenet_file("{input}/predictions.txt"),
+        metrics=posenet_file("{input}/metrics.json"),
     wildcard_constraints:
         input="single|triple|normals|jet|rgb",
     params:
@@ -111,17 +103,17 @@ rule evaluate_posenet:
 
 rule summarise_posenet:
     input:
-        metrics=expand(res("posenet/{{scene}}/{input}/metrics.json"), input=PN_INPUTS),
-        predictions=expand(res("posenet/{{scene}}/{input}/predictions.txt"), input=PN_INPUTS),
-        train=res(f"posenet/{{scene}}/frames/train_{PN_INPUTS[0]}.tsv") if PN_INPUTS else [],
-        test=res(f"posenet/{{scene}}/frames/test_{PN_INPUTS[0]}.tsv") if PN_INPUTS else [],
+        metrics=[posenet_file(f"{i}/metrics.json") for i in PN_INPUTS],
+        predictions=[posenet_file(f"{i}/predictions.txt") for i in PN_INPUTS],
+        train=posenet_file(f"frames/train_{PN_INPUTS[0]}.tsv") if PN_INPUTS else [],
+        test=posenet_file(f"frames/test_{PN_INPUTS[0]}.tsv") if PN_INPUTS else [],
     output:
-        groundtruth=res("posenet/{scene}/groundtruth_test.txt"),
-        table=res("posenet/{scene}/table2.csv"),
-        cdf=res("posenet/{scene}/cdf.png"),
-        fig5=res("posenet/{scene}/fig5.png"),
-        nn=res("posenet/{scene}/baselines/nearest_neighbour.txt"),
-        mean=res("posenet/{scene}/baselines/mean_pose.txt"),
+        groundtruth=posenet_file("groundtruth_test.txt"),
+        table=posenet_file("table2.csv"),
+        cdf=posenet_file("cdf.png"),
+        fig5=posenet_file("fig5.png"),
+        nn=posenet_file("baselines/nearest_neighbour.txt"),
+        mean=posenet_file("baselines/mean_pose.txt"),
     params:
         inputs=PN_INPUTS,
         nn_size=PN["nn_size"],
@@ -140,11 +132,14 @@ rule summarise_posenet:
         "../scripts/summarise_posenet.py"
 
 
-POSENET_ENABLED = bool(PN_INPUTS) and (PLAN.posenet_enabled() or bool(POSENET_ROOMS))
-TARGETS["posenet"] = [res(f"posenet/{room}/{f}") for room in (POSENET_ROOMS if POSENET_ENABLED else [])
-                      for f in ("table2.csv", "cdf.png", "fig5.png", "groundtruth_test.txt")] + [
-    res(f"posenet/{room}/{i}/{f}") for room in (POSENET_ROOMS if POSENET_ENABLED else []) for i in PN_INPUTS
-    for f in ("model.pt", "predictions.txt", "metrics.json")]
+TARGETS["posenet"] = [
+    posenet_file(f, room) for room in POSENET_ROOMS for f in ("table2.csv", "cdf.png", "fig5.png", "groundtruth_test.txt")
+] + [
+    posenet_file(f"{i}/{f}", room)
+    for room in POSENET_ROOMS
+    for i in PN_INPUTS
+    for f in ("model.pt", "predictions.txt", "metrics.json")
+]
 
 
 rule posenet:

@@ -6,36 +6,37 @@
 report: "../report/workflow.rst"
 
 
-REPORT_NETS = ["depth"] + ([] if config["intensity"]["weights"] else ["rgb"])
+REPORT_NETS = PLAN.siamese_nets()
 REPORT_OVERLAP = PLAN.overlap_sequences()
-REPORT_ROLES = [PLAN.role_of[(k.dataset, k.sequence)] if k.synthetic else
-                ",".join(PLAN.dataset(k.dataset, k.sequence).get("roles", [])) for k in REPORT_OVERLAP]
 REPORT_REAL = [f"{d}/{n}" for d, n in PLAN.datasets]
-REPORT_OTHER = {f"{s}/{t}": PLAN.role_of[(s, t)] for s, t in PLAN.with_role("posenet_train", "posenet_test")}
-# the PoseNet rooms' folders, from the posenet stage's targets (none when PoseNet is disabled)
-REPORT_POSENET = [str(Path(f).parent) for f in TARGETS.get("posenet", []) if Path(f).name == "table2.csv"]
+# the PoseNet rooms' folders (none when PoseNet is disabled)
+REPORT_POSENET = [posenet_file("", room).rstrip("/") for room in PLAN.posenet_rooms(R)]
 
 REPORT_INPUTS = {
     "shards_summary": res("shards/summary.csv"),
     "overlap_hist": res("shards/overlap_hist.png"),
-    "overlap_npy": [res(f"overlap/{k.id}/overlap.npy") for k in REPORT_OVERLAP],
-    "overlap_png": [res(f"overlap/{k.id}/overlap.png") for k in REPORT_OVERLAP],
-    "train_logs": [res(f"models/siamese/{n}/train_log.csv") for n in REPORT_NETS],
-    "loss_pngs": [res(f"models/siamese/{n}/loss.png") for n in REPORT_NETS],
+    "overlap_npy": [overlap_file("overlap.npy", k) for k in REPORT_OVERLAP],
+    "overlap_png": [overlap_file("overlap.png", k) for k in REPORT_OVERLAP],
+    "train_logs": [siamese_file("train_log.csv", n) for n in REPORT_NETS],
+    "loss_pngs": [siamese_file("loss.png", n) for n in REPORT_NETS],
     "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
-    "meta": [res(f"descriptors/{k.id}/meta.yaml") for k in PLAN.eval_sequences()],
-    "per_sequence": JOINT_PER_SEQ_FILES,
+    "meta": [descriptor_file("meta.yaml", k) for k in PLAN.eval_sequences()],
+    "per_sequence": [per_sequence_file(k) for k in PLAN.joint_per_sequence()],
     "posenet_tables": [f"{r}/table2.csv" for r in REPORT_POSENET],
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],
     "posenet_fig5s": [f"{r}/fig5.png" for r in REPORT_POSENET],
-    # every other stage's final files: the report is the last job of `all`
-    "everything": [f for stage, files in TARGETS.items() if stage != "report" for f in files],
+    # every other stage's final files (read when the DAG is built, after every rule file is included): the report
+    # is the last job of `all`
+    "everything": targets_except("report"),
 }
-if TARGETS.get("evaluate"):
+if PLAN.eval_sequences():
     REPORT_INPUTS.update(fscores=res("eval/fscores.csv"), fig2=res("eval/fig2.png"), pr_png=res("eval/pr_curves.png"))
-if JOINT_ENABLED:
-    REPORT_INPUTS.update(coefficients=res("joint/coefficients.csv"), comparison=res("joint/model_comparison.csv"),
-                         models=res("joint/models.json"))
+if PLAN.joint_enabled():
+    REPORT_INPUTS.update(
+        coefficients=res("joint/coefficients.csv"),
+        comparison=res("joint/model_comparison.csv"),
+        models=res("joint/models.json"),
+    )
 
 
 rule write_report:
@@ -46,10 +47,10 @@ rule write_report:
         manifest=res("manifest.tsv"),
     params:
         overlap_keys=[k.id for k in REPORT_OVERLAP],
-        overlap_roles=REPORT_ROLES,
+        overlap_roles=[PLAN.role_label(k) for k in REPORT_OVERLAP],
         nets=REPORT_NETS,
         import_keys=REPORT_REAL,
-        other_roles=REPORT_OTHER,
+        other_roles=PLAN.other_roles(),
         posenet_rooms=[Path(r).name for r in REPORT_POSENET],
         config=config,
         digest=slconfig.digest(config),

@@ -2,13 +2,12 @@
 # results/scenes/{scene}/mesh.ply (metres, z up, face colours), scene.yaml, free_space.png (planning grid).
 
 SCENE_FILES = ("mesh.ply", "scene.yaml", "free_space.png")
-# user-mesh scenes depend on their mesh file (resolved against the project root); procedural ones on nothing
-SCENE_MESHES = {name: str(PLAN.path(s["mesh"])) for name, s in PLAN.scenes.items() if "mesh" in s}
 
 
 rule make_scene:
     input:
-        unpack(lambda wc: {"mesh": SCENE_MESHES[wc.scene]} if wc.scene in SCENE_MESHES else {}),
+        # user-mesh scenes depend on their mesh file (resolved against the project root); procedural ones on nothing
+        unpack(lambda wc: {"mesh": PLAN.scene_meshes()[wc.scene]} if wc.scene in PLAN.scene_meshes() else {}),
     output:
         mesh=res("scenes/{scene}/mesh.ply"),
         yaml=res("scenes/{scene}/scene.yaml"),

@@ -1,20 +1,14 @@
 # shards stage: per-sequence frame arrays (HHA / RGB at the Siamese input size, memory-mapped by training and
 # descriptor extraction) and the balanced pair shards of the siamese_train / siamese_val trajectories.
 
-SIAMESE_TRAIN = PLAN.sequences("siamese_train")
-SIAMESE_VAL = PLAN.sequences("siamese_val")
-# RGB frames are needed only when the intensity descriptor is the RGB-trained Siamese net (no Places weights)
-USE_SIAMESE_RGB = not config["intensity"]["weights"]
-FRAME_MODALITIES = ["hha", "rgb"] if USE_SIAMESE_RGB else ["hha"]
-FRAME_KEYS = list(dict.fromkeys(SIAMESE_TRAIN + SIAMESE_VAL + PLAN.eval_sequences()))
 
 
 rule encode_frames:
     input:
         seq=seq_dir_of,
     output:
-        frames=res("shards/frames/{dataset}/{sequence}/{modality}.npy"),
-        info=res("shards/frames/{dataset}/{sequence}/{modality}.json"),
+        frames=frames_file(ext="npy"),
+        info=frames_file(ext="json"),
     wildcard_constraints:
         modality="hha|rgb",
     params:
@@ -36,16 +30,16 @@ rule encode_frames:
 
 rule build_shards:
     input:
-        train=[res(f"overlap/{k.id}/overlap.npy") for k in SIAMESE_TRAIN],
-        val=[res(f"overlap/{k.id}/overlap.npy") for k in SIAMESE_VAL],
+        train=[overlap_file(k=k) for k in PLAN.siamese_train()],
+        val=[overlap_file(k=k) for k in PLAN.siamese_val()],
     output:
         train=directory(res("shards/pairs/train")),
         val=directory(res("shards/pairs/val")),
         summary=res("shards/summary.csv"),
         hist=res("shards/overlap_hist.png"),
     params:
-        train_ids=[k.id for k in SIAMESE_TRAIN],
-        val_ids=[k.id for k in SIAMESE_VAL],
+        train_ids=[k.id for k in PLAN.siamese_train()],
+        val_ids=[k.id for k in PLAN.siamese_val()],
         threshold=config["siamese"]["positive_overlap"],
         seed=config["seed"],
         pairs_per_shard=config["shards"]["pairs_per_shard"],
@@ -65,7 +59,8 @@ rule build_shards:
         "../scripts/build_shards.py"
 
 
-TARGETS["shards"] = [res(f"shards/frames/{k.id}/{m}.npy") for k in FRAME_KEYS for m in FRAME_MODALITIES] + [
+# RGB frames are needed only when the intensity descriptor is the RGB-trained Siamese net (no Places weights)
+TARGETS["shards"] = [frames_file(m, k=k) for k in PLAN.frame_keys() for m in PLAN.frame_modalities()] + [
     res("shards/pairs/train"),
     res("shards/pairs/val"),
     res("shards/summary.csv"),

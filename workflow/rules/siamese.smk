@@ -3,28 +3,26 @@
 
 from synthloc.siamese import MODALITY_OF_NET, net_config
 
-SIAMESE_NETS = ["depth", "rgb"] if USE_SIAMESE_RGB else ["depth"]
-
 
 rule train_siamese:
     input:
         train=res("shards/pairs/train"),
         val=res("shards/pairs/val"),
         frames=lambda wc: [
-            res(f"shards/frames/{k.id}/{MODALITY_OF_NET[wc.net]}.npy") for k in SIAMESE_TRAIN + SIAMESE_VAL
+            frames_file(MODALITY_OF_NET[wc.net], k=k) for k in PLAN.siamese_train() + PLAN.siamese_val()
         ],
     output:
-        model=res("models/siamese/{net}/model.pt"),
-        log=res("models/siamese/{net}/train_log.csv"),
-        png=res("models/siamese/{net}/loss.png"),
+        model=siamese_file("model.pt"),
+        log=siamese_file("train_log.csv"),
+        png=siamese_file("loss.png"),
     wildcard_constraints:
         net="depth|rgb",
     params:
-        ids=[k.id for k in SIAMESE_TRAIN + SIAMESE_VAL],
+        ids=[k.id for k in PLAN.siamese_train() + PLAN.siamese_val()],
         siamese=lambda wc: net_config(config["siamese"], wc.net),
         seed=config["seed"],
         device=config["device"],
-        ckpt=lambda wc: res(f"models/siamese/{wc.net}/ckpt"),
+        ckpt=lambda wc: siamese_file("ckpt", wc.net),
         code=code("siamese", "shards", "nets.alexnet"),
     log:
         log_of("train_siamese", "{net}"),
@@ -42,7 +40,7 @@ rule train_siamese:
 
 
 TARGETS["siamese"] = [
-    res(f"models/siamese/{net}/{f}") for net in SIAMESE_NETS for f in ("model.pt", "train_log.csv", "loss.png")
+    siamese_file(f, net) for net in PLAN.siamese_nets() for f in ("model.pt", "train_log.csv", "loss.png")
 ]
 
 

@@ -3,17 +3,15 @@
 
 from synthloc.utils import stable_seed
 
-POSENET_ROLES = ("posenet_train", "posenet_test")
 TRAJECTORY_FILES = ("groundtruth.txt", "trajectory_full.txt")
-# "scene/traj" -> a user's TUM pose file used instead of planning (resolved against the project root)
-USER_POSES = {k: str(PLAN.path(v)) for k, v in (config["trajectory"].get("files") or {}).items()}
 
 
 rule plan_trajectory:
     input:
         scene=res("scenes/{scene}/scene.yaml"),
         free=res("scenes/{scene}/free_space.png"),
-        poses=lambda wc: USER_POSES.get(f"{wc.scene}/{wc.traj}", []),
+        # a user's TUM pose file used instead of planning (resolved against the project root)
+        poses=lambda wc: PLAN.user_poses().get(f"{wc.scene}/{wc.traj}", []),
     output:
         groundtruth=res("trajectories/{scene}/{traj}/groundtruth.txt"),
         full=res("trajectories/{scene}/{traj}/trajectory_full.txt"),
@@ -21,8 +19,7 @@ rule plan_trajectory:
         settings={k: v for k, v in config["trajectory"].items() if k not in ("files", "per_scene")},
         seed=lambda wc: stable_seed(config["seed"], "trajectory", wc.scene, wc.traj),
         # PoseNet trajectories keep their camera inside posenet.volume; the others get None
-        volume=lambda wc: (list(config["posenet"]["volume"])
-                           if PLAN.role_of.get((wc.scene, wc.traj)) in POSENET_ROLES else None),
+        volume=lambda wc: PLAN.trajectory_volume(wc.scene, wc.traj),
         code=code("trajectories", "scenes", "io.poses", "geometry"),
     log:
         log_of("plan_trajectory", "{scene}/{traj}"),

@@ -1,0 +1,315 @@
+"""The workflow's plan: every list and decision the rule files need, derived from a validated config.
+
+`workflow/rules/common.smk` builds one `Plan` and each rule file reads only it and common.smk's path helpers, so
+the rule files share no globals and can be included in any order. Keeping the planning here (scenes,
+trajectories and their roles, what is rendered in which lighting, which sequences are trained on, calibrated on
+and evaluated, which nets and PoseNet rooms exist) makes it unit-testable without Snakemake.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .utils import SynthlocError, stable_seed
+
+ROLES = ("siamese_train", "siamese_val", "calibration", "evaluation", "posenet_train", "posenet_test")
+POSENET_ROLES = ("posenet_train", "posenet_test")
+# the PoseNet config keys that do not change training (nn_size or the test cap leave trained models alone)
+POSENET_NON_TRAINING_KEYS = ("scene", "volume", "inputs", "nn_size", "max_test_frames", "threads")
+
+
+@dataclass(frozen=True)
+class SeqKey:
+    """A sequence from overlap onward: synthetic (dataset = scene, sequence = trajectory) or real."""
+
+    dataset: str
+    sequence: str
+    synthetic: bool
+
+    @property
+    def id(self) -> str:
+        return f"{self.dataset}/{self.sequence}"
+
+
+class Plan:
+    """Everything the workflow derives from the config, checked for consistency."""
+
+    def __init__(self, config: dict, root: str | Path | None = None):
+        self.config = config
+        self.root = Path(root) if root is not None else Path(__file__).resolve().parents[2]
+        self.scenes = self._scenes()
+        self.trajectories = self._trajectories()
+        self.role_of = self._roles()
+        self.datasets = self._datasets()
+        self.posenet_scene = self._posenet_scene()
+
+    # -- paths ------------------------------------------------------------------------------------------------
+    def path(self, p: str | Path) -> Path:
+        """A config path resolved against the project root (absolute paths unchanged)."""
+        p = Path(p).expanduser()
+        return p if p.is_absolute() else (self.root / p)
+
+    def data_path(self, p: str | Path) -> Path:
+        p = Path(p).expanduser()
+        return p if p.is_absolute() else self.path(self.config.get("data_root", "../shared/data")) / p
+
+    # -- scenes and trajectories ---------------------------------------------------------------------------
+    def _scenes(self) -> dict:
+        scenes = {}
+        for k, s in enumerate(self.config.get("scenes", [])):
+            name = s["name"]
+            if name in scenes:
+                raise SynthlocError(f"config key scenes[{k}].name: scene {name!r} is defined twice")
+            if ("type" in s) == ("mesh" in s):
+                raise SynthlocError(f"config key scenes[{k}] ({name}): give exactly one of 'type' (procedural) "
+                                    f"or 'mesh' (a file)")
+            s = dict(s)
+            s.setdefault("seed", stable_seed(self.config.get("seed", 0), "scene", name) % (2**31))
+            s.setdefault("trajectories", self.config.get("trajectory", {}).get("per_scene", 2))
+            scenes[name] = s
+        return scenes
+
+    def scene(self, name: str) -> dict:
+        try:
+            return self.scenes[name]
+        except KeyError:
+            raise SynthlocError(f"unknown scene {name!r}") from None
+
+    def _trajectories(self) -> list[tuple[str, str]]:
+        return [(name, f"t{k:02d}") for name, s in self.scenes.items() for k in range(int(s["trajectories"]))]
+
+    def _roles(self) -> dict:
+        roles = self.config.get("roles", {})
+        known = set(self.trajectories)
+        role_of: dict = {}
+        for role in ROLES:
+            for tid in roles.get(role, []) or []:
+                scene, traj = tid.split("/")
+                if (scene, traj) not in known:
+                    n = self.scenes[scene]["trajectories"] if scene in self.scenes else 0
+                    why = f"scene {scene!r} is not defined" if scene not in self.scenes else \
+                        f"scene {scene!r} has {n} trajectories (t00..t{n - 1:02d})"
+                    raise SynthlocError(f"config key roles.{role}: trajectory {tid!r} does not exist ({why})")
+                if (scene, traj) in role_of:
+                    raise SynthlocError(f"config key roles.{role}: trajectory {tid!r} already has the role "
+                                        f"{role_of[(scene, traj)]!r}; each trajectory plays exactly one role")
+                role_of[(scene, traj)] = role
+        missing = [f"{s}/{t}" for s, t in self.trajectories if (s, t) not in role_of]
+        if missing:
+            raise SynthlocError(f"config key roles: trajectories without a role: {', '.join(missing[:10])}"
+                                f"{' ...' if len(missing) > 10 else ''}")
+        if not self.config.get("allow_seen_rooms", False):
+            train_rooms = {s for (s, t), r in role_of.items() if r in ("siamese_train",)}
+            for (s, t), r in role_of.items():
+                if r in ("evaluation", "calibration") and s in train_rooms:
+                    raise SynthlocError(f"config key roles.{r}: {s}/{t} is in room {s!r}, which Siamese training "
+                                        f"uses; evaluation rooms must be unseen (or set allow_seen_rooms: true)")
+        for tid in self.config.get("trajectory", {}).get("files", {}) or {}:
+            if tuple(tid.split("/")) not in known:
+                raise SynthlocError(f"config key trajectory.files: {tid!r} is not a trajectory of the config")
+        return role_of
+
+    def with_role(self, *roles: str) -> list[tuple[str, str]]:
+        return [t for t in self.trajectories if self.role_of[t] in roles]
+
+    def lightings(self, scene: str, traj: str) -> list[str]:
+        lights = list(self.config.get("render", {}).get("lightings", ["on"]))
+        if "on" not in lights:
+            lights.insert(0, "on")
+        if self.role_of[(scene, traj)] == "posenet_test" and "dim" not in lights:
+            lights.append("dim")
+        return lights
+
+    def renders(self) -> list[tuple[str, str, str]]:
+        return [(s, t, l) for s, t in self.trajectories for l in self.lightings(s, t)]
+
+    def _posenet_scene(self) -> str | None:
+        pn = self.config.get("posenet", {})
+        pn_trajs = self.with_role("posenet_train", "posenet_test")
+        scene = pn.get("scene")
+        if scene is None:
+            living = [n for n, s in self.scenes.items() if s.get("type") == "living_room"]
+            scene = living[0] if living else (pn_trajs[0][0] if pn_trajs else None)
+        if pn_trajs:
+            if scene not in self.scenes:
+                raise SynthlocError(f"config key posenet.scene: {scene!r} is not a scene of the config")
+            for s, t in pn_trajs:
+                if s != scene:
+                    raise SynthlocError(f"config key roles.{self.role_of[(s, t)]}: {s}/{t} is not in the PoseNet "
+                                        f"room {scene!r} (posenet.scene); PoseNet is scene-specific")
+            has = {self.role_of[t] for t in pn_trajs}
+            if has != {"posenet_train", "posenet_test"}:
+                raise SynthlocError("config key roles: PoseNet needs both posenet_train and posenet_test "
+                                    "trajectories (or neither)")
+        return scene
+
+    def posenet_enabled(self) -> bool:
+        return bool(self.with_role("posenet_train")) and bool(self.config.get("posenet", {}).get("inputs", []))
+
+    # -- real datasets -------------------------------------------------------------------------------------
+    def _datasets(self) -> dict:
+        out = {}
+        for k, d in enumerate(self.config.get("datasets", []) or []):
+            key = (d["dataset"], d["name"])
+            if d["dataset"] in self.scenes:
+                raise SynthlocError(f"config key datasets[{k}].dataset: {d['dataset']!r} is also a scene name; "
+                                    f"sequence keys dataset/sequence must be unique")
+            if key in out:
+                raise SynthlocError(f"config key datasets[{k}]: {key[0]}/{key[1]} is defined twice")
+            out[key] = dict(d)
+        from .io.datasets import check_entries  # options a format's reader does not take fail at start-up
+
+        check_entries(list(out.values()))
+        return out
+
+    def dataset(self, dataset: str, name: str) -> dict:
+        try:
+            return self.datasets[(dataset, name)]
+        except KeyError:
+            raise SynthlocError(f"unknown dataset sequence {dataset}/{name}") from None
+
+    # -- sequences from overlap onward ---------------------------------------------------------------------
+    def sequences(self, *roles: str) -> list[SeqKey]:
+        """Synthetic trajectories with one of `roles`, then real sequences with one of them."""
+        out = [SeqKey(s, t, True) for s, t in self.with_role(*roles)]
+        out += [SeqKey(d, n, False) for (d, n), e in self.datasets.items() if set(e.get("roles", [])) & set(roles)]
+        return out
+
+    def is_synthetic(self, dataset: str, sequence: str) -> bool:
+        if (dataset, sequence) in self.datasets:
+            return False
+        if (dataset, sequence) in self.role_of:
+            return True
+        raise SynthlocError(f"unknown sequence {dataset}/{sequence}")
+
+    def seq_dir(self, dataset: str, sequence: str, results: str = "results") -> str:
+        """The TUM folder holding a sequence's frames."""
+        if self.is_synthetic(dataset, sequence):
+            return f"{results}/render/{dataset}/{sequence}/on"
+        return f"{results}/datasets/{dataset}/{sequence}"
+
+    def overlap_sequences(self) -> list[SeqKey]:
+        return self.sequences("siamese_train", "siamese_val", "calibration", "evaluation")
+
+    def eval_sequences(self) -> list[SeqKey]:
+        return self.sequences("evaluation", "calibration")
+
+    def role_label(self, k: SeqKey) -> str:
+        """A sequence's role(s) as the report prints them: one role, or a real dataset's comma-joined roles."""
+        if k.synthetic:
+            return self.role_of[(k.dataset, k.sequence)]
+        return ",".join(self.dataset(k.dataset, k.sequence).get("roles", []))
+
+    def other_roles(self) -> dict[str, str]:
+        """"scene/traj" -> role for the trajectories outside the place-recognition branch (PoseNet's)."""
+        return {f"{s}/{t}": self.role_of[(s, t)] for s, t in self.with_role(*POSENET_ROLES)}
+
+    # -- user files (rule inputs, so that a changed file reruns what uses it) ---------------------------------
+    def scene_meshes(self) -> dict[str, str]:
+        """scene -> the user's mesh file (resolved against the project root), for user-mesh scenes."""
+        return {name: str(self.path(s["mesh"])) for name, s in self.scenes.items() if "mesh" in s}
+
+    def user_poses(self) -> dict[str, str]:
+        """"scene/traj" -> a user's TUM pose file used instead of planning."""
+        files = self.config.get("trajectory", {}).get("files") or {}
+        return {k: str(self.path(v)) for k, v in files.items()}
+
+    def trajectory_volume(self, scene: str, traj: str) -> list | None:
+        """The PoseNet volume a PoseNet trajectory's camera stays inside; None for every other trajectory."""
+        if self.role_of.get((scene, traj)) in POSENET_ROLES:
+            return list(self.config["posenet"]["volume"])
+        return None
+
+    def places_files(self) -> tuple[str | None, str | None]:
+        """The Places AlexNet weights and mean image files of `intensity:` (None where not given)."""
+        cfg = self.config["intensity"]
+        weights = str(self.path(cfg["weights"])) if cfg["weights"] else None
+        mean = str(self.path(cfg["mean"])) if cfg.get("mean") else None
+        return weights, mean
+
+    # -- Siamese branch -----------------------------------------------------------------------------------------
+    def siamese_train(self) -> list[SeqKey]:
+        return self.sequences("siamese_train")
+
+    def siamese_val(self) -> list[SeqKey]:
+        return self.sequences("siamese_val")
+
+    def use_siamese_rgb(self) -> bool:
+        """The intensity descriptor is the RGB-trained Siamese net unless Places weights are given."""
+        return not self.config["intensity"]["weights"]
+
+    def siamese_nets(self) -> list[str]:
+        return ["depth", "rgb"] if self.use_siamese_rgb() else ["depth"]
+
+    def frame_modalities(self) -> list[str]:
+        """The frame arrays the shards stage writes: HHA always, RGB only for the RGB Siamese net."""
+        return ["hha", "rgb"] if self.use_siamese_rgb() else ["hha"]
+
+    def frame_keys(self) -> list[SeqKey]:
+        """Every sequence whose frames are encoded: Siamese training and validation, then the evaluated ones."""
+        return list(dict.fromkeys(self.siamese_train() + self.siamese_val() + self.eval_sequences()))
+
+    # -- joint model --------------------------------------------------------------------------------------------
+    def calibration(self) -> list[SeqKey]:
+        return self.sequences("calibration")
+
+    def joint_enabled(self) -> bool:
+        """Without a calibration sequence there is nothing to fit: evaluation scores single modalities only."""
+        return bool(self.calibration())
+
+    def joint_models(self) -> dict:
+        """slug -> Formula of every joint model to fit (`joint.models` plus `joint.eval_models`)."""
+        from .joint import model_set
+
+        return model_set(self.config["joint"]["models"], self.config["joint"]["eval_models"])
+
+    def joint_per_sequence(self) -> list[SeqKey]:
+        """The sequences the per-sequence refit diagnostic runs on (none when joint.per_sequence_bootstrap is 0)."""
+        return self.eval_sequences() if self.config["joint"]["per_sequence_bootstrap"] > 0 else []
+
+    def eval_role(self, key: str) -> str:
+        """"calibration" for a calibration sequence ("dataset/sequence"), else "evaluation"."""
+        return "calibration" if key in {k.id for k in self.calibration()} else "evaluation"
+
+    def joint_runtime_min(self, n_fits: int) -> int:
+        """Minutes for `n_fits` MM fits of joint.bootstrap_pairs pairs: ~1.5 s per 2,000 pairs on a loaded core."""
+        return 5 + int(n_fits * 1.5 * self.config["joint"]["bootstrap_pairs"] / 2000 / 60)
+
+    # -- PoseNet branch -----------------------------------------------------------------------------------------
+    def posenet_inputs(self) -> list[str]:
+        return list(self.config["posenet"]["inputs"])
+
+    def posenet_train_settings(self) -> dict:
+        """The `posenet` keys that change training (a rule param: others leave trained models alone)."""
+        return {k: v for k, v in self.config["posenet"].items() if k not in POSENET_NON_TRAINING_KEYS}
+
+    def posenet_weights(self) -> list[str]:
+        """The user's GoogLeNet initialisation file (an input, so that a new file retrains), or nothing."""
+        w = self.config["posenet"]["init_weights"]
+        return [str(self.path(w))] if w else []
+
+    def posenet_rooms(self, results: str = "results") -> dict[str, dict[str, list[str]]]:
+        """The PoseNet rooms: {room: {"train": [TUM folders], "test": [TUM folders]}} ({} without inputs).
+
+        The synthetic room is `posenet.scene`: training folders are its posenet_train renders with lights on, test
+        folders its posenet_test renders dim. A real dataset whose `datasets:` entries include both posenet_train
+        and posenet_test sequences is a room of its own, named by the dataset, with the imported folders as they are.
+        """
+        if not self.posenet_inputs():
+            return {}
+        out: dict[str, dict[str, list[str]]] = {}
+        for split, role in (("train", "posenet_train"), ("test", "posenet_test")):
+            for k in self.sequences(role):
+                if k.synthetic:
+                    room = self.posenet_scene
+                    folder = f"{results}/render/{k.dataset}/{k.sequence}/{'on' if split == 'train' else 'dim'}"
+                else:
+                    room, folder = k.dataset, f"{results}/datasets/{k.dataset}/{k.sequence}"
+                out.setdefault(room, {"train": [], "test": []})[split].append(folder)
+        for room, splits in out.items():
+            for split in ("train", "test"):
+                if not splits[split]:
+                    raise SynthlocError(f"config key datasets: PoseNet room {room!r} has no posenet_{split} sequence "
+                                        f"(a real dataset feeds PoseNet only with both posenet_train and posenet_test)")
+        return out
