@@ -118,9 +118,9 @@ def main() -> None:
           f"hit/miss disagreements {mask_disagree} of {len(T_all) * K.width * K.height} px "
           f"({'OK' if diffs.max() <= 1e-4 else 'FAIL'} vs 1e-4 m)")
 
-    shaded = render.Renderer(V, F, K, colours, render.scene_lights({}, mesh.bounds, render.Shading()),
-                             render.Shading())
-    level = render.LIGHT_LEVELS["on"]
+    shaded = render.Renderer(V, F, K, colours, render.scene_lights({}, mesh.bounds, render.defaults().lights),
+                             render.defaults().lights)
+    level = render.defaults().levels["on"]
     rng = np.random.default_rng(0)
     print(f"\n{'threads':>7} {'synthloc ms':>12} {'Open3D ms':>10} {'ratio O3D/ours':>15}")
     for th in args.threads:
@@ -141,7 +141,7 @@ def main() -> None:
     print(f"\ncolour on top of depth (1 thread): cast {mc * 1e3:.1f} ms, shading + sensor {mrgb * 1e3:.1f} ms "
           f"= +{100 * mrgb / mc:.0f} % ({'OK' if mrgb <= 0.5 * mc else 'FAIL'} vs 50 %); "
           f"{shaded.grid.total} shading nodes, {len(shaded.lights)} lights")
-    dim = render.LIGHT_LEVELS["dim"]
+    dim = render.defaults().levels["dim"]
     hits = shaded.cast(T_all[0])
     t_dim = timed(lambda: shaded.rgb(hits, dim, rng), args.reps)[0]
     print(f"dim lighting (with sensor noise): shading + sensor {t_dim * 1e3:.1f} ms")

@@ -72,7 +72,7 @@ def test_embree_barycentrics_reproduce_hit_points():
 
 def test_irradiance_grid_interpolates_linearly_between_its_nodes():
     V, F, C = box_room()
-    r = render.Renderer(V, F, K, C, np.array([[0.0, 0.0, 2.0]]), render.Shading(max_edge=0.4))
+    r = render.Renderer(V, F, K, C, np.array([[0.0, 0.0, 2.0]]), render.defaults(lights={"max_edge": 0.4}).lights)
     g = r.grid
     assert g.n.max() > 4 and g.n.min() >= 1
     # a field linear in each face's barycentrics, different per face and side
@@ -97,8 +97,8 @@ def test_irradiance_grid_interpolates_linearly_between_its_nodes():
 def test_lit_face_is_brighter_and_dim_is_darker_and_noisier():
     V, F, C = box_room()
     light = np.array([[1.5, 0.0, 1.25]])  # close to the +x wall
-    r = render.Renderer(V, F, K, C, light, render.Shading(shadows=False))
-    on, dim = render.LIGHT_LEVELS["on"], render.LIGHT_LEVELS["dim"]
+    r = render.Renderer(V, F, K, C, light, render.defaults(lights={"shadows": False}).lights)
+    on, dim = render.defaults().levels["on"], render.defaults().levels["dim"]
     near = look_at(np.array([0.0, 0.0, 1.25]), np.array([1.0, 0.0, 1.25]))[0]   # faces the lit wall
     far = look_at(np.array([0.0, 0.0, 1.25]), np.array([-1.0, 0.0, 1.25]))[0]   # faces the far wall
     h_near, h_far = r.cast(near), r.cast(far)
@@ -106,7 +106,7 @@ def test_lit_face_is_brighter_and_dim_is_darker_and_noisier():
     rgb_far = r.rgb(h_far, on, np.random.default_rng(0)).astype(float)
     assert rgb_near.shape == (K.height, K.width, 3)
     # Lambert at the image centres (walls at 0.5 m and 3.5 m from the light, normal incidence)
-    s = render.Shading()
+    s = render.defaults().lights
     albedo = (np.array([200, 180, 160]) / 255.0) ** s.gamma
     for img, d in ((rgb_near, 0.5), (rgb_far, 3.5)):
         E = s.power / (1 + (d / s.falloff) ** 2)
@@ -137,9 +137,9 @@ def test_cast_shadows_darken_the_floor_behind_a_block():
     C2 = np.concatenate([C, np.tile((90, 90, 200), (len(block.faces), 1))]).astype(np.uint8)
     light = np.array([[-1.2, 0.0, 2.2]])
     cam = look_at(np.array([0.0, 0.0, 2.4]) + [0, -0.01, 0], np.array([0.0, 0.0, 0.0]), up=np.array([1.0, 0, 0]))[0]
-    lit = render.Renderer(V2, F2, K, C2, light, render.Shading(shadows=False))
-    sh = render.Renderer(V2, F2, K, C2, light, render.Shading(shadows=True))
-    on = render.LIGHT_LEVELS["on"]
+    lit = render.Renderer(V2, F2, K, C2, light, render.defaults(lights={"shadows": False}).lights)
+    sh = render.Renderer(V2, F2, K, C2, light, render.defaults(lights={"shadows": True}).lights)
+    on = render.defaults().levels["on"]
     rng = np.random.default_rng(0)
     a = lit.rgb(lit.cast(cam), on, rng).astype(float).mean(axis=2)
     b = sh.rgb(sh.cast(cam), on, rng).astype(float).mean(axis=2)
@@ -149,7 +149,7 @@ def test_cast_shadows_darken_the_floor_behind_a_block():
 
 
 def test_noise_sigma_follows_nguyen():
-    noise = render.DepthNoise(enabled=True, subpixel=0, edge_dropout=0.0, max_depth=20.0)
+    noise = render.defaults(noise={"enabled": True, "subpixel": 0, "edge_dropout": 0.0, "max_depth": 20.0}).noise
     rng = np.random.default_rng(3)
     for z in (1.0, 2.0, 3.5):
         clean = np.full((200, 200), z)
@@ -162,7 +162,7 @@ def test_noise_sigma_follows_nguyen():
 
 
 def test_noise_dropouts_and_quantisation():
-    noise = render.DepthNoise(enabled=True)
+    noise = render.defaults(noise={"enabled": True}).noise
     Kq = Intrinsics(100, 50, 525, 525, 49.5, 24.5)
     z = np.full((50, 100), 2.0)
     z[:, 50:] = 3.0                                               # a depth edge
@@ -271,13 +271,20 @@ def test_errors_are_clear(tmp_path):
     (tmp_path / "bad.txt").write_text("0 1 2 3\n")
     with pytest.raises(SynthlocError, match=r"bad\.txt:1"):
         render.render_sequence(tmp_path / "mesh.ply", tmp_path / "bad.txt", tmp_path / "z", camera=K.to_dict())
-    with pytest.raises(SynthlocError, match="unknown"):
+    with pytest.raises(SynthlocError, match=r"render\.noise: .*'sigma'"):
         render.RenderConfig.from_dict({"noise": {"sigma": 1}})
 
 
-def test_config_defaults_match_the_schema():
+def test_render_settings_come_from_the_schema():
+    """No second default in code: an empty block is the schema's, and the default config changes none of it."""
     cfg = slconfig.load(Path(__file__).resolve().parents[1] / "config" / "config.yaml")
-    assert render.RenderConfig.from_dict(cfg["render"]) == render.RenderConfig()
+    assert render.RenderConfig.from_dict(cfg["render"]) == render.defaults()
+    schema = slconfig.block_schema("render")["properties"]
+    assert render.defaults().noise.sigma_b == schema["noise"]["properties"]["sigma_b"]["default"]
+    assert render.defaults().levels["dim"].gain == schema["lighting_dim"]["properties"]["gain"]["default"]
+    assert render.defaults(lighting_dim={"gain": 4.0}).levels["dim"].lamps == render.defaults().levels["dim"].lamps
+    with pytest.raises(SynthlocError, match=r"render\.noise\.dropout"):
+        render.defaults(noise={"dropout": "often"})
 
 
 def test_room_lights_cover_the_room():

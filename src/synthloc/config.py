@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+from functools import lru_cache
 from pathlib import Path
 
 import yaml
@@ -36,10 +37,41 @@ def _validator(schema: dict):
     return jsonschema.validators.extend(base, {"properties": set_defaults})(schema)
 
 
+@lru_cache(maxsize=4)
+def _schema(schema_path: Path = SCHEMA) -> dict:
+    return yaml.safe_load(Path(schema_path).read_text())
+
+
+def block_schema(path: str, schema_path: Path = SCHEMA) -> dict:
+    """The subschema of the config block at a dotted key path ("trajectory", "render.noise"), with the
+    schema's definitions so that its `$ref`s resolve."""
+    root = _schema(schema_path)
+    node = root
+    for part in path.split("."):
+        node = (node.get("properties") or {}).get(part)
+        if node is None:
+            raise SynthlocError(f"config schema: no block {path!r}")
+    return {**node, "definitions": root.get("definitions", {})}
+
+
+def complete(block: dict | None, path: str) -> dict:
+    """A config block (possibly partial, e.g. a test's or a bench's) with the schema's defaults filled in, validated.
+
+    This is how code that takes one block reads its settings: the schema stays the one source of defaults,
+    so no dataclass or `.get(key, default)` repeats them. Errors name the key (`trajectory.height`).
+    """
+    out = copy.deepcopy(block) if block is not None else {}
+    errors = sorted(_validator(block_schema(path)).iter_errors(out), key=lambda e: list(e.absolute_path))
+    if errors:
+        e = errors[0]
+        key = ".".join([path, *(str(p) for p in e.absolute_path)])
+        raise SynthlocError(f"config key {key}: {e.message}")
+    return out
+
+
 def validate(config: dict, schema_path: Path = SCHEMA) -> dict:
     """Validate `config` in place against the schema (filling defaults) and the cross-key rules; return it."""
-    schema = yaml.safe_load(Path(schema_path).read_text())
-    errors = sorted(_validator(schema).iter_errors(config), key=lambda e: list(e.absolute_path))
+    errors = sorted(_validator(_schema(schema_path)).iter_errors(config), key=lambda e: list(e.absolute_path))
     if errors:
         e = errors[0]
         key = ".".join(str(p) for p in e.absolute_path) or "(top level)"

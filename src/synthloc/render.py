@@ -19,11 +19,12 @@ from __future__ import annotations
 import logging
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from . import config as slconfig
 from .geometry import Intrinsics, camera_rays, write_camera_yaml
 from .utils import SynthlocError, atomic_dir, progress, stable_seed
 
@@ -32,9 +33,8 @@ log = logging.getLogger(__name__)
 DEPTH_SCALE = 5000.0
 
 
-# -- parameters (defaults equal the schema's; tests check that) -------------------------------------------------
-def _from_dict(cls, d: dict | None):
-    d = dict(d or {})
+# -- parameters: the `render` config block; every default is the schema's (config.complete fills them in) --------
+def _from_dict(cls, d: dict):
     names = {f.name for f in fields(cls)}
     unknown = set(d) - names
     if unknown:
@@ -44,7 +44,7 @@ def _from_dict(cls, d: dict | None):
 
 @dataclass(frozen=True)
 class DepthNoise:
-    """Kinect-like depth noise (Nguyen, Izadi, Lovell 2012), applied to z-depth in metres.
+    """Kinect-like depth noise (Nguyen, Izadi, Lovell 2012), applied to z-depth in metres (`render.noise`).
 
     Axial sigma(z, theta) = a + b (z - z0)^2 + angular / sqrt(z) * theta^2 / (pi/2 - theta)^2, theta the angle
     between the ray and the surface normal; then disparity quantisation (disparity f b / z rounded to
@@ -52,19 +52,19 @@ class DepthNoise:
     with probability edge_dropout), outside [min_depth, max_depth], and at random with probability dropout.
     """
 
-    enabled: bool = False
-    sigma_a: float = 0.0012
-    sigma_b: float = 0.0019
-    sigma_z0: float = 0.4
-    sigma_angular: float = 0.0001
-    baseline: float = 0.075
-    subpixel: int = 8
-    grazing_angle: float = 80.0
-    edge_jump: float = 0.05
-    edge_dropout: float = 0.8
-    min_depth: float = 0.4
-    max_depth: float = 8.0
-    dropout: float = 0.0
+    enabled: bool
+    sigma_a: float
+    sigma_b: float
+    sigma_z0: float
+    sigma_angular: float
+    baseline: float
+    subpixel: int
+    grazing_angle: float
+    edge_jump: float
+    edge_dropout: float
+    min_depth: float
+    max_depth: float
+    dropout: float
 
     def sigma(self, z: np.ndarray, theta: np.ndarray | float = 0.0) -> np.ndarray:
         """Axial standard deviation (m) at depth z (m) and incidence angle theta (radians)."""
@@ -85,24 +85,23 @@ class LightLevel:
     noise: bool
 
 
-LIGHT_LEVELS = {"on": LightLevel(lamps=1.0, ambient=0.2, sky=1.0, gain=1.0, noise=False),
-                "dim": LightLevel(lamps=0.01, ambient=0.002, sky=0.005, gain=1.5, noise=True)}
+LIGHTINGS = ("on", "dim")
 
 
 @dataclass(frozen=True)
 class Shading:
-    """Room lights and the camera's sensor."""
+    """Room lights (`render.lights`), the camera's sensor (`render.sensor`) and the background colour."""
 
-    light_spacing: float = 2.5      # one ceiling light per this many metres of room (x and y)
-    below_ceiling: float = 0.3      # lights hang this far below the top of the scene bounds
-    power: float = 0.8              # irradiance of one light at normal incidence, close by
-    falloff: float = 2.5            # E ~ power cos / (1 + (d / falloff)^2)
-    shadows: bool = True            # cast shadows (shadow rays from face corners, once per scene)
-    max_edge: float = 0.15          # irradiance grid spacing on large faces (m; 0 = corners only)
-    full_well: float = 4000.0       # electrons at saturation (shot noise ~ sqrt(electrons))
-    read_noise: float = 3.0         # electrons
-    background: tuple = (190, 205, 225)  # sRGB colour seen through openings, times the level's `sky`
-    gamma: float = 2.2
+    light_spacing: float            # one ceiling light per this many metres of room (x and y)
+    below_ceiling: float            # lights hang this far below the top of the scene bounds
+    power: float                    # irradiance of one light at normal incidence, close by
+    falloff: float                  # E ~ power cos / (1 + (d / falloff)^2)
+    shadows: bool                   # cast shadows (shadow rays from face corners, once per scene)
+    max_edge: float                 # irradiance grid spacing on large faces (m; 0 = corners only)
+    full_well: float                # electrons at saturation (shot noise ~ sqrt(electrons))
+    read_noise: float               # electrons
+    background: tuple               # sRGB colour seen through openings, times the level's `sky`
+    gamma: float
 
 
 @dataclass(frozen=True)
@@ -112,27 +111,26 @@ class RenderConfig:
     (`lightings`, the list of lightings to render, is the workflow's business and ignored here.)
     """
 
-    noise: DepthNoise = field(default_factory=DepthNoise)
-    lights: Shading = field(default_factory=Shading)
-    levels: dict = field(default_factory=lambda: dict(LIGHT_LEVELS))
+    noise: DepthNoise
+    lights: Shading
+    levels: dict
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "RenderConfig":
-        d = dict(d or {})
-        levels = dict(LIGHT_LEVELS)
-        for name in LIGHT_LEVELS:
-            if f"lighting_{name}" in d:
-                levels[name] = LightLevel(**{**LIGHT_LEVELS[name].__dict__, **d[f"lighting_{name}"]})
-        shading = dict(d.get("lights", {}))
-        shading.update({k: d["sensor"][k] for k in d.get("sensor", {})})
-        if "background" in d:
-            shading["background"] = d["background"]
-        return cls(noise=_from_dict(DepthNoise, d.get("noise")), lights=_from_dict(Shading, shading),
-                   levels=levels)
+        """From a (possibly partial) `render` block; what it leaves out takes the schema's default."""
+        d = slconfig.complete(d, "render")
+        levels = {name: LightLevel(**d[f"lighting_{name}"]) for name in LIGHTINGS}
+        shading = {**d["lights"], **d["sensor"], "background": d["background"]}
+        return cls(noise=_from_dict(DepthNoise, d["noise"]), lights=_from_dict(Shading, shading), levels=levels)
+
+
+def defaults(**blocks) -> RenderConfig:
+    """The schema's render settings, with `blocks` (e.g. noise={"enabled": True}) overriding them."""
+    return RenderConfig.from_dict(blocks)
 
 
 # -- lights ----------------------------------------------------------------------------------------------------
-def room_lights(lo: np.ndarray, hi: np.ndarray, spacing: float = 2.5, below_ceiling: float = 0.3) -> np.ndarray:
+def room_lights(lo: np.ndarray, hi: np.ndarray, spacing: float, below_ceiling: float) -> np.ndarray:
     """Ceiling lights on a regular grid over the scene bounds (z up): one per `spacing` m along x and y."""
     lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
     size = hi - lo
@@ -219,13 +217,14 @@ class Renderer:
     """
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, K: Intrinsics, face_colors=None, lights=None,
-                 shading: Shading = Shading(), colour: bool = True):
+                 shading: Shading | None = None, colour: bool = True):
+        shading = shading if shading is not None else defaults().lights
+        self.shading = shading
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.faces = np.asarray(faces, dtype=np.int64)
         if face_colors is None:
             face_colors = np.full((len(self.faces), 3), 180, dtype=np.uint8)
         self.K = K
-        self.shading = shading
         self.scene = _embree_scene(self.vertices, self.faces)
         self.rays = camera_rays(K).reshape(-1, 3).astype(np.float32)
         self.normals = _unit_normals(self.vertices, self.faces).astype(np.float32)

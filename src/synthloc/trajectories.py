@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import config as slconfig
 from .geometry import look_at, poses_to_tum
 from .io.poses import read_tum_poses, write_tum_poses
 from .scenes import FreeSpace, read_scene
@@ -43,26 +44,26 @@ REPAIR_ITERS = 150
 
 @dataclass(frozen=True)
 class Settings:
-    """The `trajectory` config block (plus the PoseNet volume for PoseNet trajectories)."""
+    """The `trajectory` config block (plus the PoseNet volume for PoseNet trajectories); its defaults are the
+    schema's (`from_config` fills them in)."""
 
-    n_poses: int = 3000
-    rate_hz: float = 30.0
-    keep_every: int = 10
-    loops: tuple = (2, 4)
-    height: tuple = (1.1, 1.7)
-    clearance: float = 0.35
-    look_height: tuple = (0.5, 1.3)
-    speed_variation: float = 3.0
-    control_points: tuple = (6, 9)
-    volume: tuple | None = None
+    n_poses: int
+    rate_hz: float
+    keep_every: int
+    loops: tuple
+    height: tuple
+    clearance: float
+    look_height: tuple
+    speed_variation: float
+    control_points: tuple
+    volume: tuple | None = None  # not a config key: the PoseNet volume, given for PoseNet trajectories only
 
     @classmethod
-    def from_config(cls, traj: dict, volume=None) -> "Settings":
-        s = cls(int(traj.get("n_poses", 3000)), float(traj.get("rate_hz", 30)), int(traj.get("keep_every", 10)),
-                tuple(traj.get("loops", (2, 4))), tuple(traj.get("height", (1.1, 1.7))),
-                float(traj.get("clearance", 0.35)), tuple(traj.get("look_height", (0.5, 1.3))),
-                float(traj.get("speed_variation", 3.0)), tuple(traj.get("control_points", (6, 9))),
-                None if volume is None else tuple(float(v) for v in volume))
+    def from_config(cls, traj: dict | None, volume=None) -> "Settings":
+        t = slconfig.complete(traj, "trajectory")
+        s = cls(int(t["n_poses"]), float(t["rate_hz"]), int(t["keep_every"]), tuple(t["loops"]), tuple(t["height"]),
+                float(t["clearance"]), tuple(t["look_height"]), float(t["speed_variation"]),
+                tuple(t["control_points"]), None if volume is None else tuple(float(v) for v in volume))
         s.check()
         return s
 
