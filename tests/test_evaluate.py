@@ -12,7 +12,7 @@ from sklearn.metrics import average_precision_score, f1_score, precision_score, 
 
 from conftest import loop_sequence
 from synthloc import evaluate as ev
-from synthloc import joint
+from synthloc import pairs
 from synthloc.utils import SynthlocError
 
 
@@ -99,7 +99,7 @@ def test_scoring_monotone_in_predicted_overlap():
     pred = 0.9 - 0.5 * I - 0.1 * D * I
     np.testing.assert_allclose(S, pred)
     # a pair with higher predicted overlap is positive at every threshold where a lower one is
-    i, j = joint.pair_index(12)
+    i, j = pairs.pair_index(12)
     sc = S[i, j]
     for t in ev.thresholds(sc, 20):
         pos = sc >= t

@@ -1,4 +1,6 @@
-"""The joint model: formulas, distances, balanced seeded bootstrap, OLS vs MM under outliers, robust R^2."""
+"""The joint model: formulas, calibration pairs, balanced seeded bootstrap, OLS vs MM under outliers, the jobs.
+
+The pair helpers are tested in test_pairs.py, the estimators against R's lmrob in test_robust.py."""
 
 from __future__ import annotations
 
@@ -7,22 +9,9 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from scipy.spatial.distance import cdist
 
-from synthloc import joint
+from synthloc import joint, pairs, robust
 from synthloc.utils import SynthlocError
-
-# R 4.3 / robustbase: summary(lmrob(stack.loss ~ ., data = stackloss)) (tests/lmrob-data.Rout.save of robustbase)
-R_STACKLOSS = {"coef": [-41.52462, 0.93885, 0.57955, -0.11292], "scale": 1.912, "r2": 0.9593, "adj_r2": 0.9521}
-
-
-def stackloss():
-    import statsmodels.datasets.stackloss as sl
-
-    d = sl.load_pandas().data
-    X = np.column_stack([np.ones(len(d)), d[["AIRFLOW", "WATERTEMP", "ACIDCONC"]].to_numpy()])
-    return d["STACKLOSS"].to_numpy(dtype=float), X
-
 
 def synthetic_sequence(n=40, seed=0, loops=2.0):
     """Frames on a closed loop: overlap falls with angular distance; descriptors embed the angle plus noise."""
@@ -68,24 +57,6 @@ def test_formulas_canonical():
     assert list(models) == ["D", "I", "D_I", "D_I_DxI", "I_DxI", "DxI"]
 
 
-def test_distance_matrix_matches_cdist():
-    X = np.random.default_rng(1).normal(size=(30, 7))
-    np.testing.assert_allclose(joint.distance_matrix(X), cdist(X, X), atol=1e-9)
-    assert (np.diag(joint.distance_matrix(X)) == 0).all()
-
-
-def test_pairs_skip_neighbours_and_use_upper_triangle():
-    i, j = joint.pair_index(5)
-    assert set(zip(i, j)) == {(0, 2), (0, 3), (0, 4), (1, 3), (1, 4), (2, 4)}
-    O = np.array([[1, .5, .2], [.4, 1, .3], [.1, .9, 1]])
-    S = joint.symmetric_overlap(O)
-    np.testing.assert_allclose(S, [[1, .5, .2], [.5, 1, .3], [.2, .3, 1]])
-    with pytest.raises(SynthlocError, match="square"):
-        joint.symmetric_overlap(np.zeros((2, 3)))
-    with pytest.raises(SynthlocError, match=r"\[0, 1\]"):
-        joint.symmetric_overlap(np.full((2, 2), 2.0))
-
-
 def test_calibration_pairs_checks_row_counts(tmp_path):
     p = write_sequence(tmp_path, "a")
     np.save(p["depth"], np.zeros((39, 16), np.float32))
@@ -124,44 +95,11 @@ def test_mm_recovers_planted_coefficients_under_outliers_ols_does_not():
     far = np.argsort(D + I)[-int(0.4 * n):]  # 20 % gross outliers among the distant pairs: O reads ~1
     out = g.choice(far, int(0.2 * n), replace=False)
     y[out] = g.uniform(0.9, 1.0, len(out))
-    mm, ols = joint.fit_mm(y, X), joint.fit_ols(y, X)
+    mm, ols = robust.fit_mm(y, X), robust.fit_ols(y, X)
     assert np.abs(mm.params - beta).max() < 0.03, mm.params
     assert np.abs(ols.params - beta).max() > 0.15, ols.params
     assert mm.converged
     assert mm.adj_r2 > 0.9 > ols.adj_r2
-
-
-def test_mm_matches_r_lmrob_on_stackloss():
-    y, X = stackloss()
-    f = joint.fit_mm(y, X)
-    np.testing.assert_allclose(f.params, R_STACKLOSS["coef"], rtol=2e-4, atol=2e-5)
-    assert f.scale == pytest.approx(R_STACKLOSS["scale"], abs=6e-4)
-    assert f.r2 == pytest.approx(R_STACKLOSS["r2"], abs=6e-5)
-    assert f.adj_r2 == pytest.approx(R_STACKLOSS["adj_r2"], abs=6e-5)
-
-
-def test_robust_r2_known_cases():
-    # robustbase's hard-coded correction for the default bisquare
-    assert joint.lmrob_correction(4.685061) == pytest.approx(1.207617, abs=1e-6)
-    # R's published MM fit of stackloss plugged in: R's reported R^2 and adjusted R^2
-    import statsmodels.robust.norms as rn
-
-    y, X = stackloss()
-    fitted = X @ np.array(R_STACKLOSS["coef"])
-    w = rn.TukeyBiweight(c=4.685061).weights((y - fitted) / R_STACKLOSS["scale"])
-    r2, adj = joint.robust_r2(y, fitted, w, joint.lmrob_correction(4.685061), 4)
-    assert r2 == pytest.approx(0.9593, abs=6e-5) and adj == pytest.approx(0.9521, abs=6e-5)
-    # unit weights, correction 1: the classical R^2 of an OLS fit
-    ols = joint.fit_ols(y, X)
-    r2, adj = joint.robust_r2(y, X @ ols.params, np.ones_like(y), 1.0, 4)
-    assert r2 == pytest.approx(ols.r2, rel=1e-12) and adj == pytest.approx(ols.adj_r2, rel=1e-12)
-    # hand-computed: y = [0, 1, 2, 3], fitted = [0, 1, 2, 2], w = [1, 1, 1, .5], a = 2
-    # ybar_w = 4.5/3.5, yMy = 6.2143, rMr = 0.5 -> R^2 = 5.7143/6.7143
-    r2, adj = joint.robust_r2(np.array([0., 1, 2, 3]), np.array([0., 1, 2, 2]), np.array([1, 1, 1, .5]), 2.0, 2)
-    ybar = 4.5 / 3.5
-    yMy = ybar ** 2 + (1 - ybar) ** 2 + (2 - ybar) ** 2 + .5 * (3 - ybar) ** 2
-    assert r2 == pytest.approx((yMy - .5) / (yMy + .5))
-    assert adj == pytest.approx(1 - (1 - r2) * 3 / 2)
 
 
 def test_significance_summary():
@@ -224,7 +162,7 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
     assert set(ps["model"]) == {"D", "I", "I + D:I"} and set(ps["estimator"]) == {"OLS", "MM"}
     assert (ps["sequence"] == "x/seq").all() and (ps["n_fits"] == 3).all()
     O = np.load(s["overlap"])
-    i, j = joint.pair_index(len(O))
+    i, j = pairs.pair_index(len(O))
     assert ps["positive_rate"].iloc[0] == pytest.approx((O[i, j] >= 0.3).mean())
     # same seed, same samples: the numbers equal those of the calibration fit of that sequence
     fit = joint.fit_model_job("I + D:I", [s["depth"]], [s["intensity"]], [s["overlap"]], ["x/seq"],

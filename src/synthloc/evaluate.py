@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from . import joint
+from . import joint, pairs
 from .utils import SynthlocError, atomic_path, atomic_write, stable_seed
 
 log = logging.getLogger("synthloc.evaluate")
@@ -217,9 +217,9 @@ def read_meta(path: str | Path | None) -> dict:
 def load_sequence(key: str, role: str, depth: str, intensity: str, thumbnail: str, overlap: str,
                   meta: str | None = None) -> SequenceData:
     """Read a sequence's descriptors and overlap, check they agree, and compute the distance matrices."""
-    O = joint.load_overlap(overlap)
+    O = pairs.load_overlap(overlap)
     n = O.shape[0]
-    dist = {name: joint.distance_matrix(joint.load_descriptors(p, n))
+    dist = {name: pairs.distance_matrix(pairs.load_descriptors(p, n))
             for name, p in (("Depth", depth), ("Intensity", intensity), ("Thumbnail", thumbnail))}
     network = str(read_meta(meta).get("intensity_network", "intensity network"))
     return SequenceData(key, role, dist, O, network)
@@ -282,7 +282,7 @@ class EvalSettings:
 
 
 def _pairs(seq: SequenceData) -> tuple[np.ndarray, np.ndarray]:
-    return joint.pair_index(seq.n_frames)
+    return pairs.pair_index(seq.n_frames)
 
 
 def calibration_thresholds(seqs: Sequence[SequenceData], methods: Sequence[Method], models: dict | None,
