@@ -13,6 +13,7 @@ from synthloc import config as slconfig
 from conftest import loop_sequence
 from synthloc import evaluate as ev
 from synthloc import joint, report
+from synthloc.report import common, papers, provenance, sections
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -203,20 +204,20 @@ def test_report_without_posenet_real_data_or_joint(tmp_path, cfg):
 
 def test_departures_follow_config(cfg):
     inp = report.Inputs()
-    d = " ".join(report.departures(cfg, inp, []))
+    d = " ".join(papers.departures(cfg, inp, []))
     assert "no Places205 weights" in d and "trained from scratch" in d
     cfg2 = dict(cfg, intensity={"weights": "places/alexnet.pth"}, posenet=dict(cfg["posenet"], init_weights="g.pt"),
                 descriptors=dict(cfg["descriptors"], l2_normalise=False))
-    d2 = " ".join(report.departures(cfg2, inp, []))
+    d2 = " ".join(papers.departures(cfg2, inp, []))
     assert "places/alexnet.pth" in d2 and "initialised from the weights given" in d2 and "unnormalised" in d2
 
 
 def test_beats_and_tables():
     fs = pd.DataFrame({"key": ["a", "a", "b", "b", "c", "c"], "role": ["evaluation"] * 4 + ["calibration"] * 2,
                        "method": ["Intensity", "Joint-MM (I + D:I)"] * 3, "best_f1": [.5, .6, .7, .7, .1, .9]})
-    assert report.beats(fs, "Joint-MM (I + D:I)") == (1, 2)  # b is a tie; c is calibration
-    assert report.beats(fs, "Depth") == (0, 0)
-    lines = report.md_table(pd.DataFrame({"x": [1, 2], "y": [0.12345, np.nan], "z": ["a|b", True]}))
+    assert sections.beats(fs, "Joint-MM (I + D:I)") == (1, 2)  # b is a tie; c is calibration
+    assert sections.beats(fs, "Depth") == (0, 0)
+    lines = common.md_table(pd.DataFrame({"x": [1, 2], "y": [0.12345, np.nan], "z": ["a|b", True]}))
     assert lines[0] == "| x | y | z |" and lines[2] == "| 1 | 0.123 | a\\|b |" and lines[3] == "| 2 | - | yes |"
 
 
@@ -224,7 +225,7 @@ def test_wide_f1_marks_scores_at_the_all_positive_floor():
     fs = pd.DataFrame({"key": ["s"] * 3, "role": ["evaluation"] * 3, "method": ["Depth", "Intensity", "Thumbnail"],
                        "best_f1": [0.929, 0.95, 0.93], "f1_ci_low": [0.92, 0.94, np.nan],
                        "f1_ci_high": [0.94, 0.96, np.nan], "floor_f1": [0.929] * 3, "positive_rate": [0.868] * 3})
-    row = report._wide_f1(fs).iloc[0]
+    row = sections._wide_f1(fs).iloc[0]
     assert row["Depth"].endswith("\u00b0")            # interval reaches the floor
     assert row["Intensity"] == "**0.950 [0.94, 0.96]**"  # clear of it, and the best of the row
     assert row["Thumbnail"] == "0.930"                # no interval: judged by the point value
@@ -233,13 +234,13 @@ def test_wide_f1_marks_scores_at_the_all_positive_floor():
 def test_departures_count_synthetic_trajectories_and_state_l2_once(cfg, tmp_path):
     inp = report.Inputs(overlap_keys=["a/t00", "a/t01", "tum/x"], import_keys=["tum/x"],
                         other_roles={"b/t00": "posenet_train"})
-    d = report.departures(cfg, inp, [])
+    d = papers.departures(cfg, inp, [])
     assert any(x.startswith("Trajectories: 3 in this run") for x in d)
     from synthloc.descriptors import L2_DEPARTURE
 
     meta = tmp_path / "meta.yaml"
     meta.write_text(f"departures: ['{L2_DEPARTURE}', 'pool5 instead of fc6']\n")
-    declared = report.declared_departures([str(meta), str(meta)])
+    declared = papers.declared_departures([str(meta), str(meta)])
     assert declared == ["Descriptors (as the stage records it): pool5 instead of fc6."]
     assert sum("L2-normalised" in x for x in d + declared) == 1
 
@@ -250,4 +251,4 @@ def test_every_benchmarked_rule_has_a_stage():
     blocks = re.split(r"^(?:local)?rule (\w+):", text, flags=re.M)
     benchmarked = {name for name, body in zip(blocks[1::2], blocks[2::2]) if "\n    benchmark:" in body}
     assert {"render_sequence", "fit_joint_per_sequence", "write_report"} <= benchmarked
-    assert benchmarked <= set(report.STAGE_OF_RULE), benchmarked - set(report.STAGE_OF_RULE)
+    assert benchmarked <= set(provenance.STAGE_OF_RULE), benchmarked - set(provenance.STAGE_OF_RULE)

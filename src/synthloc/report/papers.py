@@ -1,0 +1,187 @@
+"""Report sections 6-7: this run against the papers (the findings and their verdicts) and the departures.
+
+`findings` sets the papers' claims beside the numbers the sections computed and judges each (reproduced, not
+reproduced, n/a); `departures` lists every way this configuration departs from the papers, and
+`declared_departures` adds those the descriptor stage recorded in its meta.yaml files.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from .common import Doc, Inputs, md_table, read_yaml
+
+# The paper's adjusted R^2 (section 4); the findings below quote these values in their text, this list is not read.
+PAPER_R2 = [("D", "0.30", "O ~ D (depth only)"), ("I", "0.68", "O ~ I (intensity only)"),
+            ("I + D:I", "0.69 (OLS) / 0.70 (MM)", "O ~ I + D:I")]
+
+
+def _r2(comp: pd.DataFrame, model: str, est: str) -> float:
+    r = comp[(comp["model"] == model) & (comp["estimator"] == est)]
+    return float(r["adj_r2_mean"].iloc[0]) if len(r) else np.nan
+
+
+def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
+    """The papers' claims, this run's numbers, and whether they agree."""
+    out = []
+
+    def add(claim, paper, ours, ok):
+        verdict = "n/a" if ok is None else ("reproduced" if ok else "not reproduced")
+        out.append({"claim": claim, "paper": paper, "this run": ours, "verdict": verdict})
+
+    comp = joint_res.get("comparison")
+    if comp is not None:
+        d, i = _r2(comp, "D", "OLS"), _r2(comp, "I", "OLS")
+        add("intensity explains overlap better than depth (adj. R^2 of O~I vs O~D)", "0.68 vs 0.30",
+            f"{i:.2f} vs {d:.2f} (OLS)", bool(i > d) if np.isfinite(i + d) else None)
+        idi = _r2(comp, "I + D:I", "OLS")
+        add("adding D:I to O~I raises adj. R^2", "0.69 vs 0.68", f"{idi:.2f} vs {i:.2f} (OLS)",
+            bool(idi > i) if np.isfinite(idi + i) else None)
+        mm = _r2(comp, "I + D:I", "MM")
+        add("the robust fit of O ~ I + D:I explains at least as much (MM vs OLS; different R^2 definitions)",
+            "0.70 vs 0.69", f"{mm:.2f} vs {idi:.2f}", bool(mm >= idi) if np.isfinite(mm + idi) else None)
+        co = joint_res["coefficients"]
+        full = co[(co["model"] == "D + I + D:I") & (co["estimator"] == "MM")].set_index("term")
+        if not full.empty:
+            sig = bool(full.loc[["D", "I", "D:I"], "significant"].astype(bool).all())
+            add("all terms of O ~ D + I + D:I significant (MM)", "all highly significant",
+                ", ".join(f"{t}: {'yes' if bool(full.loc[t, 'significant']) else 'no'}" for t in ("D", "I", "D:I")),
+                sig)
+            neg = bool(full.loc["D", "mean"] < 0 and full.loc["I", "mean"] < 0)
+            add("overlap decreases with both distances (D, I coefficients < 0, MM)", "yes",
+                f"D {full.loc['D', 'mean']:.3f}, I {full.loc['I', 'mean']:.3f}", neg)
+    ps = joint_res.get("per_sequence")
+    if ps is not None and not ps.empty:
+        w = ps[(ps["estimator"] == "OLS") & (ps["n_fits"] > 0)].pivot_table(
+            index="sequence", columns="model", values="adj_r2_mean", sort=False)
+        if {"D", "I"} <= set(w.columns):
+            w = w[["D", "I"]].dropna()
+            k, n = int((w["I"] > w["D"]).sum()), len(w)
+            add("intensity explains overlap better than depth on each evaluated sequence refitted alone "
+                "(OLS; a diagnostic, not in the paper)",
+                "0.68 vs 0.30 on its one calibration sequence",
+                f"I > D on {k} of {n}; median {w['I'].median():.2f} vs {w['D'].median():.2f}",
+                bool(k > n / 2) if n else None)
+    fs = eval_res.get("fscores")
+    if fs is not None:
+        places = eval_res.get("places", False)
+        suffix = "" if places else " (intensity is not PlacesNet: not comparable in size)"
+        for m, (k, n) in eval_res["counts"].items():
+            if m == "Depth":
+                add("depth alone beats intensity on a minority of sequences" + suffix, "4 of 20", f"{k} of {n}",
+                    (0 < k < n / 2) if n else None)
+            elif m.startswith("Joint-MM"):
+                add(f"{m} beats intensity on most sequences" + suffix, "12 of 20", f"{k} of {n}",
+                    (k > n / 2) if n else None)
+        ev = fs[fs["role"] == "evaluation"]
+        for model in sorted({m.split("(", 1)[1].rstrip(")") for m in ev["method"] if m.startswith("Joint-")}):
+            mm = ev.loc[ev["method"] == f"Joint-MM ({model})", "best_f1"].mean()
+            ols = ev.loc[ev["method"] == f"Joint-OLS ({model})", "best_f1"].mean()
+            if np.isfinite(mm) and np.isfinite(ols):
+                add(f"robust (MM) coefficients of {model} score better than OLS ones (mean best F1)",
+                    "MM good, OLS substantially worse", f"{mm:.3f} vs {ols:.3f}", bool(mm >= ols))
+    for room, t in pn_res.get("tables", {}).items():
+        if "input" not in t or "median_t_m" not in t:
+            continue
+        if "method" in t:
+            t = t[t["method"].astype(str).str.lower().str.startswith("posenet")]
+        by = t.drop_duplicates("input").set_index("input")["median_t_m"]
+        depth = [i for i in by.index if i != "rgb"]
+        if "rgb" in by and depth:
+            add(f"{room}: every depth encoding beats dim colour (median translation error)", "0.40-0.58 m vs 1.24 m",
+                ", ".join(f"{i} {by[i]:.2f}" for i in by.index) + " m", bool((by[depth] < by["rgb"]).all()))
+        if {"normals", "jet", "single", "triple"} <= set(by.index):
+            best2 = set(by[["normals", "jet", "single", "triple"]].nsmallest(2).index)
+            add(f"{room}: normals and jet colouring are the best depth encodings", "0.41 m, 0.40 m",
+                f"best two: {', '.join(sorted(best2))}", best2 == {"normals", "jet"})
+    return out
+
+
+def section_findings(doc: Doc, rows: list[dict]) -> None:
+    doc.h(2, "6. This run against the papers")
+    if not rows:
+        doc.add("No comparable numbers in this run.")
+        return
+    doc.add(*md_table(pd.DataFrame(rows)))
+    k = sum(r["verdict"] == "reproduced" for r in rows)
+    n = sum(r["verdict"] != "n/a" for r in rows)
+    doc.add("", f"{k} of {n} checked findings reproduced in this run. A small run (the smoke or laptop config) "
+                f"is not expected to reproduce the papers' numbers: see the departures below.")
+
+
+def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
+    """Every departure from the papers in this configuration."""
+    s, t, d = config["siamese"], config.get("trajectory", {}), config.get("descriptors", {})
+    places = config.get("intensity", {}).get("weights")
+    real = set(inp.import_keys)
+    n_traj = len([k for k in [*inp.overlap_keys, *inp.other_roles] if k not in real])
+    out = [
+        "Scenes: procedural bathrooms, living rooms and offices generated by synthloc instead of SceneNet's "
+        "meshes [6] (not redistributable here); user meshes can be configured (`scenes[].mesh`).",
+        f"Trajectories: {n_traj} in this run of {t.get('n_poses', '?')} poses each, every "
+        f"{t.get('keep_every', '?')}th kept (paper: 134 trajectories of 3,000 poses, every 10th).",
+        f"Siamese AlexNet sized for CPU: input {s['input_size']} px (paper 227), width x{s['width']} "
+        f"(paper 1.0), {s['iterations']} iterations (paper 100,000 SGD); optimiser and schedule as the siamese "
+        f"stage's training log records.",
+        "Intensity descriptor: " + (f"Places AlexNet fc6 from `{places}`." if places else
+                                    "no Places205 weights available, so an AlexNet Siamese net trained on the "
+                                    "synthetic RGB renders stands in for PlacesNet [25]; the joint-vs-intensity "
+                                    "counts are therefore not comparable with the paper's 12 of 20."),
+        "The joint RGB-D detector of Gupta et al. [5] is not reproduced (no weights); a learning-free baseline "
+        "takes its place: 32x24 grey thumbnails, zero-mean and unit-norm, compared by Euclidean distance.",
+        ("Descriptors are L2-normalised before distances (not stated in the paper)." if d.get("l2_normalise", True)
+         else "Descriptors are used unnormalised, as the paper appears to."),
+        f"Positives are pairs with overlap O >= {config['eval']['positive_overlap']:g}: the paper's text says "
+        f"'less than 30 %', which contradicts its use of 30 % as the geometric-alignment threshold; read as a "
+        f"slip.",
+        "Calibration of the joint model on a held-out synthetic trajectory (config `roles.calibration`) "
+        "unless a real calibration sequence is configured; the paper used ICL-NUIM living room 3.",
+        "Evaluation on held-out synthetic rooms plus the real sample sequences configured "
+        f"({', '.join(inp.import_keys) or 'none'}), not the paper's 20 ICL-NUIM / TUM / SUN3D sequences.",
+        "MM-estimator: S-start from statsmodels' deterministic starting sets (Hubert et al. 2012) refined as "
+        "robustbase refines its best candidates, instead of R's random subsampling; it reproduces R's lmrob "
+        "on the stackloss data. Per-fit p-values come from statsmodels' sandwich covariance (not lmrob's "
+        "avar1); significance is judged by the bootstrap percentile interval.",
+        "The paper does not say which estimator gave its R^2 of O ~ D and O ~ I; both are reported.",
+        "Place-recognition thresholds: the best-F1 interval is a percentile bootstrap over pairs with the "
+        "thresholds fixed; F1 at the calibration threshold and Recall@N are additions, not in the paper.",
+    ]
+    if config.get("overlap", {}).get("method", "fast") == "fast":
+        out.append("Overlap by the fast sparse-voxel approximation: on 300 7-Scenes frames mean |dO| 0.0015 "
+                   "against the exact KD-tree count and 99.8 % / 99.9 % label agreement at O >= 0.3 / O > 0.75 "
+                   "(bench/bench_overlap.py); `overlap.method: exact` gives the exact count.")
+    if not config.get("render", {}).get("noise", {}).get("enabled", False):
+        out.append("Synthetic depth is noise-free (render.noise.enabled: false).")
+    pn = config.get("posenet", {})
+    out.append("PoseNet (Li et al.): a synthetic living room rendered with lights on (training) and dim "
+               "(test) instead of the authors' Vicon arena; GoogLeNet at CPU size and "
+               + ("initialised from the weights given" if pn.get("init_weights") else
+                  "trained from scratch (no ImageNet/Places initialisation available)")
+               + "; see the PoseNet stage's metrics.json for its solver.")
+    return out
+
+
+def declared_departures(meta_files: Sequence[str]) -> list[str]:
+    """Departures the descriptor stage records in its meta.yaml files (`departures:`), once each.
+
+    The L2 normalisation is left out: `departures` states it from the same config key.
+    """
+    from ..descriptors import L2_DEPARTURE
+
+    out: list[str] = []
+    for p in meta_files:
+        for d in read_yaml(p).get("departures", []) or []:
+            if d == L2_DEPARTURE:
+                continue
+            item = f"Descriptors (as the stage records it): {d.rstrip('.')}."
+            if item not in out:
+                out.append(item)
+    return out
+
+
+def section_departures(doc: Doc, items: list[str]) -> None:
+    doc.h(2, "7. Departures from the papers")
+    doc.add(*[f"- {x}" for x in items])

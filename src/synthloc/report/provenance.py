@@ -1,0 +1,124 @@
+"""Report section 8: provenance (git commit, config digest, device, seeds, package versions, wall times).
+
+The wall-time table reads Snakemake's benchmark TSVs and groups rules by stage (`STAGE_OF_RULE`; a test keeps it
+complete against workflow/rules/).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import importlib.metadata as md
+import logging
+import os
+import platform
+import subprocess
+from pathlib import Path
+from typing import Sequence
+
+import pandas as pd
+
+from .common import Doc, md_table
+
+log = logging.getLogger("synthloc.report")
+
+STAGE_OF_RULE = {"make_scene": "scenes", "plan_trajectory": "trajectories", "render_sequence": "render",
+                 "import_dataset": "datasets", "compute_overlap": "overlap", "encode_frames": "shards",
+                 "build_shards": "shards", "train_siamese": "siamese", "extract_descriptors": "descriptors",
+                 "fit_joint_model": "joint", "summarise_joint": "joint", "fit_joint_per_sequence": "joint",
+                 "evaluate_place_recognition": "evaluate", "encode_posenet": "posenet", "train_posenet": "posenet",
+                 "evaluate_posenet": "posenet", "summarise_posenet": "posenet", "write_report": "report"}
+PACKAGES = ("numpy", "scipy", "pandas", "statsmodels", "scikit-learn", "matplotlib", "torch", "snakemake",
+            "trimesh", "embreex", "opencv-python-headless", "pillow", "pyarrow", "pyyaml")
+
+
+# -- provenance ----------------------------------------------------------------------------------------------------
+def git_info(root: str | Path) -> dict:
+    def git(*args):
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=20)
+
+    try:
+        head = git("rev-parse", "HEAD")
+        if head.returncode != 0:
+            return {"commit": "unknown (not a git checkout)", "dirty": None}
+        dirty = git("status", "--porcelain", "--untracked-files=no").stdout.strip() != ""
+        return {"commit": head.stdout.strip(), "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": "unknown (git not available)", "dirty": None}
+
+
+def package_versions(names: Sequence[str] = PACKAGES) -> dict:
+    out = {"python": platform.python_version()}
+    for n in ("synthloc", *names):
+        try:
+            out[n] = md.version(n)
+        except md.PackageNotFoundError:
+            out[n] = "not installed"
+    return out
+
+
+def device_info(config: dict) -> str:
+    want = config.get("device", "auto")
+    try:
+        import torch
+    except ImportError:
+        return f"{want} (torch not importable in the report's environment)"
+    if torch.cuda.is_available():
+        name = torch.cuda.get_device_name(0)
+        return f"{want} -> cuda ({name})" if want in ("auto", "cuda") or want.startswith("cuda") else want
+    return f"{want} -> cpu ({os.cpu_count()} cores, {platform.processor() or platform.machine()})"
+
+
+def wall_times(bench_dir: str | Path) -> pd.DataFrame:
+    """Per rule: jobs, total and longest wall seconds from Snakemake's benchmark TSVs (column `s`)."""
+    rows = []
+    root = Path(bench_dir)
+    if not root.exists():
+        return pd.DataFrame(columns=["stage", "rule", "jobs", "total_s", "max_s"])
+    for f in sorted(root.rglob("*.tsv")):
+        rule = f.relative_to(root).parts[0]
+        try:
+            t = pd.read_csv(f, sep="\t")
+        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError):
+            log.warning("%s: unreadable benchmark file, skipped", f)
+            continue
+        if "s" not in t or t.empty:
+            continue
+        rows.append((rule, float(t["s"].mean())))
+    if not rows:
+        return pd.DataFrame(columns=["stage", "rule", "jobs", "total_s", "max_s"])
+    df = pd.DataFrame(rows, columns=["rule", "s"])
+    g = df.groupby("rule", sort=False)["s"].agg(jobs="size", total_s="sum", max_s="max").reset_index()
+    g.insert(0, "stage", [STAGE_OF_RULE.get(r, r) for r in g["rule"]])
+    order = list(dict.fromkeys(STAGE_OF_RULE.values()))
+    g["_o"] = [order.index(s) if s in order else 99 for s in g["stage"]]
+    return g.sort_values(["_o", "rule"]).drop(columns="_o").reset_index(drop=True)
+
+
+def section_provenance(doc: Doc, config: dict, digest: str, root: str, bench_dir: str, seeds: dict) -> None:
+    doc.h(2, "8. Provenance")
+    g = git_info(root)
+    dirty = {True: " (with uncommitted changes)", False: "", None: ""}[g["dirty"]]
+    doc.add(f"- git commit: `{g['commit']}`{dirty}",
+            f"- config digest: `{digest}` (synthloc.config.digest of the validated config)",
+            f"- written: {_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} on "
+            f"{platform.node() or 'unknown host'} ({platform.system()} {platform.release()})",
+            f"- device: {device_info(config)}",
+            f"- seeds: master seed {config.get('seed')}; " + "; ".join(f"{k}: {v}" for k, v in seeds.items()), "")
+    v = package_versions()
+    doc.add("Package versions:", "")
+    doc.add(*md_table(pd.DataFrame([{"package": k, "version": x} for k, x in v.items()])))
+    wt = wall_times(bench_dir)
+    doc.add("", f"Wall time per rule (from `{doc.rel(bench_dir)}/`; jobs of one rule may have run in parallel):",
+            "")
+    if wt.empty:
+        doc.add("(no benchmark files found)")
+    else:
+        total = pd.DataFrame([{"stage": "all", "rule": "(sum)", "jobs": int(wt["jobs"].sum()),
+                               "total_s": wt["total_s"].sum(), "max_s": wt["max_s"].max()}])
+        doc.add(*md_table(pd.concat([wt, total], ignore_index=True), nd=1))
+
+
+def seeds_used(config: dict) -> dict:
+    return {"scenes": "stable_seed(seed, 'scene', name) unless set per scene",
+            "joint bootstrap b": "stable_seed(seed, 'joint', 'bootstrap', b)",
+            "best-F1 interval": "stable_seed(seed, 'eval', 'bootstrap', sequence, method)"}
