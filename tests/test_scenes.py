@@ -184,7 +184,7 @@ def test_failed_scene_write_leaves_nothing_finished(tmp_path, monkeypatch):
     def boom(path, meta):
         raise SynthlocError("disk full (simulated)")
 
-    monkeypatch.setattr(scenes, "write_scene_yaml", boom)
+    monkeypatch.setattr("synthloc.scenes.make.write_scene_yaml", boom)   # where make_scene looks it up
     with pytest.raises(SynthlocError):
         _make(tmp_path, "f", {"name": "s", "type": "office", "seed": 1})
     assert not (tmp_path / "f" / "scene.yaml").exists()

@@ -29,7 +29,8 @@ import numpy as np
 
 from .geometry import look_at, poses_to_tum
 from .io.poses import read_tum_poses, write_tum_poses
-from .scenes import FreeSpace, read_scene
+from .scenes.free_space import FreeSpace
+from .scenes.scene_file import read_scene
 from .utils import SynthlocError
 
 log = logging.getLogger(__name__)
