@@ -27,7 +27,7 @@ rule evaluate_place_recognition:
         ci=config["eval"]["ci"],
         recall_at=config["eval"]["recall_at"],
         seed=config["seed"],
-        code=code("evaluate", "joint"),
+        code=code("evaluate", "joint", "pairs"),
     log:
         log_of("evaluate_place_recognition", "all"),
     benchmark:

@@ -27,7 +27,7 @@ rule fit_joint_model:
         efficiency=config["joint"]["efficiency"],
         breakdown_point=config["joint"]["breakdown_point"],
         seed=config["seed"],
-        code=code("joint"),
+        code=code("joint", "pairs", "robust"),
     log:
         log_of("fit_joint_model", "{model}"),
     benchmark:
@@ -62,7 +62,7 @@ rule summarise_joint:
         positive_overlap=config["eval"]["positive_overlap"],
         seed=config["seed"],
         sequences=[k.id for k in JOINT_CAL],
-        code=code("joint"),
+        code=code("joint", "pairs", "robust"),
     log:
         log_of("summarise_joint", "all"),
     benchmark:
@@ -97,7 +97,7 @@ rule fit_joint_per_sequence:
         efficiency=config["joint"]["efficiency"],
         breakdown_point=config["joint"]["breakdown_point"],
         seed=config["seed"],
-        code=code("joint"),
+        code=code("joint", "pairs", "robust"),
     log:
         log_of("fit_joint_per_sequence", "{dataset}/{sequence}"),
     benchmark:

@@ -19,7 +19,7 @@ rule render_sequence:
             if k in ("noise", "lights", "sensor", "background", f"lighting_{wc.lighting}")
         },
         seed=config["seed"],
-        code=code("render", "geometry", "io.tum", "io.images", "io.poses", "io.mesh"),
+        code=code("render", "config", "geometry", "io.tum", "io.images", "io.poses", "io.mesh"),
     log:
         log_of("render_sequence", "{scene}/{traj}/{lighting}"),
     benchmark:

@@ -56,7 +56,7 @@ rule write_report:
         digest=slconfig.digest(config),
         root=workflow.basedir,
         bench_dir="benchmarks",
-        code=code("report", "manifest"),
+        code=code("report", "manifest", "descriptors"),
     log:
         log_of("write_report", "all"),
     benchmark:

@@ -20,7 +20,8 @@ rule plan_trajectory:
         seed=lambda wc: stable_seed(config["seed"], "trajectory", wc.scene, wc.traj),
         # PoseNet trajectories keep their camera inside posenet.volume; the others get None
         volume=lambda wc: PLAN.trajectory_volume(wc.scene, wc.traj),
-        code=code("trajectories", "scenes", "io.poses", "geometry"),
+        code=code("trajectories", "config", "scenes.__init__", "scenes.free_space", "scenes.scene_file", "scenes.rounding",
+                  "io.poses", "geometry"),
     log:
         log_of("plan_trajectory", "{scene}/{traj}"),
     benchmark:
