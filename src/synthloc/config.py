@@ -43,12 +43,15 @@ def _schema(schema_path: Path = SCHEMA) -> dict:
 
 
 def block_schema(path: str, schema_path: Path = SCHEMA) -> dict:
-    """The subschema of the config block at a dotted key path ("trajectory", "render.noise"), with the
-    schema's definitions so that its `$ref`s resolve."""
+    """The subschema of the config block at a dotted key path ("trajectory", "render.noise", "scenes[]" for one
+    entry of a list), with the schema's definitions so that its `$ref`s resolve."""
     root = _schema(schema_path)
     node = root
     for part in path.split("."):
-        node = (node.get("properties") or {}).get(part)
+        items = part.endswith("[]")
+        node = (node.get("properties") or {}).get(part.removesuffix("[]"))
+        if node is not None and items:
+            node = node.get("items")
         if node is None:
             raise SynthlocError(f"config schema: no block {path!r}")
     return {**node, "definitions": root.get("definitions", {})}

@@ -36,6 +36,8 @@ class Plan:
     """Everything the workflow derives from the config, checked for consistency."""
 
     def __init__(self, config: dict, root: str | Path | None = None):
+        """`config` is validated (`synthloc.config.validate`, or Snakemake's `validate` in the Snakefile), so every
+        key is present with the schema's default; `root` is the project root that config paths are relative to."""
         self.config = config
         self.root = Path(root) if root is not None else Path(__file__).resolve().parents[2]
         self.scenes = self._scenes()
@@ -52,12 +54,12 @@ class Plan:
 
     def data_path(self, p: str | Path) -> Path:
         p = Path(p).expanduser()
-        return p if p.is_absolute() else self.path(self.config.get("data_root", "../shared/data")) / p
+        return p if p.is_absolute() else self.path(self.config["data_root"]) / p
 
     # -- scenes and trajectories ---------------------------------------------------------------------------
     def _scenes(self) -> dict:
         scenes = {}
-        for k, s in enumerate(self.config.get("scenes", [])):
+        for k, s in enumerate(self.config["scenes"]):
             name = s["name"]
             if name in scenes:
                 raise SynthlocError(f"config key scenes[{k}].name: scene {name!r} is defined twice")
@@ -65,8 +67,8 @@ class Plan:
                 raise SynthlocError(f"config key scenes[{k}] ({name}): give exactly one of 'type' (procedural) "
                                     f"or 'mesh' (a file)")
             s = dict(s)
-            s.setdefault("seed", stable_seed(self.config.get("seed", 0), "scene", name) % (2**31))
-            s.setdefault("trajectories", self.config.get("trajectory", {}).get("per_scene", 2))
+            s.setdefault("seed", stable_seed(self.config["seed"], "scene", name) % (2**31))
+            s.setdefault("trajectories", self.config["trajectory"]["per_scene"])
             scenes[name] = s
         return scenes
 
@@ -80,7 +82,7 @@ class Plan:
         return [(name, f"t{k:02d}") for name, s in self.scenes.items() for k in range(int(s["trajectories"]))]
 
     def _roles(self) -> dict:
-        roles = self.config.get("roles", {})
+        roles = self.config["roles"]
         known = set(self.trajectories)
         role_of: dict = {}
         for role in ROLES:
@@ -99,13 +101,13 @@ class Plan:
         if missing:
             raise SynthlocError(f"config key roles: trajectories without a role: {', '.join(missing[:10])}"
                                 f"{' ...' if len(missing) > 10 else ''}")
-        if not self.config.get("allow_seen_rooms", False):
+        if not self.config["allow_seen_rooms"]:
             train_rooms = {s for (s, t), r in role_of.items() if r in ("siamese_train",)}
             for (s, t), r in role_of.items():
                 if r in ("evaluation", "calibration") and s in train_rooms:
                     raise SynthlocError(f"config key roles.{r}: {s}/{t} is in room {s!r}, which Siamese training "
                                         f"uses; evaluation rooms must be unseen (or set allow_seen_rooms: true)")
-        for tid in self.config.get("trajectory", {}).get("files", {}) or {}:
+        for tid in self.config["trajectory"]["files"] or {}:
             if tuple(tid.split("/")) not in known:
                 raise SynthlocError(f"config key trajectory.files: {tid!r} is not a trajectory of the config")
         return role_of
@@ -114,7 +116,7 @@ class Plan:
         return [t for t in self.trajectories if self.role_of[t] in roles]
 
     def lightings(self, scene: str, traj: str) -> list[str]:
-        lights = list(self.config.get("render", {}).get("lightings", ["on"]))
+        lights = list(self.config["render"]["lightings"])
         if "on" not in lights:
             lights.insert(0, "on")
         if self.role_of[(scene, traj)] == "posenet_test" and "dim" not in lights:
@@ -125,7 +127,7 @@ class Plan:
         return [(s, t, l) for s, t in self.trajectories for l in self.lightings(s, t)]
 
     def _posenet_scene(self) -> str | None:
-        pn = self.config.get("posenet", {})
+        pn = self.config["posenet"]
         pn_trajs = self.with_role("posenet_train", "posenet_test")
         scene = pn.get("scene")
         if scene is None:
@@ -145,12 +147,12 @@ class Plan:
         return scene
 
     def posenet_enabled(self) -> bool:
-        return bool(self.with_role("posenet_train")) and bool(self.config.get("posenet", {}).get("inputs", []))
+        return bool(self.with_role("posenet_train")) and bool(self.config["posenet"]["inputs"])
 
     # -- real datasets -------------------------------------------------------------------------------------
     def _datasets(self) -> dict:
         out = {}
-        for k, d in enumerate(self.config.get("datasets", []) or []):
+        for k, d in enumerate(self.config["datasets"] or []):
             key = (d["dataset"], d["name"])
             if d["dataset"] in self.scenes:
                 raise SynthlocError(f"config key datasets[{k}].dataset: {d['dataset']!r} is also a scene name; "
@@ -173,7 +175,7 @@ class Plan:
     def sequences(self, *roles: str) -> list[SeqKey]:
         """Synthetic trajectories with one of `roles`, then real sequences with one of them."""
         out = [SeqKey(s, t, True) for s, t in self.with_role(*roles)]
-        out += [SeqKey(d, n, False) for (d, n), e in self.datasets.items() if set(e.get("roles", [])) & set(roles)]
+        out += [SeqKey(d, n, False) for (d, n), e in self.datasets.items() if set(e["roles"]) & set(roles)]
         return out
 
     def is_synthetic(self, dataset: str, sequence: str) -> bool:
@@ -199,7 +201,7 @@ class Plan:
         """A sequence's role(s) as the report prints them: one role, or a real dataset's comma-joined roles."""
         if k.synthetic:
             return self.role_of[(k.dataset, k.sequence)]
-        return ",".join(self.dataset(k.dataset, k.sequence).get("roles", []))
+        return ",".join(self.dataset(k.dataset, k.sequence)["roles"])
 
     def other_roles(self) -> dict[str, str]:
         """"scene/traj" -> role for the trajectories outside the place-recognition branch (PoseNet's)."""
@@ -212,7 +214,7 @@ class Plan:
 
     def user_poses(self) -> dict[str, str]:
         """"scene/traj" -> a user's TUM pose file used instead of planning."""
-        files = self.config.get("trajectory", {}).get("files") or {}
+        files = self.config["trajectory"]["files"] or {}
         return {k: str(self.path(v)) for k, v in files.items()}
 
     def trajectory_volume(self, scene: str, traj: str) -> list | None:

@@ -57,7 +57,7 @@ def package_versions(names: Sequence[str] = PACKAGES) -> dict:
 
 
 def device_info(config: dict) -> str:
-    want = config.get("device", "auto")
+    want = config["device"]
     try:
         import torch
     except ImportError:
@@ -103,7 +103,7 @@ def section_provenance(doc: Doc, config: dict, digest: str, root: str, bench_dir
             f"- written: {_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} on "
             f"{platform.node() or 'unknown host'} ({platform.system()} {platform.release()})",
             f"- device: {device_info(config)}",
-            f"- seeds: master seed {config.get('seed')}; " + "; ".join(f"{k}: {v}" for k, v in seeds.items()), "")
+            f"- seeds: master seed {config['seed']}; " + "; ".join(f"{k}: {v}" for k, v in seeds.items()), "")
     v = package_versions()
     doc.add("Package versions:", "")
     doc.add(*md_table(pd.DataFrame([{"package": k, "version": x} for k, x in v.items()])))

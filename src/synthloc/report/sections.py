@@ -160,7 +160,7 @@ def section_per_sequence(doc: Doc, inp: Inputs, config: dict) -> pd.DataFrame | 
     ps = read_per_sequence(inp.per_sequence)
     if ps is None:
         return None
-    n = config["joint"].get("per_sequence_bootstrap", "?")
+    n = config["joint"]["per_sequence_bootstrap"]
     ok = ps[ps["n_fits"] > 0]
     doc.add("", f"The same comparison refitted on each evaluated sequence alone ({n} balanced bootstrap fits per "
                 f"model and estimator; a diagnostic of how much depth and intensity explain of overlap from room to "

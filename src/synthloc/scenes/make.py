@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import config as slconfig
 from ..io.mesh import load_mesh, make_trimesh, mesh_to_world, save_mesh_ply
 from ..utils import SynthlocError, rng as make_rng
 from .free_space import free_space_boxes, free_space_from_mesh
@@ -24,15 +25,15 @@ log = logging.getLogger(__name__)
 
 
 def room_size(name: str, scene: dict, scene_gen: dict) -> np.ndarray:
-    """Draw W, D, H from the scene's `room_size` ranges (per axis), else `scene_gen.room_size`."""
-    gen = scene_gen.get("room_size", {}) or {}
-    own = scene.get("room_size", {}) or {}
+    """Draw W, D, H from the scene's `room_size` ranges (per axis), else `scene_gen.room_size` (whose defaults are
+    the schema's)."""
+    gen = slconfig.complete(scene_gen, "scene_gen")["room_size"]
+    own = scene.get("room_size") or {}
     limits = {"x": (2.5, 30.0), "y": (2.5, 30.0), "z": (2.2, 6.0)}
-    defaults = {"x": (3.0, 7.0), "y": (3.0, 6.0), "z": (2.4, 3.0)}
     rng = make_rng("room-size", scene.get("type"), int(scene["seed"]))
     out = []
     for ax in "xyz":
-        lo, hi = own.get(ax) or gen.get(ax) or defaults[ax]
+        lo, hi = own.get(ax) or gen[ax]
         key = f"scenes[{name}].room_size.{ax}" if own.get(ax) else f"scene_gen.room_size.{ax}"
         if not lo <= hi:
             raise SynthlocError(f"config key {key}: range [{lo}, {hi}] is empty (need low <= high)")
@@ -56,10 +57,13 @@ def make_scene(name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_
     """Build one scene (procedural room or user mesh) and write mesh.ply, scene.yaml and free_space.png.
 
     `scene` is the scene's config entry (with `seed` filled in), `scene_gen` the `scene_gen` block;
-    `mesh_path` the resolved path of `scene["mesh"]` for user meshes. Returns the scene.yaml content.
+    `mesh_path` the resolved path of `scene["mesh"]` for user meshes; keys either leaves out take the schema's
+    defaults. Returns the scene.yaml content.
     """
-    res = float(scene_gen.get("free_space_resolution", 0.025))
-    z_range = tuple(scene_gen.get("obstacle_heights", [0.2, 2.0]))
+    scene = slconfig.complete({"name": name, **scene}, "scenes[]")
+    scene_gen = slconfig.complete(scene_gen, "scene_gen")
+    res = float(scene_gen["free_space_resolution"])
+    z_range = tuple(scene_gen["obstacle_heights"])
     if not z_range[0] < z_range[1]:
         raise SynthlocError(f"config key scene_gen.obstacle_heights: {list(z_range)} must be increasing")
     if "mesh" in scene:
@@ -81,7 +85,7 @@ def make_scene(name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_
 
 def _procedural_scene(name: str, scene: dict, scene_gen: dict, res: float, z_range):
     size = room_size(name, scene, scene_gen)
-    room = build_room(scene["type"], int(scene["seed"]), size, bool(scene_gen.get("textures", True)))
+    room = build_room(scene["type"], int(scene["seed"]), size, bool(scene_gen["textures"]))
     V, F, C = room.geo.arrays()
     mesh = make_trimesh(V, F, C)
     boxes = [(it.lo, it.hi) for it in room.items] + room.fixtures
@@ -90,7 +94,7 @@ def _procedural_scene(name: str, scene: dict, scene_gen: dict, res: float, z_ran
     meta = {
         "name": name, "type": scene["type"], "source": "procedural", "seed": int(scene["seed"]),
         "units": "m", "up_axis": "z", "input_up_axis": "z", "scale": 1.0, "mesh_to_world": np.eye(4).tolist(),
-        "textures": bool(scene_gen.get("textures", True)), "floor_z": 0.0, "ceiling_z": _r(room.H),
+        "textures": bool(scene_gen["textures"]), "floor_z": 0.0, "ceiling_z": _r(room.H),
         "room": {"x": [0.0, _r(room.W)], "y": [0.0, _r(room.D)], "z": [0.0, _r(room.H)],
                  "wall_thickness": WALL_T, "walls": "0: y = 0, 1: x = W, 2: y = D, 3: x = 0 (u runs counter-clockwise)"},
         "openings": [o.to_dict() for o in room.openings],
@@ -105,7 +109,7 @@ def _user_scene(name: str, scene: dict, mesh_path, res: float, z_range):
 
     if mesh_path is None:
         raise SynthlocError(f"scene {name}: a mesh scene needs the mesh file path")
-    scale, up = float(scene.get("scale", 1.0)), scene.get("up_axis", "z")
+    scale, up = float(scene["scale"]), scene["up_axis"]
     mesh = load_mesh(mesh_path, scale=scale, up_axis=up, colour=scene.get("colour"))
     fs = free_space_from_mesh(mesh, res, z_range, scene.get("floor_z"))
     bb = fs.bbox()
