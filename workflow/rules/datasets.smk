@@ -11,20 +11,30 @@ rule import_dataset:
         source=lambda wc: sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence),
     output:
         directory(res("datasets/{dataset}/{sequence}")),
-    params:
-        entry=lambda wc: {k: v for k, v in PLAN.dataset(wc.dataset, wc.sequence).items() if k != "roles"},
-        code=code("io.datasets", "io.sevenscenes", "io.icl", "io.sun3d", "io.tum_dataset", "io.tum",
-                  "io.sequence", "io.images", "io.poses", "geometry"),
     log:
         log_of("import_dataset", "{dataset}/{sequence}"),
     benchmark:
         bench_of("import_dataset", "{dataset}/{sequence}")
+    conda:
+        "../../envs/geometry.yaml"
     threads: workflow.cores
     resources:
         mem_mb=1500,
         runtime=30,
-    conda:
-        "../../envs/geometry.yaml"
+    params:
+        entry=lambda wc: {k: v for k, v in PLAN.dataset(wc.dataset, wc.sequence).items() if k != "roles"},
+        code=code(
+            "io.datasets",
+            "io.sevenscenes",
+            "io.icl",
+            "io.sun3d",
+            "io.tum_dataset",
+            "io.tum",
+            "io.sequence",
+            "io.images",
+            "io.poses",
+            "geometry",
+        ),
     script:
         "../scripts/import_dataset.py"
 

@@ -18,6 +18,16 @@ rule extract_descriptors:
         thumbnail=descriptor_file("thumbnail.npy"),
         frames=descriptor_file("frames.csv"),
         meta=descriptor_file("meta.yaml"),
+    log:
+        log_of("extract_descriptors", "{dataset}/{sequence}"),
+    benchmark:
+        bench_of("extract_descriptors", "{dataset}/{sequence}")
+    conda:
+        "../../envs/learning.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=3000,
+        runtime=10,
     params:
         layer=config["descriptors"]["layer"],
         l2=config["descriptors"]["l2_normalise"],
@@ -25,16 +35,6 @@ rule extract_descriptors:
         device=config["device"],
         layout=config["intensity"]["layout"],
         code=code("descriptors", "siamese", "shards", "nets", "io"),
-    log:
-        log_of("extract_descriptors", "{dataset}/{sequence}"),
-    benchmark:
-        bench_of("extract_descriptors", "{dataset}/{sequence}")
-    threads: workflow.cores
-    resources:
-        mem_mb=3000,
-        runtime=10,
-    conda:
-        "../../envs/learning.yaml"
     script:
         "../scripts/extract_descriptors.py"
 

@@ -17,6 +17,16 @@ rule evaluate_place_recognition:
         pr=res("eval/pr_curves.csv"),
         pr_png=report(res("eval/pr_curves.png"), caption="../report/pr_curves.rst", category="Place recognition"),
         fig2=report(res("eval/fig2.png"), caption="../report/fig2.rst", category="Place recognition"),
+    log:
+        log_of("evaluate_place_recognition", "all"),
+    benchmark:
+        bench_of("evaluate_place_recognition", "all")
+    conda:
+        "../../envs/stats.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
     params:
         sequences=[k.id for k in EVAL_SEQS],
         roles=[PLAN.eval_role(k.id) for k in EVAL_SEQS],
@@ -28,22 +38,13 @@ rule evaluate_place_recognition:
         recall_at=config["eval"]["recall_at"],
         seed=config["seed"],
         code=code("evaluate", "joint", "pairs"),
-    log:
-        log_of("evaluate_place_recognition", "all"),
-    benchmark:
-        bench_of("evaluate_place_recognition", "all")
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=10,
-    conda:
-        "../../envs/stats.yaml"
     script:
         "../scripts/evaluate_place_recognition.py"
 
 
-TARGETS["evaluate"] = [res(f"eval/{f}") for f in ("fscores.csv", "pr_curves.csv", "pr_curves.png", "fig2.png")] \
-    if EVAL_SEQS else []
+TARGETS["evaluate"] = (
+    [res(f"eval/{f}") for f in ("fscores.csv", "pr_curves.csv", "pr_curves.png", "fig2.png")] if EVAL_SEQS else []
+)
 
 
 rule evaluate:

@@ -16,8 +16,18 @@ rule fit_joint_model:
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
     output:
         fits=res("joint/fits/{model}.csv"),
+    log:
+        log_of("fit_joint_model", "{model}"),
+    benchmark:
+        bench_of("fit_joint_model", "{model}")
     wildcard_constraints:
         model="|".join(JOINT_MODELS) or "NONE",
+    conda:
+        "../../envs/stats.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=PLAN.joint_runtime_min(config["joint"]["n_bootstrap"]),
     params:
         formula=lambda wc: JOINT_MODELS[wc.model].text,
         sequences=[k.id for k in JOINT_CAL],
@@ -28,16 +38,6 @@ rule fit_joint_model:
         breakdown_point=config["joint"]["breakdown_point"],
         seed=config["seed"],
         code=code("joint", "pairs", "robust"),
-    log:
-        log_of("fit_joint_model", "{model}"),
-    benchmark:
-        bench_of("fit_joint_model", "{model}")
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=PLAN.joint_runtime_min(config["joint"]["n_bootstrap"]),
-    conda:
-        "../../envs/stats.yaml"
     script:
         "../scripts/fit_joint_model.py"
 
@@ -46,11 +46,21 @@ rule summarise_joint:
     input:
         fits=[res(f"joint/fits/{slug}.csv") for slug in JOINT_MODELS],
     output:
-        coefficients=report(res("joint/coefficients.csv"), caption="../report/coefficients.rst",
-                            category="Joint model"),
-        comparison=report(res("joint/model_comparison.csv"), caption="../report/model_comparison.rst",
-                          category="Joint model"),
+        coefficients=report(res("joint/coefficients.csv"), caption="../report/coefficients.rst", category="Joint model"),
+        comparison=report(
+            res("joint/model_comparison.csv"), caption="../report/model_comparison.rst", category="Joint model"
+        ),
         models=res("joint/models.json"),
+    log:
+        log_of("summarise_joint", "all"),
+    benchmark:
+        bench_of("summarise_joint", "all")
+    conda:
+        "../../envs/stats.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
     params:
         eval_models=config["joint"]["eval_models"],
         alpha=config["joint"]["alpha"],
@@ -63,16 +73,6 @@ rule summarise_joint:
         seed=config["seed"],
         sequences=[k.id for k in JOINT_CAL],
         code=code("joint", "pairs", "robust"),
-    log:
-        log_of("summarise_joint", "all"),
-    benchmark:
-        bench_of("summarise_joint", "all")
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    conda:
-        "../../envs/stats.yaml"
     script:
         "../scripts/summarise_joint.py"
 
@@ -88,6 +88,16 @@ rule fit_joint_per_sequence:
         overlap=overlap_file(),
     output:
         table=per_sequence_file(),
+    log:
+        log_of("fit_joint_per_sequence", "{dataset}/{sequence}"),
+    benchmark:
+        bench_of("fit_joint_per_sequence", "{dataset}/{sequence}")
+    conda:
+        "../../envs/stats.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=PLAN.joint_runtime_min(config["joint"]["per_sequence_bootstrap"] * len(JOINT_MODELS)),
     params:
         role=lambda wc: PLAN.eval_role(f"{wc.dataset}/{wc.sequence}"),
         models=list(JOINT_MODELS[m].text for m in JOINT_MODELS),
@@ -98,16 +108,6 @@ rule fit_joint_per_sequence:
         breakdown_point=config["joint"]["breakdown_point"],
         seed=config["seed"],
         code=code("joint", "pairs", "robust"),
-    log:
-        log_of("fit_joint_per_sequence", "{dataset}/{sequence}"),
-    benchmark:
-        bench_of("fit_joint_per_sequence", "{dataset}/{sequence}")
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=PLAN.joint_runtime_min(config["joint"]["per_sequence_bootstrap"] * len(JOINT_MODELS)),
-    conda:
-        "../../envs/stats.yaml"
     script:
         "../scripts/fit_joint_per_sequence.py"
 

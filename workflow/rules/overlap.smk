@@ -11,6 +11,16 @@ rule compute_overlap:
         overlap=overlap_file("overlap.npy"),
         pairs=overlap_file("pairs.parquet"),
         plot=overlap_file("overlap.png"),
+    log:
+        log_of("compute_overlap", "{dataset}/{sequence}"),
+    benchmark:
+        bench_of("compute_overlap", "{dataset}/{sequence}")
+    conda:
+        "../../envs/geometry.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=4000,
+        runtime=lambda wc: 120 if config["overlap"]["method"] == "exact" else 15,
     params:
         stride=config["overlap"]["stride"],
         max_depth=config["overlap"]["max_depth"],
@@ -18,16 +28,6 @@ rule compute_overlap:
         method=config["overlap"]["method"],
         voxel_fraction=config["overlap"]["voxel_fraction"],
         code=code("overlap", "geometry", "io.tum", "io.sequence", "io.images", "io.poses"),
-    log:
-        log_of("compute_overlap", "{dataset}/{sequence}"),
-    benchmark:
-        bench_of("compute_overlap", "{dataset}/{sequence}")
-    threads: workflow.cores
-    resources:
-        mem_mb=4000,
-        runtime=lambda wc: 120 if config["overlap"]["method"] == "exact" else 15,
-    conda:
-        "../../envs/geometry.yaml"
     script:
         "../scripts/compute_overlap.py"
 

@@ -23,23 +23,23 @@ rule encode_posenet:
     output:
         frames=posenet_file("frames/{split}_{input}.npy"),
         table=posenet_file("frames/{split}_{input}.tsv"),
-    wildcard_constraints:
-        split="train|test",
-        input="single|triple|normals|jet|rgb",
-    params:
-        size=PN["resize"],
-        cap=lambda wc: PN[f"max_{wc.split}_frames"],
-        code=code("posenet", "encodings", "io"),
     log:
         log_of("encode_posenet", "{scene}/{split}_{input}"),
     benchmark:
         bench_of("encode_posenet", "{scene}/{split}_{input}")
+    wildcard_constraints:
+        split="train|test",
+        input="single|triple|normals|jet|rgb",
+    conda:
+        "../../envs/learning.yaml"
     threads: PN_THREADS
     resources:
         mem_mb=2000,
         runtime=30,
-    conda:
-        "../../envs/learning.yaml"
+    params:
+        size=PN["resize"],
+        cap=lambda wc: PN[f"max_{wc.split}_frames"],
+        code=code("posenet", "encodings", "io"),
     script:
         "../scripts/encode_posenet.py"
 
@@ -52,24 +52,24 @@ rule train_posenet:
     output:
         model=posenet_file("{input}/model.pt"),
         log=posenet_file("{input}/train_log.csv"),
-    wildcard_constraints:
-        input="single|triple|normals|jet|rgb",
-    params:
-        posenet=PLAN.posenet_train_settings(),
-        seed=config["seed"],
-        device=config["device"],
-        code=code("posenet", "nets.googlenet"),
     log:
         log_of("train_posenet", "{scene}/{input}"),
     benchmark:
         bench_of("train_posenet", "{scene}/{input}")
+    wildcard_constraints:
+        input="single|triple|normals|jet|rgb",
+    conda:
+        "../../envs/learning.yaml"
     threads: PN_THREADS
     resources:
         mem_mb=6000,
         runtime=30 if PN["crop"] <= 128 else 8 * 60,
         gpu=1,
-    conda:
-        "../../envs/learning.yaml"
+    params:
+        posenet=PLAN.posenet_train_settings(),
+        seed=config["seed"],
+        device=config["device"],
+        code=code("posenet", "nets.googlenet"),
     script:
         "../scripts/train_posenet.py"
 
@@ -82,21 +82,21 @@ rule evaluate_posenet:
     output:
         predictions=posenet_file("{input}/predictions.txt"),
         metrics=posenet_file("{input}/metrics.json"),
-    wildcard_constraints:
-        input="single|triple|normals|jet|rgb",
-    params:
-        device=config["device"],
-        code=code("posenet", "nets.googlenet"),
     log:
         log_of("evaluate_posenet", "{scene}/{input}"),
     benchmark:
         bench_of("evaluate_posenet", "{scene}/{input}")
+    wildcard_constraints:
+        input="single|triple|normals|jet|rgb",
+    conda:
+        "../../envs/learning.yaml"
     threads: PN_THREADS
     resources:
         mem_mb=3000,
         runtime=15,
-    conda:
-        "../../envs/learning.yaml"
+    params:
+        device=config["device"],
+        code=code("posenet", "nets.googlenet"),
     script:
         "../scripts/evaluate_posenet.py"
 
@@ -114,26 +114,28 @@ rule summarise_posenet:
         fig5=posenet_file("fig5.png"),
         nn=posenet_file("baselines/nearest_neighbour.txt"),
         mean=posenet_file("baselines/mean_pose.txt"),
-    params:
-        inputs=PN_INPUTS,
-        nn_size=PN["nn_size"],
-        code=code("posenet"),
     log:
         log_of("summarise_posenet", "{scene}"),
     benchmark:
         bench_of("summarise_posenet", "{scene}")
+    conda:
+        "../../envs/learning.yaml"
     threads: PN_THREADS
     resources:
         mem_mb=2000,
         runtime=15,
-    conda:
-        "../../envs/learning.yaml"
+    params:
+        inputs=PN_INPUTS,
+        nn_size=PN["nn_size"],
+        code=code("posenet"),
     script:
         "../scripts/summarise_posenet.py"
 
 
 TARGETS["posenet"] = [
-    posenet_file(f, room) for room in POSENET_ROOMS for f in ("table2.csv", "cdf.png", "fig5.png", "groundtruth_test.txt")
+    posenet_file(f, room)
+    for room in POSENET_ROOMS
+    for f in ("table2.csv", "cdf.png", "fig5.png", "groundtruth_test.txt")
 ] + [
     posenet_file(f"{i}/{f}", room)
     for room in POSENET_ROOMS

@@ -9,6 +9,16 @@ rule render_sequence:
         poses=res("trajectories/{scene}/{traj}/groundtruth.txt"),
     output:
         directory(res("render/{scene}/{traj}/{lighting}")),
+    log:
+        log_of("render_sequence", "{scene}/{traj}/{lighting}"),
+    benchmark:
+        bench_of("render_sequence", "{scene}/{traj}/{lighting}")
+    conda:
+        "../../envs/geometry.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=lambda wc, threads: 1500 + 250 * threads,
+        runtime=30,
     params:
         camera=config["camera"],
         # the render config without the list of lightings and the other lighting's levels: adding a lighting
@@ -20,16 +30,6 @@ rule render_sequence:
         },
         seed=config["seed"],
         code=code("render", "config", "geometry", "io.tum", "io.images", "io.poses", "io.mesh"),
-    log:
-        log_of("render_sequence", "{scene}/{traj}/{lighting}"),
-    benchmark:
-        bench_of("render_sequence", "{scene}/{traj}/{lighting}")
-    threads: workflow.cores
-    resources:
-        mem_mb=lambda wc, threads: 1500 + 250 * threads,
-        runtime=30,
-    conda:
-        "../../envs/geometry.yaml"
     script:
         "../scripts/render_sequence.py"
 

@@ -45,6 +45,16 @@ rule write_report:
     output:
         report=report(res("report.md"), caption="../report/report.rst", category="Report"),
         manifest=res("manifest.tsv"),
+    log:
+        log_of("write_report", "all"),
+    benchmark:
+        bench_of("write_report", "all")
+    conda:
+        "../../envs/stats.yaml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=5,
     params:
         overlap_keys=[k.id for k in REPORT_OVERLAP],
         overlap_roles=[PLAN.role_label(k) for k in REPORT_OVERLAP],
@@ -57,16 +67,6 @@ rule write_report:
         root=workflow.basedir,
         bench_dir="benchmarks",
         code=code("report", "manifest", "descriptors"),
-    log:
-        log_of("write_report", "all"),
-    benchmark:
-        bench_of("write_report", "all")
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=5,
-    conda:
-        "../../envs/stats.yaml"
     script:
         "../scripts/write_report.py"
 

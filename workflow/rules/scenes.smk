@@ -12,21 +12,21 @@ rule make_scene:
         mesh=res("scenes/{scene}/mesh.ply"),
         yaml=res("scenes/{scene}/scene.yaml"),
         free=res("scenes/{scene}/free_space.png"),
+    log:
+        log_of("make_scene", "{scene}"),
+    benchmark:
+        bench_of("make_scene", "{scene}")
+    conda:
+        "../../envs/geometry.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
     params:
         # the scene's config entry with its seed filled in; its trajectory count does not change the scene
         scene=lambda wc: {k: v for k, v in PLAN.scene(wc.scene).items() if k != "trajectories"},
         scene_gen=config["scene_gen"],
         code=code("scenes", "io.mesh"),
-    log:
-        log_of("make_scene", "{scene}"),
-    benchmark:
-        bench_of("make_scene", "{scene}")
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=10,
-    conda:
-        "../../envs/geometry.yaml"
     script:
         "../scripts/make_scene.py"
 

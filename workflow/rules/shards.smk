@@ -2,28 +2,27 @@
 # descriptor extraction) and the balanced pair shards of the siamese_train / siamese_val trajectories.
 
 
-
 rule encode_frames:
     input:
         seq=seq_dir_of,
     output:
         frames=frames_file(ext="npy"),
         info=frames_file(ext="json"),
-    wildcard_constraints:
-        modality="hha|rgb",
-    params:
-        size=config["siamese"]["input_size"],
-        code=code("shards", "encodings", "io"),
     log:
         log_of("encode_frames", "{dataset}/{sequence}/{modality}"),
     benchmark:
         bench_of("encode_frames", "{dataset}/{sequence}/{modality}")
+    wildcard_constraints:
+        modality="hha|rgb",
+    conda:
+        "../../envs/learning.yaml"
     threads: workflow.cores
     resources:
         mem_mb=2000,
         runtime=15,
-    conda:
-        "../../envs/learning.yaml"
+    params:
+        size=config["siamese"]["input_size"],
+        code=code("shards", "encodings", "io"),
     script:
         "../scripts/encode_frames.py"
 
@@ -37,6 +36,16 @@ rule build_shards:
         val=directory(res("shards/pairs/val")),
         summary=res("shards/summary.csv"),
         hist=res("shards/overlap_hist.png"),
+    log:
+        log_of("build_shards", "all"),
+    benchmark:
+        bench_of("build_shards", "all")
+    conda:
+        "../../envs/learning.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=5,
     params:
         train_ids=[k.id for k in PLAN.siamese_train()],
         val_ids=[k.id for k in PLAN.siamese_val()],
@@ -45,16 +54,6 @@ rule build_shards:
         pairs_per_shard=config["shards"]["pairs_per_shard"],
         max_pairs=config["shards"]["max_pairs_per_trajectory"],
         code=code("shards"),
-    log:
-        log_of("build_shards", "all"),
-    benchmark:
-        bench_of("build_shards", "all")
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=5,
-    conda:
-        "../../envs/learning.yaml"
     script:
         "../scripts/build_shards.py"
 

@@ -8,15 +8,24 @@ rule train_siamese:
     input:
         train=res("shards/pairs/train"),
         val=res("shards/pairs/val"),
-        frames=lambda wc: [
-            frames_file(MODALITY_OF_NET[wc.net], k=k) for k in PLAN.siamese_train() + PLAN.siamese_val()
-        ],
+        frames=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], k=k) for k in PLAN.siamese_train() + PLAN.siamese_val()],
     output:
         model=siamese_file("model.pt"),
         log=siamese_file("train_log.csv"),
         png=siamese_file("loss.png"),
+    log:
+        log_of("train_siamese", "{net}"),
+    benchmark:
+        bench_of("train_siamese", "{net}")
     wildcard_constraints:
         net="depth|rgb",
+    conda:
+        "../../envs/learning.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=4000,
+        runtime=lambda wc: 20 if net_config(config["siamese"], wc.net)["iterations"] <= 5000 else 48 * 60,
+        gpu=1,
     params:
         ids=[k.id for k in PLAN.siamese_train() + PLAN.siamese_val()],
         siamese=lambda wc: net_config(config["siamese"], wc.net),
@@ -24,17 +33,6 @@ rule train_siamese:
         device=config["device"],
         ckpt=lambda wc: siamese_file("ckpt", wc.net),
         code=code("siamese", "shards", "nets.alexnet"),
-    log:
-        log_of("train_siamese", "{net}"),
-    benchmark:
-        bench_of("train_siamese", "{net}")
-    threads: workflow.cores
-    resources:
-        mem_mb=4000,
-        runtime=lambda wc: 20 if net_config(config["siamese"], wc.net)["iterations"] <= 5000 else 48 * 60,
-        gpu=1,
-    conda:
-        "../../envs/learning.yaml"
     script:
         "../scripts/train_siamese.py"
 

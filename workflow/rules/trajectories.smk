@@ -15,23 +15,31 @@ rule plan_trajectory:
     output:
         groundtruth=res("trajectories/{scene}/{traj}/groundtruth.txt"),
         full=res("trajectories/{scene}/{traj}/trajectory_full.txt"),
+    log:
+        log_of("plan_trajectory", "{scene}/{traj}"),
+    benchmark:
+        bench_of("plan_trajectory", "{scene}/{traj}")
+    conda:
+        "../../envs/geometry.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
     params:
         settings={k: v for k, v in config["trajectory"].items() if k not in ("files", "per_scene")},
         seed=lambda wc: stable_seed(config["seed"], "trajectory", wc.scene, wc.traj),
         # PoseNet trajectories keep their camera inside posenet.volume; the others get None
         volume=lambda wc: PLAN.trajectory_volume(wc.scene, wc.traj),
-        code=code("trajectories", "config", "scenes.__init__", "scenes.free_space", "scenes.scene_file", "scenes.rounding",
-                  "io.poses", "geometry"),
-    log:
-        log_of("plan_trajectory", "{scene}/{traj}"),
-    benchmark:
-        bench_of("plan_trajectory", "{scene}/{traj}")
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    conda:
-        "../../envs/geometry.yaml"
+        code=code(
+            "trajectories",
+            "config",
+            "scenes.__init__",
+            "scenes.free_space",
+            "scenes.scene_file",
+            "scenes.rounding",
+            "io.poses",
+            "geometry",
+        ),
     script:
         "../scripts/plan_trajectory.py"
 
