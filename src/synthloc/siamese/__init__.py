@@ -1,0 +1,51 @@
+"""Siamese AlexNet trained with the contrastive loss on balanced overlap pairs (Sizikova et al. 2016, sec. 3.2).
+
+One `AlexNet` module is applied to both images of every pair (so the two branches share weights by
+construction), and the loss is Hadsell et al.'s contrastive loss on the Euclidean distance of the embeddings:
+``L = 1/(2N) sum [ y d^2 + (1 - y) max(0, m - d)^2 ]``, y = 1 for a positive pair. SGD with momentum, from
+scratch (He-normal initialisation: the paper's Caffe solver settings are not given).
+
+Reproducibility and restarts:
+- the batch of iteration t is a function of (seed, t) only (`IterationBatches`), dropout is reseeded from
+  (seed, t) every step and augmentation is drawn from (seed, t); so training is a pure function of the
+  configuration, and resuming from the checkpoint of iteration k gives the same weights as never stopping
+  (on the CPU, with the same threads and versions; on a GPU up to cuDNN's nondeterminism).
+- checkpoints (`ckpt/iter_NNNNNNN.pt`, not a declared output) are written atomically and carry a SHA-256 of
+  their payload: a damaged file is refused with a clear error, never half-loaded. A checkpoint from another
+  configuration (different fingerprint) is discarded and training starts over.
+
+Input normalisation: uint8 frames (HHA or RGB) become float (x - 128) / 64, i.e. roughly [-2, 2]; missing HHA
+pixels (0) map to -2. Frames travel uint8 from the memory map to the device and are normalised there.
+
+The code is split by concern, each submodule importing only those before it in this list:
+- `model`: the branch (architecture arguments, initialisation, the pair forward pass), `normalise`, the loss;
+- `data`: the seeded batch of every iteration and the DataLoader over the pair shards;
+- `validation`: pair distances, the best-accuracy threshold, ROC-AUC, the `Evaluator` of train_log.csv's rows;
+- `checkpoint`: the self-verifying checkpoint files and the configuration fingerprint;
+- `outputs`: model.pt (`save_model` / `load_model`), train_log.csv and loss.png;
+- `trainer`: the training loop (`Trainer`) and its learning-rate schedule;
+- `stage`: the workflow's entry, `train`, and `net_config`.
+Everything the workflow, descriptors, bench and tests use is re-exported here as `synthloc.siamese.<name>`, and no
+submodule imports this package back. torch is imported inside the functions, so importing the package (the
+Snakefile reads `MODALITY_OF_NET` and `net_config`) does not load it.
+"""
+
+from __future__ import annotations
+
+from .checkpoint import CKPT_MAGIC, checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
+from .data import IterationBatches, make_loader
+from .model import (MODALITY_OF_NET, NORM_MEAN, NORM_SCALE, arch_args, build_branch, contrastive_loss,
+                    contrastive_loss_from_distances, init_weights, normalise, pair_forward)
+from .outputs import LOG_COLUMNS, MODEL_FORMAT, load_model, plot_loss, save_model, write_log
+from .stage import net_config, train
+from .trainer import Trainer, TrainState, lr_at
+from .validation import Evaluator, best_threshold, embed_frames, pair_distances, roc_auc
+
+__all__ = [
+    "CKPT_MAGIC", "LOG_COLUMNS", "MODALITY_OF_NET", "MODEL_FORMAT", "NORM_MEAN", "NORM_SCALE",
+    "Evaluator", "IterationBatches", "TrainState", "Trainer",
+    "arch_args", "best_threshold", "build_branch", "checkpoints", "contrastive_loss",
+    "contrastive_loss_from_distances", "embed_frames", "fingerprint", "init_weights", "load_checkpoint",
+    "load_model", "lr_at", "make_loader", "net_config", "normalise", "pair_distances", "pair_forward",
+    "pairs_digest", "plot_loss", "roc_auc", "save_checkpoint", "save_model", "train", "write_log",
+]

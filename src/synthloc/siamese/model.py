@@ -1,0 +1,106 @@
+"""The Siamese network and its loss: one AlexNet branch for both images of a pair, Hadsell et al.'s loss.
+
+`pair_forward` runs the first and second images of every pair through the one `branch` module, so the two
+"towers" share weights by construction. `contrastive_loss` is ``1/(2N) sum [y d^2 + (1 - y) max(0, m - d)^2]`` on
+the Euclidean distance d of the embeddings (y = 1: a positive pair); `contrastive_loss_from_distances` is the same
+formula in numpy, for validation. `init_weights` is the He-normal initialisation training starts from.
+
+This module is what outlives a training run: descriptors and tests rebuild the branch from `arch_args`, and every
+frame reaches it through `normalise` (uint8 HHA/RGB -> (x - 128) / 64, roughly [-2, 2]; missing HHA pixels, 0,
+become -2). torch is imported inside the functions, so the workflow can read `MODALITY_OF_NET` while it parses
+without loading torch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+NORM_MEAN = 128.0
+NORM_SCALE = 64.0
+MODALITY_OF_NET = {"depth": "hha", "rgb": "rgb"}
+
+
+def contrastive_loss(e1, e2, y, margin: float = 1.0):
+    """Hadsell et al.'s contrastive loss, 1/(2N) sum [y d^2 + (1 - y) max(0, margin - d)^2].
+
+    y = 1 marks a positive (similar) pair. d is the Euclidean distance of the embeddings; the positive term uses
+    d^2 directly and the hinge uses sqrt(d^2 + 1e-12), so the gradient is finite when d = 0.
+    """
+    import torch
+
+    y = y.to(e1.dtype)
+    d2 = (e1 - e2).pow(2).sum(dim=1)
+    d = torch.sqrt(d2 + 1e-12)
+    per_pair = y * d2 + (1 - y) * torch.clamp(margin - d, min=0).pow(2)
+    return per_pair.sum() / (2 * e1.shape[0])
+
+
+def contrastive_loss_from_distances(d: np.ndarray, y: np.ndarray, margin: float) -> float:
+    """The contrastive loss of given pair distances (numpy, for validation)."""
+    d = np.asarray(d, np.float64)
+    y = np.asarray(y, np.float64)
+    return float((y * d ** 2 + (1 - y) * np.maximum(margin - d, 0) ** 2).sum() / (2 * max(len(d), 1)))
+
+
+def normalise(x):
+    """uint8 N x S x S x 3 frames (a torch tensor on any device) -> float N x 3 x S x S, (x - 128) / 64."""
+    return ((x.permute(0, 3, 1, 2).float() - NORM_MEAN) / NORM_SCALE).contiguous()
+
+
+def arch_args(cfg: dict) -> dict:
+    """AlexNet constructor arguments from the `siamese` config block (recorded in model.pt's meta)."""
+    return {"in_channels": 3, "width": float(cfg["width"]), "embedding_dim": int(cfg["embedding_dim"]),
+            "num_classes": None, "lrn": bool(cfg["lrn"]), "dropout": float(cfg["dropout"]),
+            "input_size": int(cfg["input_size"])}
+
+
+def build_branch(args: dict):
+    """The AlexNet branch shared by both sides of the Siamese net."""
+    from ..nets.alexnet import AlexNet
+
+    return AlexNet(**args)
+
+
+def init_weights(model) -> None:
+    """He-normal weights for the ReLU layers, zero biases, and a small normal for the linear embedding
+    (std 1/sqrt(fan_in * embedding_dim)): initial embedding distances are then of the order of the margin
+    instead of ~10x it, which keeps the first SGD steps from diverging.
+
+    Uses torch's global generator: seed it first (torch.manual_seed) for reproducible weights.
+    """
+    import torch
+    from torch import nn
+
+    for name, m in model.named_modules():
+        if isinstance(m, (nn.Conv2d, nn.Linear)):
+            if name in ("embed", "fc8"):
+                nn.init.normal_(m.weight, 0.0, 1.0 / math.sqrt(m.weight.shape[1] * m.weight.shape[0]))
+            else:
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+            with torch.no_grad():
+                m.bias.zero_()
+
+
+def pair_forward(branch, a, b):
+    """Embeddings of the first and second images of each pair (a, b: float N x 3 x S x S).
+
+    Both halves go through the one `branch` module in a single batch: the Siamese weight sharing is structural
+    (there is no second copy to keep in sync), and one batch of 2N images is faster than two of N.
+    """
+    import torch
+
+    e = branch(torch.cat([a, b], dim=0))
+    return e[: a.shape[0]], e[a.shape[0]:]
+
+
+def autocast(device):
+    """float16 autocast on a GPU (forward passes in training and validation); a no-op context on the CPU."""
+    import contextlib
+
+    import torch
+
+    if device.type == "cuda":
+        return torch.autocast("cuda", dtype=torch.float16)
+    return contextlib.nullcontext()

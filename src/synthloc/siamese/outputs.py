@@ -1,0 +1,89 @@
+"""What a finished Siamese run leaves behind, and how later stages read it: model.pt, train_log.csv, loss.png.
+
+`model.pt` is {"format", "state_dict", "meta"}; the meta records the AlexNet constructor arguments, the modality
+and the input size, so `load_model` (the descriptors stage's way in) rebuilds the branch without the training
+configuration, and refuses a file of another format with a clear error. All three files are written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from ..utils import SynthlocError, atomic_path, atomic_write
+from .model import build_branch
+
+MODEL_FORMAT = "synthloc-siamese-1"
+LOG_COLUMNS = ("iteration", "train_loss", "val_loss", "val_accuracy", "val_threshold", "val_auc", "lr",
+               "elapsed_s", "images_per_s")
+
+
+def save_model(path: str | Path, branch, meta: dict) -> None:
+    """Write a trained branch as `model.pt`: {"format", "state_dict", "meta"} (meta must hold `arch_args`,
+    `modality` and `input_size`, which `load_model` rebuilds the network from), atomically."""
+    import torch
+
+    for k in ("arch_args", "modality", "input_size"):
+        if k not in meta:
+            raise ValueError(f"model meta lacks {k!r}")
+    with atomic_path(path) as tmp:
+        torch.save({"format": MODEL_FORMAT, "state_dict": branch.state_dict(), "meta": meta}, tmp)
+
+
+def write_log(rows: list, path: str | Path) -> None:
+    with atomic_write(path, "w") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(LOG_COLUMNS), lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k) for k in LOG_COLUMNS})
+
+
+def plot_loss(rows: list, path: str | Path, title: str) -> None:
+    """Training and validation loss against iteration, with validation accuracy and ROC-AUC on a second axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    it = [r["iteration"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.5, 3.8), dpi=110)
+    ax.plot(it, [r["train_loss"] for r in rows], "o-", ms=3, label="train loss")
+    ax.plot(it, [r["val_loss"] for r in rows], "s-", ms=3, label="val loss")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("contrastive loss")
+    ax2 = ax.twinx()
+    ax2.plot(it, [r["val_auc"] for r in rows], "^--", ms=3, color="tab:green", label="val ROC-AUC")
+    ax2.plot(it, [r["val_accuracy"] for r in rows], "v--", ms=3, color="tab:red", label="val accuracy")
+    ax2.set_ylim(0.4, 1.0)
+    ax2.set_ylabel("validation")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper right")
+    ax.set_title(title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def load_model(path: str | Path, device="cpu"):
+    """(AlexNet branch in eval mode, meta) of a `model.pt` written by `train`, with clear errors."""
+    import torch
+
+    path = Path(path)
+    if not path.exists():
+        raise SynthlocError(f"{path}: Siamese model not found (run the train_siamese rule)")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:
+        raise SynthlocError(f"{path}: cannot read Siamese model ({e})") from None
+    if not isinstance(obj, dict) or obj.get("format") != MODEL_FORMAT:
+        found = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
+        raise SynthlocError(f"{path}: not a synthloc Siamese model (format {found!r}, expected {MODEL_FORMAT!r})")
+    meta = obj["meta"]
+    branch = build_branch(meta["arch_args"])
+    try:
+        branch.load_state_dict(obj["state_dict"])
+    except RuntimeError as e:
+        raise SynthlocError(f"{path}: weights do not fit the recorded architecture ({e})") from None
+    return branch.to(device).eval(), meta

@@ -1,0 +1,63 @@
+"""The workflow's entry to the Siamese stage: `train` (workflow/scripts/train_siamese.py) and `net_config`.
+
+`net_config` is the `siamese` config block as one net trains with it (the rule's params and runtime use it).
+`train` opens the train and validation pair sets, runs a `Trainer` to the configured number of iterations
+(resuming from checkpoints when there are some) and writes the outputs; it restores torch's
+deterministic-algorithms flag afterwards, since the trainer sets it for the run.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from ..shards import PairSet
+from ..utils import resolve_device
+from .trainer import Trainer
+
+log = logging.getLogger("synthloc.siamese")
+
+
+def net_config(cfg: dict, net: str) -> dict:
+    """The `siamese` config block as `net` ("depth" / "rgb") trains with it: the RGB net takes
+    `rgb_iterations` when that is set (it has a smaller budget in the default run)."""
+    out = dict(cfg)
+    if net == "rgb" and cfg.get("rgb_iterations"):
+        out["iterations"] = int(cfg["rgb_iterations"])
+    return out
+
+
+def train(net: str, cfg: dict, train_dir, val_dir, frames: dict, model_path, log_csv, loss_png, ckpt_dir,
+          seed: int, device: str = "auto", workers: int | None = None, config_for_meta: dict | None = None,
+          stop_after: int | None = None) -> dict | None:
+    """Train the `net` ("depth" on HHA frames, "rgb" on RGB frames) Siamese net; write model, log and plot.
+
+    frames: trajectory id -> its frames file of the net's modality (both splits). Returns the final metrics,
+    or None when `stop_after` ended the run early (no outputs written).
+    """
+    import torch
+
+    previous = torch.are_deterministic_algorithms_enabled()
+    try:
+        return _train(net, cfg, train_dir, val_dir, frames, model_path, log_csv, loss_png, ckpt_dir, seed, device,
+                      workers, config_for_meta, stop_after)
+    finally:
+        torch.use_deterministic_algorithms(previous)
+
+
+def _train(net, cfg, train_dir, val_dir, frames, model_path, log_csv, loss_png, ckpt_dir, seed, device, workers,
+           config_for_meta, stop_after):
+    size = int(cfg["input_size"])
+    train_set = PairSet(train_dir, frames, size)
+    val_set = PairSet(val_dir, frames, size)
+    log.info("siamese %s: %d training pairs (%d positive) in %d trajectories, %d validation pairs; device %s",
+             net, len(train_set), int(train_set.label.sum()), len(train_set.trajectories), len(val_set),
+             resolve_device(device))
+    trainer = Trainer(net, cfg, train_set, val_set, ckpt_dir, seed, device, config_for_meta)
+    done = trainer.run(workers=int(cfg["workers"] if workers is None else workers), stop_after=stop_after)
+    if not done:
+        return None
+    trainer.write_outputs(model_path, log_csv, loss_png)
+    final = trainer.state.rows[-1]
+    log.info("siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f", net,
+             trainer.state.iteration, trainer.state.seconds, final["val_auc"], final["val_accuracy"])
+    return final

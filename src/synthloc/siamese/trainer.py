@@ -1,0 +1,244 @@
+"""The Siamese training loop: `Trainer` builds the branch and its solver, resumes, steps, validates, saves.
+
+SGD with momentum from scratch (He-normal initialisation; the paper's Caffe solver settings are not given), weight
+decay on weights only, the learning rate of `lr_at` (linear warm-up, then steps), mixed precision on a GPU.
+
+Reproducibility and restarts: the initial weights are drawn from (seed, net), the batch of iteration t from
+(seed, t) (`IterationBatches`), dropout is reseeded from (seed, t) before every step and the augmentation flip is
+drawn from (seed, t). Training is thus a pure function of the configuration, and since a checkpoint holds the
+weights, the optimiser, the grad scaler and the `TrainState`, resuming from the checkpoint of iteration k gives the
+same weights as never stopping (on the CPU, with the same threads and versions; on a GPU up to cuDNN's
+nondeterminism).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..shards import PairSet
+from ..utils import SynthlocError, progress, resolve_device, stable_seed
+from .checkpoint import checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
+from .data import IterationBatches, make_loader
+from .model import (MODALITY_OF_NET, NORM_MEAN, NORM_SCALE, arch_args, autocast, build_branch, contrastive_loss,
+                    init_weights, normalise, pair_forward)
+from .outputs import MODEL_FORMAT, plot_loss, save_model, write_log
+from .validation import Evaluator
+
+log = logging.getLogger("synthloc.siamese")
+
+
+def lr_at(t: int, cfg: dict) -> float:
+    """Learning rate of iteration t: linear warm-up over `warmup` iterations, then x `lr_gamma` at each of
+    the `lr_steps` (fractions of `iterations`)."""
+    lr = float(cfg["lr"])
+    warm = int(cfg["warmup"])
+    if warm > 0 and t < warm:
+        lr *= (t + 1) / warm
+    for f in cfg["lr_steps"]:
+        if t >= int(round(f * cfg["iterations"])):
+            lr *= float(cfg["lr_gamma"])
+    return lr
+
+
+def _set_determinism(device) -> None:
+    import torch
+
+    torch.use_deterministic_algorithms(device.type == "cpu", warn_only=True)
+    if device.type == "cuda":
+        torch.backends.cudnn.benchmark = False
+
+
+@dataclass
+class TrainState:
+    """Everything that must survive a restart besides the weights and optimiser."""
+
+    iteration: int = 0
+    rows: list = field(default_factory=list)
+    window: list = field(default_factory=list)
+    images: int = 0
+    seconds: float = 0.0
+
+
+def _param_groups(branch, weight_decay: float) -> list:
+    """Weight decay on weights only (not biases), as Caffe's usual decay_mult: 0 on biases."""
+    decay = [p for n, p in branch.named_parameters() if not n.endswith("bias")]
+    no_decay = [p for n, p in branch.named_parameters() if n.endswith("bias")]
+    return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+
+
+class Trainer:
+    """One Siamese training run (see the module docstring); `run()` resumes from the newest checkpoint."""
+
+    def __init__(self, net: str, cfg: dict, train: PairSet, val: PairSet, ckpt_dir: str | Path, seed: int,
+                 device: str = "auto", config_for_meta: dict | None = None):
+        import torch
+
+        if net not in MODALITY_OF_NET:
+            raise SynthlocError(f"unknown Siamese net {net!r} (expected depth or rgb)")
+        self.net, self.cfg, self.train_set, self.val_set, self.seed = net, cfg, train, val, int(seed)
+        self.ckpt_dir = Path(ckpt_dir)
+        self.device = resolve_device(device)
+        self.iterations = int(cfg["iterations"])
+        self.arch = arch_args(cfg)
+        _set_determinism(self.device)
+        torch.manual_seed(stable_seed(self.seed, "siamese", net, "init"))
+        self.branch = build_branch(self.arch)
+        init_weights(self.branch)
+        self.branch.to(self.device)
+        self.opt = torch.optim.SGD(_param_groups(self.branch, float(cfg["weight_decay"])), lr=float(cfg["lr"]),
+                                   momentum=float(cfg["momentum"]))
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.device.type == "cuda")
+        self.state = TrainState()
+        self.meta_config = config_for_meta or {}
+        keys = ("input_size", "width", "embedding_dim", "margin", "positive_overlap", "iterations", "batch_size",
+                "lr", "momentum", "weight_decay", "warmup", "lr_steps", "lr_gamma", "lrn", "dropout", "augment",
+                "val_every", "val_pairs", "threshold_pairs")
+        self.fingerprint = fingerprint({"net": net, "seed": self.seed, "device": self.device.type,
+                                        "pairs": pairs_digest(train, val),
+                                        **{k: cfg.get(k) for k in keys}})
+        self.evaluate = Evaluator.create(train, val, int(cfg["threshold_pairs"]), int(cfg["val_pairs"]),
+                                         self.seed, float(cfg["margin"]), self.device)
+
+    # -- checkpoints ------------------------------------------------------------------------------------
+    def _payload(self) -> dict:
+        return {"fingerprint": self.fingerprint, "iteration": self.state.iteration,
+                "model": self.branch.state_dict(), "optimizer": self.opt.state_dict(),
+                "scaler": self.scaler.state_dict(), "state": self.state.__dict__}
+
+    def save(self) -> Path:
+        path = self.ckpt_dir / f"iter_{self.state.iteration:07d}.pt"
+        save_checkpoint(path, self._payload())
+        keep = max(1, int(self.cfg["keep_checkpoints"]))
+        for _, old in checkpoints(self.ckpt_dir)[:-keep]:
+            old.unlink(missing_ok=True)
+        return path
+
+    def resume(self) -> bool:
+        """Load the newest checkpoint of this configuration; discard checkpoints of another one."""
+        found = checkpoints(self.ckpt_dir)
+        if not found:
+            return False
+        it, path = found[-1]
+        ck = load_checkpoint(path)
+        if ck.get("fingerprint") != self.fingerprint:
+            log.warning("%s: checkpoints from a different configuration or pair set; discarding %d and "
+                        "starting from scratch", self.ckpt_dir, len(found))
+            for _, p in found:
+                p.unlink(missing_ok=True)
+            return False
+        try:
+            self.branch.load_state_dict(ck["model"])
+            self.opt.load_state_dict(ck["optimizer"])
+            self.scaler.load_state_dict(ck["scaler"])
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise SynthlocError(f"{path}: checkpoint does not fit the network ({e})") from None
+        self.state = TrainState(**ck["state"])
+        log.info("resumed from %s (iteration %d of %d)", path, self.state.iteration, self.iterations)
+        return True
+
+    # -- the loop ----------------------------------------------------------------------------------------
+    def _augment(self, a, b, t: int):
+        """Flip both images of a pair left-right together (a mirrored room is a valid room), p = 0.5,
+        drawn from (seed, t)."""
+        import torch
+
+        g = torch.Generator().manual_seed(stable_seed(self.seed, "siamese-augment", t))
+        flip = (torch.rand(a.shape[0], generator=g) < 0.5).to(a.device)
+        a = torch.where(flip[:, None, None, None], a.flip(-1), a)
+        b = torch.where(flip[:, None, None, None], b.flip(-1), b)
+        return a, b
+
+    def step(self, t: int, a, b, y) -> float:
+        import torch
+
+        torch.manual_seed(stable_seed(self.seed, "siamese-dropout", t))
+        for g in self.opt.param_groups:
+            g["lr"] = lr_at(t, self.cfg)
+        a = normalise(a.to(self.device, non_blocking=True))
+        b = normalise(b.to(self.device, non_blocking=True))
+        y = y.to(self.device, non_blocking=True)
+        if self.cfg["augment"]:
+            a, b = self._augment(a, b, t)
+        self.opt.zero_grad(set_to_none=True)
+        with autocast(self.device):
+            e1, e2 = pair_forward(self.branch, a, b)
+        loss = contrastive_loss(e1.float(), e2.float(), y, float(self.cfg["margin"]))
+        if not torch.isfinite(loss):
+            raise SynthlocError(f"siamese ({self.net}): the loss became {loss.item()} at iteration {t}; lower "
+                                f"siamese.lr (now {self.cfg['lr']})")
+        self.scaler.scale(loss).backward()
+        self.scaler.step(self.opt)
+        self.scaler.update()
+        return float(loss.item())
+
+    def _log_row(self, t: int) -> dict:
+        m = self.evaluate(self.branch)
+        s = self.state
+        row = {"iteration": t, "train_loss": float(np.mean(s.window)) if s.window else float("nan"), **m,
+               "lr": lr_at(max(t - 1, 0), self.cfg), "elapsed_s": round(s.seconds, 2),
+               "images_per_s": round(s.images / s.seconds, 1) if s.seconds > 0 else float("nan")}
+        s.rows.append(row)
+        s.window = []
+        log.info("iteration %d: train loss %.4f, val loss %.4f, val accuracy %.3f, val ROC-AUC %.3f", t,
+                 row["train_loss"], row["val_loss"], row["val_accuracy"], row["val_auc"])
+        return row
+
+    def run(self, workers: int = 0, stop_after: int | None = None) -> bool:
+        """Train to `iterations` (resuming when possible). `stop_after` ends the run after that many iterations
+        as a kill would (no outputs; checkpoints as usual): for tests. Returns True when training finished."""
+        self.resume()
+        start, stop = self.state.iteration, self.iterations
+        if stop_after is not None:
+            stop = min(stop, int(stop_after))
+        batches = IterationBatches(len(self.train_set), int(self.cfg["batch_size"]), self.seed, start, stop)
+        loader = make_loader(self.train_set, batches, workers, self.device.type == "cuda")
+        every_ck, every_val = int(self.cfg["checkpoint_every"]), int(self.cfg["val_every"])
+        if start == 0 and not self.state.rows:
+            self._log_row(0)  # the untrained net: what training adds is measured against it
+        self.branch.train()
+        bar = progress(total=self.iterations, initial=start, desc=f"siamese {self.net}")
+        t = start
+        tic = time.perf_counter()
+        for a, b, y in loader:
+            loss = self.step(t, a, b, y)
+            t += 1
+            now = time.perf_counter()
+            self.state.seconds += now - tic
+            self.state.images += 2 * len(y)
+            self.state.window.append(loss)
+            self.state.iteration = t
+            if t % every_val == 0 or t == self.iterations:
+                self._log_row(t)
+            if t % every_ck == 0 or t == self.iterations:
+                self.save()
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss:.4f}", refresh=False)
+            tic = time.perf_counter()
+        bar.close()
+        return self.state.iteration >= self.iterations
+
+    # -- outputs -----------------------------------------------------------------------------------------
+    def meta(self) -> dict:
+        import torch
+
+        final = self.state.rows[-1] if self.state.rows else {}
+        return {"format": MODEL_FORMAT, "net": self.net, "modality": MODALITY_OF_NET[self.net],
+                "architecture": "AlexNet (CaffeNet layout)", "arch_args": self.arch,
+                "input_size": self.arch["input_size"],
+                "normalisation": {"mean": NORM_MEAN, "scale": NORM_SCALE,
+                                  "formula": "(uint8 HxWx3 -> CHW float - 128) / 64"},
+                "iterations": self.state.iteration, "train_seconds": round(self.state.seconds, 1),
+                "device": self.device.type, "amp": self.device.type == "cuda", "fingerprint": self.fingerprint,
+                "siamese": dict(self.cfg), "config": self.meta_config, "final": final,
+                "train_pairs": len(self.train_set), "val_pairs_evaluated": int(len(self.evaluate.val_rows)),
+                "torch": str(torch.__version__)}
+
+    def write_outputs(self, model_path, log_csv, loss_png) -> None:
+        save_model(model_path, self.branch, self.meta())
+        write_log(self.state.rows, log_csv)
+        plot_loss(self.state.rows, loss_png, f"Siamese {self.net} ({MODALITY_OF_NET[self.net]})")
