@@ -10,9 +10,10 @@ import pytest
 import yaml
 
 from synthloc.geometry import read_camera_yaml
-from synthloc.io import datasets, tum_dataset
-from synthloc.io.datasets import import_dataset, import_sequence, read_dataset, read_matrix
-from synthloc.io.tum import read_sequence
+from synthloc.io import datasets, tum_rgbd
+from synthloc.io.datasets import import_dataset, import_sequence, read_dataset
+from synthloc.io.reader_common import read_matrix
+from synthloc.io.tum_folder import read_sequence
 from synthloc.utils import SynthlocError
 
 
@@ -79,7 +80,7 @@ def test_tum_fr1_camera_detection_and_undistortion(shared_data):
     s = read_dataset("tum", folder)
     assert len(s) == 9 and s.dropped == 586  # the full lists name frames that are not in the sample
     assert (s.intrinsics.fx, s.intrinsics.fy, s.intrinsics.cx, s.intrinsics.cy) == (517.3, 516.5, 318.6, 255.3)
-    assert isinstance(s, tum_dataset.UndistortedSequence)
+    assert isinstance(s, tum_rgbd.UndistortedSequence)
     raw = read_dataset("tum", folder, undistort=False)
     assert type(raw).__name__ == "Sequence" and raw.meta["distortion"][0] == 0.2624
     d, d0 = s.depth(0), raw.depth(0)
@@ -93,9 +94,9 @@ def test_tum_fr1_camera_detection_and_undistortion(shared_data):
 
 
 def test_tum_camera_option_and_detection(tmp_path, shared_data):
-    assert tum_dataset.detect_camera("/data/rgbd_dataset_freiburg2_xyz") == "fr2"
-    assert tum_dataset.detect_camera("/data/fr3_cabinet_58keyframes") == "fr3"
-    assert tum_dataset.detect_camera("/data/my_room") is None
+    assert tum_rgbd.detect_camera("/data/rgbd_dataset_freiburg2_xyz") == "fr2"
+    assert tum_rgbd.detect_camera("/data/fr3_cabinet_58keyframes") == "fr3"
+    assert tum_rgbd.detect_camera("/data/my_room") is None
     dst = tmp_path / "my_room"
     shutil.copytree(shared_data / "tum" / "fr3_cabinet_58keyframes", dst)
     with pytest.raises(SynthlocError, match="names no TUM camera"):

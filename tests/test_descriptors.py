@@ -9,7 +9,7 @@ import torch
 import yaml
 
 from synthloc import descriptors, shards, siamese
-from synthloc.io.tum import read_sequence
+from synthloc.io.tum_folder import read_sequence
 from synthloc.utils import SynthlocError
 from test_shards import tum_folder
 

@@ -7,7 +7,7 @@ import pytest
 
 from synthloc import overlap, render
 from synthloc.geometry import Intrinsics, backproject, look_at, transform
-from synthloc.io import tum
+from synthloc.io import tum_folder
 from synthloc.utils import SynthlocError
 
 from test_render import K, _render, _tree_bytes, box_room, write_scene
@@ -141,7 +141,7 @@ def test_compute_overlap_outputs_use_clean_depth_and_rerun_identically(tmp_path)
 
 
 def test_real_tum_keyframes_overlap(shared_data):
-    seq = tum.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes",
+    seq = tum_folder.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes",
                             camera=Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6))
     seq = seq.subsample(4)
     O = overlap.sequence_overlap(seq, stride=8)

@@ -15,7 +15,7 @@ import torch
 
 from synthloc.geometry import Intrinsics, look_at, poses_to_tum, rotation_error_deg
 from synthloc.io.images import write_depth_png, write_rgb_png
-from synthloc.io.tum import frame_name, write_sequence_lists
+from synthloc.io.tum_folder import frame_name, write_sequence_lists
 from synthloc.posenet import data, evaluation, training
 from synthloc.utils import SynthlocError
 

@@ -9,7 +9,7 @@ import yaml
 from synthloc import config as slconfig
 from synthloc import render
 from synthloc.geometry import Intrinsics, camera_rays, look_at, read_camera_yaml
-from synthloc.io import tum
+from synthloc.io import tum_folder
 from synthloc.io.images import read_depth_png, read_rgb, write_depth_png
 from synthloc.io.mesh import make_trimesh, save_mesh_ply
 from synthloc.io.poses import write_tum_poses
@@ -211,7 +211,7 @@ def test_render_sequence_writes_a_tum_folder_byte_identically(tmp_path):
     assert "depth_gt" not in names
     Kr, scale = read_camera_yaml(out / "camera.yaml")
     assert Kr == K and scale == 5000.0
-    seq = tum.read_sequence(out)
+    seq = tum_folder.read_sequence(out)
     assert len(seq) == 5 and seq.dropped == 0
     assert np.allclose(seq.poses, T, atol=1e-8)
     assert np.allclose(seq.gravity, [0, 0, -1])
@@ -236,8 +236,8 @@ def test_depth_is_independent_of_lighting_and_noise_keeps_clean_depth(tmp_path):
         assert (on / "depth_gt" / name).read_bytes() == (clean / "depth" / name).read_bytes()
         assert (on / "depth" / name).read_bytes() != (clean / "depth" / name).read_bytes()
         assert read_rgb(dim / "rgb" / name).mean() < read_rgb(on / "rgb" / name).mean() / 2
-    gt = tum.read_sequence(on, depth_dir="depth_gt")
-    noisy = tum.read_sequence(on)
+    gt = tum_folder.read_sequence(on, depth_dir="depth_gt")
+    noisy = tum_folder.read_sequence(on)
     d_gt, d_noisy = gt.depth(0), noisy.depth(0)
     both = (d_gt > 0) & (d_noisy > 0)
     assert 0.001 < np.abs(d_gt - d_noisy)[both].mean() < 0.05

@@ -12,7 +12,7 @@ import pytest
 from synthloc import shards
 from synthloc.geometry import Intrinsics, write_camera_yaml
 from synthloc.io.images import write_depth_png, write_rgb_png
-from synthloc.io.tum import write_gravity, write_sequence_lists
+from synthloc.io.tum_folder import write_gravity, write_sequence_lists
 from synthloc.utils import SynthlocError, rng
 
 
@@ -213,7 +213,7 @@ def test_shard_naming_a_missing_frames_file_or_frame_is_a_clear_error(tmp_path):
 
 def test_encode_sequence_hha_and_rgb(tmp_path):
     from synthloc.encodings import hha
-    from synthloc.io.tum import read_sequence
+    from synthloc.io.tum_folder import read_sequence
 
     folder = tum_folder(tmp_path / "seq", n=3)
     seq = read_sequence(folder)

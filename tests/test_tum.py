@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from synthloc.geometry import Intrinsics, look_at, write_camera_yaml
-from synthloc.io import tum
+from synthloc.io import tum_folder
 from synthloc.io.images import write_depth_png, write_rgb_png
 from synthloc.io.poses import read_tum_poses
 from synthloc.utils import SynthlocError
@@ -32,28 +32,28 @@ def test_associate_equals_associate_py(seed):
     rng = np.random.default_rng(seed)
     ta = np.sort(rng.uniform(0, 3, 90))
     tb = rng.uniform(0, 3, 70)  # unsorted on purpose
-    ia, ib = tum.associate(ta, tb, 0.02)
+    ia, ib = tum_folder.associate(ta, tb, 0.02)
     assert list(zip(ia.tolist(), ib.tolist())) == _greedy_reference(ta, tb, 0.02)
     assert len(set(ib.tolist())) == len(ib)  # one-to-one
 
 
 def test_associate_is_strict_and_handles_empty():
-    ia, ib = tum.associate(np.array([0.0, 1.0]), np.array([0.02, 1.0199]), 0.02)
+    ia, ib = tum_folder.associate(np.array([0.0, 1.0]), np.array([0.02, 1.0199]), 0.02)
     assert ia.tolist() == [1] and ib.tolist() == [1]
-    ia, ib = tum.associate(np.array([]), np.array([1.0]))
+    ia, ib = tum_folder.associate(np.array([]), np.array([1.0]))
     assert len(ia) == len(ib) == 0
 
 
 def test_fr1_desk_lists_name_missing_frames(shared_data):
     folder = shared_data / "tum" / "fr1_desk_9frames"
-    seq = tum.read_sequence(folder, camera=FR1)
-    listed = len(tum.read_list(folder / "depth.txt")[0])
+    seq = tum_folder.read_sequence(folder, camera=FR1)
+    listed = len(tum_folder.read_list(folder / "depth.txt")[0])
     assert len(seq) == 9
     assert seq.dropped == listed - 9
     assert seq.meta["dropped_by"]["missing_depth_file"] == listed - 9
     assert seq.intrinsics == FR1 and seq.depth_scale == 5000.0
     # association agrees with the folder's own associate.txt (first two frames)
-    t_rgb, rgb, t_depth, depth = tum.read_associations(folder / "associate.txt")
+    t_rgb, rgb, t_depth, depth = tum_folder.read_associations(folder / "associate.txt")
     for k in range(len(depth)):
         i = int(np.argmin(np.abs(seq.timestamps - t_depth[k])))
         assert Path(seq.depth_paths[i]).name == Path(depth[k]).name
@@ -71,7 +71,7 @@ def test_fr1_desk_lists_name_missing_frames(shared_data):
 
 
 def test_fr3_cabinet(shared_data):
-    seq = tum.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes", camera=FR3)
+    seq = tum_folder.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes", camera=FR3)
     assert len(seq) == 58 and seq.dropped == 0
     assert seq.rgb_paths[0].endswith(".jpg")
     assert seq.rgb(0).shape == (480, 640, 3)
@@ -82,7 +82,7 @@ def test_fr3_cabinet(shared_data):
 
 def test_no_camera_is_a_clear_error(shared_data):
     with pytest.raises(SynthlocError, match="camera"):
-        tum.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes")
+        tum_folder.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes")
 
 
 def _folder(tmp_path, n=6, rgb=True):
@@ -91,22 +91,22 @@ def _folder(tmp_path, n=6, rgb=True):
     t = 100.0 + np.arange(n) / 30.0
     T = look_at(np.stack([np.arange(n) * 0.1, np.zeros(n), np.ones(n)], 1),
                 np.stack([np.arange(n) * 0.1, np.ones(n) * 3, np.ones(n)], 1))
-    names = [tum.frame_name(x) for x in t]
+    names = [tum_folder.frame_name(x) for x in t]
     for k, name in enumerate(names):
         write_depth_png(tmp_path / "depth" / name, np.full((12, 16), 1.0 + k))
         write_depth_png(tmp_path / "depth_gt" / name, np.full((12, 16), 2.0 + k))
         if rgb:
             write_rgb_png(tmp_path / "rgb" / name, np.full((12, 16, 3), k, np.uint8))
-    tum.write_sequence_lists(tmp_path, t, [f"depth/{x}" for x in names],
+    tum_folder.write_sequence_lists(tmp_path, t, [f"depth/{x}" for x in names],
                              [f"rgb/{x}" for x in names] if rgb else None, T)
     write_camera_yaml(tmp_path / "camera.yaml", K, 5000.0)
-    tum.write_gravity(tmp_path / "gravity.txt", (0, 0, -1))
+    tum_folder.write_gravity(tmp_path / "gravity.txt", (0, 0, -1))
     return t, T, K
 
 
 def test_written_folder_round_trip(tmp_path):
     t, T, K = _folder(tmp_path)
-    seq = tum.read_sequence(tmp_path, camera=Intrinsics(1, 1, 1, 1, 0, 0))
+    seq = tum_folder.read_sequence(tmp_path, camera=Intrinsics(1, 1, 1, 1, 0, 0))
     assert seq.intrinsics == K  # camera.yaml wins over the argument
     assert seq.meta["camera"] == "camera.yaml"
     assert len(seq) == 6 and seq.dropped == 0
@@ -114,7 +114,7 @@ def test_written_folder_round_trip(tmp_path):
     assert np.allclose(seq.gravity, [0, 0, -1]) and seq.gravity_source == "dataset file"
     assert np.allclose(seq.depth(2), 3.0)
     assert seq.rgb(3)[0, 0, 0] == 3
-    gt = tum.read_sequence(tmp_path, depth_dir="depth_gt")
+    gt = tum_folder.read_sequence(tmp_path, depth_dir="depth_gt")
     assert np.allclose(gt.depth(2), 4.0)
     lines = (tmp_path / "associations.txt").read_text().splitlines()
     assert lines[0] == f"{t[0]:.6f} rgb/{t[0]:.6f}.png {t[0]:.6f} depth/{t[0]:.6f}.png"
@@ -127,10 +127,10 @@ def test_unsorted_comments_missing_files_and_missing_poses(tmp_path):
     body = [r for r in rows if not r.startswith("#")]
     body.append(f"{t[-1] + 1:.6f} depth/not_there.png")          # listed, file missing
     (tmp_path / "depth.txt").write_text("# comment\n\n" + "\n".join(body[::-1]) + "\n")
-    (tmp_path / "rgb" / tum.frame_name(t[1])).unlink()               # colour image missing for frame 1
+    (tmp_path / "rgb" / tum_folder.frame_name(t[1])).unlink()               # colour image missing for frame 1
     gt = (tmp_path / "groundtruth.txt").read_text().splitlines()
     (tmp_path / "groundtruth.txt").write_text("\n".join(r for r in gt if not r.startswith(f"{t[4]:.6f}")) + "\n")
-    seq = tum.read_sequence(tmp_path)
+    seq = tum_folder.read_sequence(tmp_path)
     assert len(seq) == 4
     assert seq.dropped == 3
     assert seq.meta["dropped_by"] == {"missing_depth_file": 1, "rgb_entries_missing_file": 1, "no_rgb": 1,
@@ -143,13 +143,13 @@ def test_associations_file_when_lists_are_absent(tmp_path):
     t, T, K = _folder(tmp_path)
     (tmp_path / "depth.txt").unlink()
     (tmp_path / "rgb.txt").unlink()
-    seq = tum.read_sequence(tmp_path)
+    seq = tum_folder.read_sequence(tmp_path)
     assert len(seq) == 6 and seq.meta["lists"] == "associations.txt"
 
 
 def test_depth_only_folder(tmp_path):
     _folder(tmp_path, rgb=False)
-    seq = tum.read_sequence(tmp_path)
+    seq = tum_folder.read_sequence(tmp_path)
     assert len(seq) == 6 and seq.rgb_paths == [None] * 6
 
 
@@ -158,14 +158,14 @@ def test_errors_name_file_and_line(tmp_path):
     with open(tmp_path / "rgb.txt", "a") as fh:
         fh.write("12x.5 rgb/a.png\n")
     with pytest.raises(SynthlocError, match=r"rgb\.txt:10: timestamp"):
-        tum.read_sequence(tmp_path)
+        tum_folder.read_sequence(tmp_path)
     with pytest.raises(SynthlocError, match="not found"):
-        tum.read_sequence(tmp_path / "nope")
+        tum_folder.read_sequence(tmp_path / "nope")
     (tmp_path / "gravity.txt").write_text("0 0\n")
     with pytest.raises(SynthlocError, match="gravity"):
-        tum.read_gravity(tmp_path / "gravity.txt")
+        tum_folder.read_gravity(tmp_path / "gravity.txt")
     with pytest.raises(SynthlocError, match="no depth_x"):
-        tum.read_sequence(tmp_path, depth_dir="depth_x")
+        tum_folder.read_sequence(tmp_path, depth_dir="depth_x")
 
 
 def test_rgb_registered_flag_survives_the_camera_file(tmp_path):
@@ -173,7 +173,7 @@ def test_rgb_registered_flag_survives_the_camera_file(tmp_path):
     import numpy as np
 
     from synthloc.geometry import Intrinsics, write_camera_yaml
-    from synthloc.io import tum
+    from synthloc.io import tum_folder
     from synthloc.io.images import write_depth_png, write_rgb_png
     from synthloc.io.poses import write_tum_poses
 
@@ -186,6 +186,6 @@ def test_rgb_registered_flag_survives_the_camera_file(tmp_path):
     (tmp_path / "rgb.txt").write_text("1.000000 rgb/1.000000.png\n")
     write_tum_poses(tmp_path / "groundtruth.txt", np.array([1.0]), np.eye(4)[None])
     write_camera_yaml(tmp_path / "camera.yaml", K, 5000)
-    assert tum.read_sequence(tmp_path).rgb_registered
+    assert tum_folder.read_sequence(tmp_path).rgb_registered
     write_camera_yaml(tmp_path / "camera.yaml", K, 5000, rgb_registered=False)
-    assert not tum.read_sequence(tmp_path).rgb_registered
+    assert not tum_folder.read_sequence(tmp_path).rgb_registered

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from synthloc.io.tum import read_sequence
+from synthloc.io.tum_folder import read_sequence
 
 pytestmark = pytest.mark.workflow
 

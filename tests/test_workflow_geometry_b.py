@@ -8,7 +8,7 @@ import pytest
 from conftest import ROOT, snakemake
 from synthloc import config as slconfig
 from synthloc.geometry import read_camera_yaml
-from synthloc.io import tum
+from synthloc.io import tum_folder
 from synthloc.io.images import read_depth_png
 
 pytestmark = pytest.mark.workflow
@@ -35,7 +35,7 @@ def test_render_folders_are_complete_tum_sequences(smoke_results, plan):
         assert (K.width, K.height, K.fx, K.fy, K.cx, K.cy) == (cam["width"], cam["height"], cam["fx"], cam["fy"],
                                                                 cam["cx"], cam["cy"])
         assert scale == 5000.0
-        seq = tum.read_sequence(folder)
+        seq = tum_folder.read_sequence(folder)
         traj_file = smoke_results / "trajectories" / scene / traj / "groundtruth.txt"
         n_poses = sum(1 for line in traj_file.read_text().splitlines() if line and not line.startswith("#"))
         assert len(seq) == n_poses and seq.dropped == 0
@@ -69,7 +69,7 @@ def test_overlap_outputs(smoke_results, plan):
     for k in keys:
         d = smoke_results / "overlap" / k.dataset / k.sequence
         O = np.load(d / "overlap.npy")
-        seq = tum.read_sequence(smoke_results.parent / p.seq_dir(k.dataset, k.sequence, "results"))
+        seq = tum_folder.read_sequence(smoke_results.parent / p.seq_dir(k.dataset, k.sequence, "results"))
         assert O.dtype == np.float32 and O.shape == (len(seq), len(seq))
         assert np.array_equal(O, O.T) and np.all(np.diag(O) == 1)
         assert np.all((O >= 0) & (O <= 1))

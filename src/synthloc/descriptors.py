@@ -213,7 +213,7 @@ def _extract(sequence_id, seq_dir, hha_frames, depth_model, out, frames_csv, met
     import torch
     import yaml
 
-    from .io.tum import read_sequence
+    from .io.tum_folder import read_sequence
 
     seq = read_sequence(seq_dir)
     n = len(seq)

@@ -207,7 +207,7 @@ def sequence_overlap(seq, stride: int = 4, max_depth: float = 8.0, eps: float = 
 # -- the workflow step -----------------------------------------------------------------------------------------
 def read_for_overlap(seq_dir: str | Path):
     """The sequence with its noise-free depth: `depth_gt/` when the folder has one, else `depth/`."""
-    from .io.tum import read_sequence
+    from .io.tum_folder import read_sequence
 
     seq_dir = Path(seq_dir)
     return read_sequence(seq_dir, depth_dir="depth_gt" if (seq_dir / "depth_gt").is_dir() else "depth")

@@ -526,7 +526,7 @@ def render_sequence(mesh_path: str | Path, poses_path: str | Path, out_dir: str 
     """
     from .io.poses import read_tum_poses
     from .io.images import write_depth_png, write_rgb_png
-    from .io.tum import frame_name, write_gravity, write_sequence_lists
+    from .io.tum_folder import frame_name, write_gravity, write_sequence_lists
 
     cfg = config if isinstance(config, RenderConfig) else RenderConfig.from_dict(config)
     if lighting not in cfg.levels:

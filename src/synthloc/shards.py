@@ -121,8 +121,8 @@ def encode_sequence(seq, out_path: str | Path, modality: str, size: int, threads
 
 def encode_frames(seq_dir: str | Path, out_path: str | Path, modality: str, size: int, threads: int = 1,
                   info_path: str | Path | None = None) -> dict:
-    """Read the TUM folder `seq_dir` (`io.tum.read_sequence`) and encode its frames (see `encode_sequence`)."""
-    from .io.tum import read_sequence
+    """Read the TUM folder `seq_dir` (`io.tum_folder.read_sequence`) and encode its frames (see `encode_sequence`)."""
+    from .io.tum_folder import read_sequence
 
     return encode_sequence(read_sequence(seq_dir), out_path, modality, size, threads=threads, info_path=info_path,
                            source=str(seq_dir))

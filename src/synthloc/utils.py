@@ -110,7 +110,7 @@ def source_hash(*modules: str) -> str:
     """SHA-256 (first 16 hex digits) of the source files of the named synthloc modules.
 
     Snakemake does not rerun a rule when a module its script imports changes; putting this hash into the rule's
-    params makes it do so. Names are relative to the package (`"render"`, `"io.tum"`); a subpackage name hashes
+    params makes it do so. Names are relative to the package (`"render"`, `"io.tum_folder"`); a subpackage name hashes
     every .py file inside it.
     """
     root = Path(__file__).resolve().parent

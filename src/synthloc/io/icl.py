@@ -40,7 +40,7 @@ import numpy as np
 
 from ..geometry import Intrinsics, camera_rays, poses_from_tum
 from ..utils import SynthlocError
-from .datasets import camera_option, check_rotations, gravity_option, image_size, read_matrix
+from .reader_common import camera_option, check_rotations, gravity_option, image_size, read_matrix
 from .sequence import Sequence
 
 RATE_HZ = 30.0

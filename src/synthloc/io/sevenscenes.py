@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from ..utils import SynthlocError
-from .datasets import (camera_option, check_rotations, gravity_option, image_size, intrinsics_from_K,
-                       orthonormalize, read_matrix)
+from .reader_common import (camera_option, check_rotations, gravity_option, image_size, intrinsics_from_K,
+                            orthonormalize, read_matrix)
 from .sequence import Sequence
 
 INVALID_DEPTH = 65535

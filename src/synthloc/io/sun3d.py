@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from ..utils import SynthlocError
-from .datasets import (camera_option, check_rotations, gravity_option, image_size, intrinsics_from_K,
-                       orthonormalize, read_matrix)
+from .reader_common import (camera_option, check_rotations, gravity_option, image_size, intrinsics_from_K,
+                            orthonormalize, read_matrix)
 from .sequence import Sequence
 
 RATE_HZ = 30.0

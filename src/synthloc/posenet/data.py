@@ -59,7 +59,7 @@ def frame_table(folders: list[str], cap: int | None = None) -> pd.DataFrame:
 
     `cap` limits the split to that many frames in all, spread over the folders in proportion to their length.
     """
-    from ..io.tum import read_sequence
+    from ..io.tum_folder import read_sequence
 
     if not folders:
         raise SynthlocError("PoseNet: a split without sequences (check roles posenet_train / posenet_test)")
@@ -121,7 +121,7 @@ def encode_frame(seq, i: int, kind: str, size: tuple[int, int]) -> np.ndarray:
 def encode_split(table: pd.DataFrame, kind: str, size: tuple[int, int], out_npy: str | Path,
                  threads: int = 1) -> None:
     """Encode the frames of `table` once into a uint8 (N, h, w, C) `.npy` (written atomically, memory-mapped)."""
-    from ..io.tum import read_sequence
+    from ..io.tum_folder import read_sequence
 
     seqs = {f: read_sequence(f) for f in table["folder"].unique()}
     n, c = len(table), channels(kind)

@@ -160,7 +160,7 @@ def thumbnails(table: pd.DataFrame, size: tuple[int, int], threads: int = 1) -> 
     """Depth thumbnails (N, w*h) of the frames of a split table."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..io.tum import read_sequence
+    from ..io.tum_folder import read_sequence
 
     seqs = {f: read_sequence(f) for f in table["folder"].unique()}
     jobs = list(zip(table["folder"], table["frame"].astype(int)))

@@ -1,7 +1,7 @@
 """TUM RGB-D benchmark sequences (Sturm et al., IROS 2012) as a dataset: the Kinects' cameras on top of the reader.
 
-The folder format (lists, association, dropped frames) is `synthloc.io.tum.read_sequence`'s; this module adds
-what a sequence downloaded from the benchmark lacks: its camera. The benchmark's three Kinects have published
+The folder format (lists, association, dropped frames) is `synthloc.io.tum_folder.read_sequence`'s; this module
+adds what a sequence downloaded from the benchmark lacks: its camera. The benchmark's three Kinects have published
 intrinsics and distortion (the depth images are registered to colour, so the colour camera applies to both):
 
 | camera | fx | fy | cx | cy | d0..d4 (OpenCV k1 k2 p1 p2 k3) |
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..utils import SynthlocError
-from .datasets import camera_option, gravity_option, image_size
+from .reader_common import camera_option, gravity_option, image_size
 from .sequence import Sequence
 
 CAMERAS = {
@@ -97,7 +97,7 @@ def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = 
             present (the benchmark ships none: HHA then estimates gravity).
         tolerance: timestamp association tolerance in seconds (default TUM's 0.02).
     """
-    from .tum import TOLERANCE, read_sequence
+    from .tum_folder import TOLERANCE, read_sequence
 
     path = Path(path)
     preset = camera if isinstance(camera, str) else None
@@ -142,7 +142,7 @@ def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = 
 
 def _first_depth(path: Path) -> Path | None:
     """The first existing depth image listed in depth.txt (or found in depth/), to learn the image size."""
-    from .tum import read_list
+    from .tum_folder import read_list
 
     if (path / "depth.txt").exists():
         _, names = read_list(path / "depth.txt")

@@ -10,6 +10,10 @@ Association follows TUM's associate.py: candidate pairs closer than the toleranc
 closest, each entry used at most once. Depth frames are the reference (a frame's timestamp is its depth
 timestamp); frames whose files are missing, or that find no pose (or no colour image when the folder lists
 colour images), are dropped and counted in `Sequence.dropped` and `Sequence.meta["dropped_by"]`.
+
+This is the folder *layout*, whoever wrote the folder (the renderer, `datasets.import_sequence`, or TUM itself).
+Reading a sequence downloaded from the TUM RGB-D benchmark, with its fr1/fr2/fr3 Kinect cameras and lens
+distortion, is `tum_rgbd`'s job (a dataset reader like `icl` or `sun3d`), built on this module.
 """
 
 from __future__ import annotations
