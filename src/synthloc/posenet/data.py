@@ -6,6 +6,7 @@ increasing across folders (so that one TUM file can hold a split made of several
 encodes every frame once, resizes it (aspect not kept, area interpolation; the paper: 341 x 256) and stores a
 uint8 (N, H, W, C) `.npy` that training memory-maps. `Batches` draws seeded batches with random (training) or
 centre (test) square crops, gathered with one vectorised index per batch in a background thread.
+`encode` (re-exported as `synthloc.posenet.encode`) is the encoding stage's entry: table, frames, table file.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import pandas as pd
 
 from ..geometry import canonical_quat, poses_to_tum
 from ..utils import SynthlocError, atomic_path, atomic_write, progress
-from . import INPUTS
+from .config import INPUTS
 
 log = logging.getLogger("synthloc.posenet")
 
@@ -140,6 +141,14 @@ def encode_split(table: pd.DataFrame, kind: str, size: tuple[int, int], out_npy:
         arr.flush()
         del arr
     log.info("encoded %d frames as %s at %dx%d -> %s", n, kind, w, h, out_npy)
+
+
+def encode(folders: list[str], kind: str, size, cap: int | None, out_npy: str | Path, out_tsv: str | Path,
+           threads: int = 1) -> None:
+    """Pick a split's frames (evenly capped at `cap`), write their table (poses, stamps) and encoded frames."""
+    table = frame_table(list(folders), cap)
+    encode_split(table, kind, tuple(size), out_npy, threads)
+    write_table(out_tsv, table)
 
 
 def load_frames(path: str | Path, kind: str | None = None) -> np.ndarray:
