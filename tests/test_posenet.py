@@ -375,16 +375,15 @@ def smoke_config(**extra):
 
 def test_rooms_synthetic_and_real():
     from synthloc import config as slconfig
-    from synthloc import posenet
 
     sets = [{"dataset": "kitchen", "name": "seq01", "format": "7scenes", "path": "a", "roles": ["posenet_train"]},
             {"dataset": "kitchen", "name": "seq02", "format": "7scenes", "path": "b", "roles": ["posenet_test"]},
             {"dataset": "tum", "name": "cab", "format": "tum", "path": "c", "roles": ["evaluation"]}]
     plan = slconfig.Plan(smoke_config(datasets=sets))
-    rooms = posenet.rooms(plan, "res")
+    rooms = plan.posenet_rooms("res")
     assert rooms == {
         "smoke_room": {"train": ["res/render/smoke_room/t04/on"], "test": ["res/render/smoke_room/t05/dim"]},
         "kitchen": {"train": ["res/datasets/kitchen/seq01"], "test": ["res/datasets/kitchen/seq02"]}}
     one_sided = slconfig.Plan(smoke_config(datasets=sets[:1]))
     with pytest.raises(SynthlocError, match="kitchen.*posenet_test"):
-        posenet.rooms(one_sided)
+        one_sided.posenet_rooms("res")

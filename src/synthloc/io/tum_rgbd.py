@@ -30,6 +30,7 @@ import numpy as np
 from ..utils import SynthlocError
 from .reader_common import camera_option, gravity_option, image_size
 from .sequence import Sequence
+from .tum_folder import TOLERANCE
 
 CAMERAS = {
     "fr1": {"fx": 517.3, "fy": 516.5, "cx": 318.6, "cy": 255.3},
@@ -85,7 +86,7 @@ class UndistortedSequence(Sequence):
 
 
 def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = None, undistort: bool = True,
-                     gravity=None, tolerance: float | None = None) -> Sequence:
+                     gravity=None, tolerance: float = TOLERANCE) -> Sequence:
     """Read a TUM RGB-D benchmark folder (rgb.txt, depth.txt, groundtruth.txt) with its Kinect's camera.
 
     Args:
@@ -97,7 +98,7 @@ def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = 
             present (the benchmark ships none: HHA then estimates gravity).
         tolerance: timestamp association tolerance in seconds (default TUM's 0.02).
     """
-    from .tum_folder import TOLERANCE, read_sequence
+    from .tum_folder import read_sequence
 
     path = Path(path)
     preset = camera if isinstance(camera, str) else None
@@ -114,7 +115,7 @@ def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = 
         w, h = image_size(first) if first is not None else (640, 480)
         K = camera_option(camera if camera is not None else preset, w, h, CAMERAS, f"{path} (camera)")
     seq = read_sequence(path, camera=K, depth_scale=depth_scale,
-                        tolerance=TOLERANCE if tolerance is None else float(tolerance))
+                        tolerance=float(tolerance))
     if camera is not None and (path / "camera.yaml").exists():
         seq.intrinsics = K  # the option wins over the folder's file
         if depth_scale is not None:

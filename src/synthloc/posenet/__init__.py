@@ -6,24 +6,24 @@ and the dim-colour RGB baseline) the stage encodes each split once (`encode`), t
 (`training.train`), predicts the test frames (`evaluation.evaluate`), and one summary job writes Table II with the
 nearest-neighbour and mean-pose baselines, error CDFs and the paper's Fig. 5 (`evaluation.summarise`).
 
-Submodules: `config` (the input kinds, the rooms of a config), `data` (frames, encodings, crops, batches, and
+Submodules: `inputs` (the input kinds), `data` (frames, encodings, crops, batches, and
 `encode`, the encoding stage's entry), `training` (loss, solver, model file), `evaluation` (predictions, errors,
 baselines, table, figures). The network is `synthloc.nets.googlenet`.
 
-This module only re-exports: `INPUTS` and `rooms` directly, and `encode`, `train`, `evaluate`, `summarise` on
+This module only re-exports: `INPUTS` directly, and `encode`, `train`, `evaluate`, `summarise` on
 first use. No submodule imports the package back.
 """
 
 from __future__ import annotations
 
-from .config import INPUTS, rooms
+from .inputs import INPUTS
 
 _LAZY = {"encode": "data", "train": "training", "evaluate": "evaluation", "summarise": "evaluation"}
 
 
 def __getattr__(name: str):
-    """`encode`, `train`, `evaluate`, `summarise` load their submodules (pandas, torch) on first use: the
-    Snakefile imports this package only for `rooms`, and parsing the workflow should not pay for torch."""
+    """`encode`, `train`, `evaluate`, `summarise` load their submodules (pandas, torch) on first use: importing
+    the package for `INPUTS` should not pay for torch."""
     if name in _LAZY:
         import importlib
 
@@ -31,4 +31,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["INPUTS", "rooms", "encode", "train", "evaluate", "summarise"]
+__all__ = ["INPUTS", "encode", "train", "evaluate", "summarise"]

@@ -22,7 +22,7 @@ import pandas as pd
 
 from ..geometry import canonical_quat, poses_to_tum
 from ..utils import SynthlocError, atomic_path, atomic_write, progress
-from .config import INPUTS
+from .inputs import INPUTS
 
 log = logging.getLogger("synthloc.posenet")
 

@@ -1,0 +1,7 @@
+"""The PoseNet input kinds that `posenet.inputs` may name (`data.channels` checks against them).
+
+Kept apart from `__init__` so that `data` imports it without importing the package back (an import cycle
+otherwise). Which rooms and sequences PoseNet trains on is the workflow plan's business (`Plan.posenet_rooms`).
+"""
+
+INPUTS = ("single", "triple", "normals", "jet", "rgb")
