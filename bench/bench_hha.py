@@ -58,6 +58,7 @@ def timed(fn, repeats: int) -> tuple[float, float]:
 
 # ----------------------------------------------------------------------------- naive per-pixel reference
 
+
 def naive_normals(z_cm: np.ndarray, fit: np.ndarray, K: Intrinsics, R: int, rows, cols) -> np.ndarray:
     """Per-pixel least-squares normals (the reference's maths, one pixel at a time) at pixels rows x cols."""
     h, w = z_cm.shape
@@ -126,8 +127,9 @@ def main() -> None:
     K = NYU
     g = E.estimate_gravity(depth, K, raw)
     rows = []
-    rows.append(("hha, gravity estimated (R=3 and R=10 normals)", timed(lambda: E.hha(depth, K, raw_depth_m=raw),
-                                                                        args.repeats)))
+    rows.append(
+        ("hha, gravity estimated (R=3 and R=10 normals)", timed(lambda: E.hha(depth, K, raw_depth_m=raw), args.repeats))
+    )
     rows.append(("hha, gravity known (R=3 normals only)", timed(lambda: E.hha(depth, K, g, raw), args.repeats)))
     for kind in E.ENCODINGS:
         rows.append((f"encode_depth {kind}", timed(lambda k=kind: E.encode_depth(depth, k, K), args.repeats)))
@@ -139,22 +141,30 @@ def main() -> None:
     t0 = time.process_time()
     naive, g_crop = naive_hha(depth, raw, K, pr, pc)
     naive_ms = (time.process_time() - t0) * 1000.0 * (640 * 480) / (c * c)
-    ours = E.hha(depth, K, g_crop, raw)[r0:r0 + c, q0:q0 + c]       # same gravity as the naive one
+    ours = E.hha(depth, K, g_crop, raw)[r0 : r0 + c, q0 : q0 + c]  # same gravity as the naive one
     agree_r = float((ours[..., 0] == naive[..., 0]).mean())
     agree_b = float((np.abs(ours[..., 2].astype(int) - naive[..., 2]) <= 1).mean())
 
     wall_ms, ours_ms = rows[0][1]
-    print(f"HHA per 640x480 frame (NYU golden frame, {args.repeats} repeats, medians; "
-          f"OpenCV threads {cv2.getNumThreads()})")
+    print(
+        f"HHA per 640x480 frame (NYU golden frame, {args.repeats} repeats, medians; "
+        f"OpenCV threads {cv2.getNumThreads()})"
+    )
     print(f"  {'':52s} {'wall':>8s}    {'CPU':>8s}")
     for name, (wall, cpu) in rows:
         print(f"  {name:52s} {wall:8.1f} ms {cpu:8.1f} ms")
-    print(f"  {'naive per-pixel Python (crop ' + f'{c}x{c}, extrapolated)':52s} {'':11s} {naive_ms:8.0f} ms"
-          f"   ratio {naive_ms / ours_ms:7.0f}x")
-    print(f"  {'reference Python port (quoted, ~4 s wall)':52s} {REFERENCE_PORT_S * 1000:8.0f} ms {'':11s}"
-          f"   ratio {REFERENCE_PORT_S * 1000 / wall_ms:7.0f}x (wall) {REFERENCE_PORT_S * 1000 / ours_ms:5.0f}x (CPU)")
-    print(f"  naive vs vectorised on the crop: disparity identical on {agree_r:.1%}, "
-          f"angle within 1 level on {agree_b:.1%} (both with the naive run's gravity, from the crop)")
+    print(
+        f"  {'naive per-pixel Python (crop ' + f'{c}x{c}, extrapolated)':52s} {'':11s} {naive_ms:8.0f} ms"
+        f"   ratio {naive_ms / ours_ms:7.0f}x"
+    )
+    print(
+        f"  {'reference Python port (quoted, ~4 s wall)':52s} {REFERENCE_PORT_S * 1000:8.0f} ms {'':11s}"
+        f"   ratio {REFERENCE_PORT_S * 1000 / wall_ms:7.0f}x (wall) {REFERENCE_PORT_S * 1000 / ours_ms:5.0f}x (CPU)"
+    )
+    print(
+        f"  naive vs vectorised on the crop: disparity identical on {agree_r:.1%}, "
+        f"angle within 1 level on {agree_b:.1%} (both with the naive run's gravity, from the crop)"
+    )
 
 
 if __name__ == "__main__":

@@ -58,8 +58,10 @@ def main() -> None:
         pts = points_7scenes(args.frames, args.stride, args.max_depth)
         source = "7-Scenes redkitchen renders"
     sizes = np.array([len(p) for p in pts])
-    print(f"{source}: {len(pts)} frames, {sizes.mean():.0f} points a frame (stride {args.stride}), "
-          f"eps {args.eps} m, threads {args.threads}; points in {time.perf_counter() - t0:.1f} s")
+    print(
+        f"{source}: {len(pts)} frames, {sizes.mean():.0f} points a frame (stride {args.stride}), "
+        f"eps {args.eps} m, threads {args.threads}; points in {time.perf_counter() - t0:.1f} s"
+    )
 
     t0 = time.perf_counter()
     Of = overlap.overlap_from_points(pts, args.eps, "fast", args.threads, args.voxel_fraction)
@@ -75,16 +77,22 @@ def main() -> None:
     print(f"{'fast':>8} {t_fast:>9.2f}")
     ratio = t_exact / t_fast
     print(f"speed ratio exact / fast: {ratio:.0f}x ({'OK' if ratio >= 50 else 'FAIL'} vs 50x)")
-    print(f"mean |dO| {np.abs(d).mean():.4f} ({'OK' if np.abs(d).mean() <= 0.005 else 'FAIL'} vs 0.005), "
-          f"mean dO {d.mean():+.4f}, max |dO| {np.abs(d).max():.4f}")
+    print(
+        f"mean |dO| {np.abs(d).mean():.4f} ({'OK' if np.abs(d).mean() <= 0.005 else 'FAIL'} vs 0.005), "
+        f"mean dO {d.mean():+.4f}, max |dO| {np.abs(d).max():.4f}"
+    )
     for name, e, f in (("O > 0.75", Oe[iu] > 0.75, Of[iu] > 0.75), ("O >= 0.3", Oe[iu] >= 0.3, Of[iu] >= 0.3)):
         agree = (e == f).mean()
-        print(f"labels {name}: {100 * agree:.2f} % agree ({'OK' if agree >= 0.995 else 'FAIL'} vs 99.5 %); "
-              f"exact positives {int(e.sum())}, fast {int(f.sum())}, disagreements {int((e != f).sum())} "
-              f"of {len(d)} pairs")
-    near = (Oe[iu] > 0.05)
-    print(f"over the {int(near.sum())} pairs with exact O > 0.05: mean |dO| {np.abs(d[near]).mean():.4f}, "
-          f"agreement at 0.3 {100 * ((Oe[iu] >= 0.3) == (Of[iu] >= 0.3))[near].mean():.2f} %")
+        print(
+            f"labels {name}: {100 * agree:.2f} % agree ({'OK' if agree >= 0.995 else 'FAIL'} vs 99.5 %); "
+            f"exact positives {int(e.sum())}, fast {int(f.sum())}, disagreements {int((e != f).sum())} "
+            f"of {len(d)} pairs"
+        )
+    near = Oe[iu] > 0.05
+    print(
+        f"over the {int(near.sum())} pairs with exact O > 0.05: mean |dO| {np.abs(d[near]).mean():.4f}, "
+        f"agreement at 0.3 {100 * ((Oe[iu] >= 0.3) == (Of[iu] >= 0.3))[near].mean():.2f} %"
+    )
 
 
 if __name__ == "__main__":

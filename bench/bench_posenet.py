@@ -153,23 +153,31 @@ def main() -> None:
             arr.flush()
             del arr
             frames = data.load_frames(path)
-        print(f"PoseNet bench: device {device}, {args.threads} threads, frames {frames.shape[2]}x{frames.shape[1]} "
-              f"({len(frames)}), crop {args.crop}, width {args.width}, LRN {args.lrn}, channels_last "
-              f"{args.channels_last}, batch {args.batch}, {args.steps} steps, AMP {args.amp}")
+        print(
+            f"PoseNet bench: device {device}, {args.threads} threads, frames {frames.shape[2]}x{frames.shape[1]} "
+            f"({len(frames)}), crop {args.crop}, width {args.width}, LRN {args.lrn}, channels_last "
+            f"{args.channels_last}, batch {args.batch}, {args.steps} steps, AMP {args.amp}"
+        )
         ref = in_memory(args, device)
         real, wait = real_path(args, frames, device)
         print(f"train, in-memory tensors (reference): {ref:8.1f} images/s")
-        print(f"train, real data path:                {real:8.1f} images/s  ratio {real / ref:.2f}  "
-              f"data wait {100 * wait:.1f} % of the step ({'ok' if wait <= 0.10 else 'OVER the 10 % target'})")
+        print(
+            f"train, real data path:                {real:8.1f} images/s  ratio {real / ref:.2f}  "
+            f"data wait {100 * wait:.1f} % of the step ({'ok' if wait <= 0.10 else 'OVER the 10 % target'})"
+        )
         lat, thr = inference(args, device)
         print(f"inference: {lat:.2f} ms an image (batch 1), {thr:.2f} ms an image batched ({args.batch})")
         if not args.skip_switches:
             other_lrn = in_memory(args, device, lrn=not args.lrn)
             other_cl = in_memory(args, device, channels_last=not args.channels_last)
-            print(f"switch: LRN {'off' if args.lrn else 'on'}: {other_lrn:8.1f} images/s  ratio to this config "
-                  f"{other_lrn / ref:.2f}")
-            print(f"switch: channels_last {'off' if args.channels_last else 'on'}: {other_cl:8.1f} images/s  "
-                  f"ratio to this config {other_cl / ref:.2f}")
+            print(
+                f"switch: LRN {'off' if args.lrn else 'on'}: {other_lrn:8.1f} images/s  ratio to this config "
+                f"{other_lrn / ref:.2f}"
+            )
+            print(
+                f"switch: channels_last {'off' if args.channels_last else 'on'}: {other_cl:8.1f} images/s  "
+                f"ratio to this config {other_cl / ref:.2f}"
+            )
 
 
 if __name__ == "__main__":

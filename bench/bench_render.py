@@ -12,7 +12,6 @@ Default mesh: the fused 7-Scenes redkitchen mesh (112k triangles) at 7-Scenes gr
 from __future__ import annotations
 
 import argparse
-import io
 import statistics
 import time
 from pathlib import Path
@@ -54,8 +53,9 @@ class Open3DCaster:
 
         self.o3d = o3d
         self.scene = o3d.t.geometry.RaycastingScene()
-        self.scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, np.float32)),
-                                 o3d.core.Tensor(np.asarray(faces, np.uint32)))
+        self.scene.add_triangles(
+            o3d.core.Tensor(np.asarray(vertices, np.float32)), o3d.core.Tensor(np.asarray(faces, np.uint32))
+        )
         self.rays = camera_rays(K).reshape(-1, 3).astype(np.float32)
         self.K = K
 
@@ -114,12 +114,15 @@ def main() -> None:
         diffs.append(np.abs(a - b)[both])
         mask_disagree += int(((a > 0) != (b > 0)).sum())
     diffs = np.concatenate(diffs)
-    print(f"depth agreement: max |dz| {diffs.max():.2e} m, median {np.median(diffs):.2e} m, "
-          f"hit/miss disagreements {mask_disagree} of {len(T_all) * K.width * K.height} px "
-          f"({'OK' if diffs.max() <= 1e-4 else 'FAIL'} vs 1e-4 m)")
+    print(
+        f"depth agreement: max |dz| {diffs.max():.2e} m, median {np.median(diffs):.2e} m, "
+        f"hit/miss disagreements {mask_disagree} of {len(T_all) * K.width * K.height} px "
+        f"({'OK' if diffs.max() <= 1e-4 else 'FAIL'} vs 1e-4 m)"
+    )
 
-    shaded = render.Renderer(V, F, K, colours, render.scene_lights({}, mesh.bounds, render.defaults().lights),
-                             render.defaults().lights)
+    shaded = render.Renderer(
+        V, F, K, colours, render.scene_lights({}, mesh.bounds, render.defaults().lights), render.defaults().lights
+    )
     level = render.defaults().levels["on"]
     rng = np.random.default_rng(0)
     print(f"\n{'threads':>7} {'synthloc ms':>12} {'Open3D ms':>10} {'ratio O3D/ours':>15}")
@@ -138,9 +141,11 @@ def main() -> None:
         t_cast.append(tc)
         t_rgb.append(tr)
     mc, mrgb = statistics.median(t_cast), statistics.median(t_rgb)
-    print(f"\ncolour on top of depth (1 thread): cast {mc * 1e3:.1f} ms, shading + sensor {mrgb * 1e3:.1f} ms "
-          f"= +{100 * mrgb / mc:.0f} % ({'OK' if mrgb <= 0.5 * mc else 'FAIL'} vs 50 %); "
-          f"{shaded.grid.total} shading nodes, {len(shaded.lights)} lights")
+    print(
+        f"\ncolour on top of depth (1 thread): cast {mc * 1e3:.1f} ms, shading + sensor {mrgb * 1e3:.1f} ms "
+        f"= +{100 * mrgb / mc:.0f} % ({'OK' if mrgb <= 0.5 * mc else 'FAIL'} vs 50 %); "
+        f"{shaded.grid.total} shading nodes, {len(shaded.lights)} lights"
+    )
     dim = render.defaults().levels["dim"]
     hits = shaded.cast(T_all[0])
     t_dim = timed(lambda: shaded.rgb(hits, dim, rng), args.reps)[0]
@@ -149,10 +154,11 @@ def main() -> None:
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        tf = statistics.median(timed(lambda: full_frame(shaded, T, level, rng, Path(tmp)), args.reps)[0]
-                               for T in T_all)
-    print(f"full frame, default config (cast + shading + depth PNG + RGB PNG, 1 thread): {tf * 1e3:.1f} ms "
-          f"-> {1 / tf:.1f} frames/s per thread")
+        tf = statistics.median(timed(lambda: full_frame(shaded, T, level, rng, Path(tmp)), args.reps)[0] for T in T_all)
+    print(
+        f"full frame, default config (cast + shading + depth PNG + RGB PNG, 1 thread): {tf * 1e3:.1f} ms "
+        f"-> {1 / tf:.1f} frames/s per thread"
+    )
 
 
 if __name__ == "__main__":

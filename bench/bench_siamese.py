@@ -3,8 +3,8 @@
 Real path: pair shards -> `PairSet` over memory-mapped uint8 frame files -> DataLoader (`--workers` processes,
 the workflow's `siamese.workers`) -> `Trainer.step` (normalise on the device, forward both branches, backward,
 SGD). Reference: the same `Trainer.step` fed `--steps` distinct batches of the same pairs that already sit in
-memory as uint8 tensors (no loading at all). Both run in the same process, interleaved in rounds, and the medians are compared:
-data loading should cost at most 10 % of the step.
+memory as uint8 tensors (no loading at all). Both run in the same process, interleaved in rounds, and the
+medians are compared: data loading should cost at most 10 % of the step.
 
     .venv/bin/python bench/bench_siamese.py                   # default-config network (112 px, width 0.5)
     .venv/bin/python bench/bench_siamese.py --size 64 --width 0.25 --workers 0
@@ -37,10 +37,19 @@ def synthetic_pairs(root: Path, size: int, n_traj: int = 4, n: int = 120) -> dic
 
     train = {f"pano{k}/t00": panorama_trajectory(root, f"pano{k}/t00", n, size, seed=k)[1] for k in range(n_traj)}
     val = {"panoval/t00": panorama_trajectory(root, "panoval/t00", n, size, seed=99)[1]}
-    shards.build_shards({"train": train, "val": val}, {"train": root / "train", "val": root / "val"},
-                        root / "summary.csv", root / "hist.png", 0.75, seed=1)
-    return {"train": root / "train", "val": root / "val",
-            "frames": shards.frames_paths(root / "frames", list(train) + list(val), "hha")}
+    shards.build_shards(
+        {"train": train, "val": val},
+        {"train": root / "train", "val": root / "val"},
+        root / "summary.csv",
+        root / "hist.png",
+        0.75,
+        seed=1,
+    )
+    return {
+        "train": root / "train",
+        "val": root / "val",
+        "frames": shards.frames_paths(root / "frames", list(train) + list(val), "hha"),
+    }
 
 
 def main() -> None:
@@ -64,20 +73,45 @@ def main() -> None:
             ap.error("--pairs needs --frames-root")
         df = shards.read_split(args.pairs)
         ids = sorted(df["trajectory"].unique())
-        data = {"train": args.pairs, "val": args.pairs,
-                "frames": shards.frames_paths(args.frames_root, ids, args.modality)}
+        data = {
+            "train": args.pairs,
+            "val": args.pairs,
+            "frames": shards.frames_paths(args.frames_root, ids, args.modality),
+        }
     else:
         data = synthetic_pairs(Path(tmp.name), args.size)
-    cfg = dict(input_size=args.size, width=args.width, embedding_dim=128, margin=1.0, positive_overlap=0.75,
-               iterations=10 ** 6, batch_size=args.batch, lr=0.001, momentum=0.9, weight_decay=5e-4, warmup=0,
-               lr_steps=[], lr_gamma=0.1, lrn=True, dropout=0.5, augment=True, checkpoint_every=10 ** 6,
-               keep_checkpoints=1, val_every=10 ** 6, val_pairs=10, threshold_pairs=10, workers=args.workers)
+    cfg = dict(
+        input_size=args.size,
+        width=args.width,
+        embedding_dim=128,
+        margin=1.0,
+        positive_overlap=0.75,
+        iterations=10**6,
+        batch_size=args.batch,
+        lr=0.001,
+        momentum=0.9,
+        weight_decay=5e-4,
+        warmup=0,
+        lr_steps=[],
+        lr_gamma=0.1,
+        lrn=True,
+        dropout=0.5,
+        augment=True,
+        checkpoint_every=10**6,
+        keep_checkpoints=1,
+        val_every=10**6,
+        val_pairs=10,
+        threshold_pairs=10,
+        workers=args.workers,
+    )
     train = shards.PairSet(data["train"], data["frames"], args.size)
     val = shards.PairSet(data["val"], data["frames"], args.size)
     trainer = siamese.Trainer("depth", cfg, train, val, Path(tmp.name) / "ckpt", seed=0, device="cpu")
-    print(f"{len(train)} training pairs; {args.size} px, width {args.width}, batch {args.batch} pairs "
-          f"({2 * args.batch} images), {args.workers} workers, {args.threads} threads, torch "
-          f"{torch.__version__}")
+    print(
+        f"{len(train)} training pairs; {args.size} px, width {args.width}, batch {args.batch} pairs "
+        f"({2 * args.batch} images), {args.workers} workers, {args.threads} threads, torch "
+        f"{torch.__version__}"
+    )
 
     # the reference: `steps` distinct batches of the same pairs, gathered into memory before timing starts
     ref_rows = siamese.IterationBatches(len(train), args.batch, 1, 0, args.steps)
@@ -116,18 +150,26 @@ def main() -> None:
         t, w = run_real()
         real.append(t)
         waits.append(w)
-        print(f"round {r + 1}: in-memory {mem[-1] * 1e3:.0f} ms/step, real data path {t * 1e3:.0f} ms/step "
-              f"(waiting for data {w * 1e3:.1f} ms)")
+        print(
+            f"round {r + 1}: in-memory {mem[-1] * 1e3:.0f} ms/step, real data path {t * 1e3:.0f} ms/step "
+            f"(waiting for data {w * 1e3:.1f} ms)"
+        )
     m, rr, w = statistics.median(mem), statistics.median(real), statistics.median(waits)
     imgs = 2 * args.batch
     print(f"\nin-memory tensors : {m * 1e3:7.1f} ms/step  {imgs / m:7.1f} images/s")
-    print(f"real data path    : {rr * 1e3:7.1f} ms/step  {imgs / rr:7.1f} images/s  (DataLoader wait "
-          f"{w * 1e3:.1f} ms/step)")
+    print(
+        f"real data path    : {rr * 1e3:7.1f} ms/step  {imgs / rr:7.1f} images/s  (DataLoader wait "
+        f"{w * 1e3:.1f} ms/step)"
+    )
     overhead = (rr - m) / rr
-    print(f"ratio real / in-memory step time: {rr / m:.3f}; data loading share of the step: {100 * overhead:.1f} %"
-          f" (target <= 10 %) -> {'OK' if overhead <= 0.10 else 'OVER'}")
-    print(f"time the step waits for the DataLoader: {100 * w / rr:.1f} % of the real step (the part of the "
-          f"difference that is not timing noise)")
+    print(
+        f"ratio real / in-memory step time: {rr / m:.3f}; data loading share of the step: {100 * overhead:.1f} %"
+        f" (target <= 10 %) -> {'OK' if overhead <= 0.10 else 'OVER'}"
+    )
+    print(
+        f"time the step waits for the DataLoader: {100 * w / rr:.1f} % of the real step (the part of the "
+        f"difference that is not timing noise)"
+    )
     tmp.cleanup()
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,11 +15,26 @@ SHARED_DATA = (ROOT / ".." / "shared" / "data").resolve()
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 
 
-def snakemake(workdir: Path, *args: str, configfile: str | Path = ROOT / "config" / "smoke.yaml",
-              timeout: int = 1800, check: bool = True) -> subprocess.CompletedProcess:
+def snakemake(
+    workdir: Path,
+    *args: str,
+    configfile: str | Path = ROOT / "config" / "smoke.yaml",
+    timeout: int = 1800,
+    check: bool = True,
+) -> subprocess.CompletedProcess:
     """Run the workflow CLI on the project's Snakefile in `workdir` (no profile)."""
-    cmd = [SNAKEMAKE, "-s", str(ROOT / "Snakefile"), "--directory", str(workdir), "--workflow-profile", "none",
-           *args, "--configfile", str(configfile)]
+    cmd = [
+        SNAKEMAKE,
+        "-s",
+        str(ROOT / "Snakefile"),
+        "--directory",
+        str(workdir),
+        "--workflow-profile",
+        "none",
+        *args,
+        "--configfile",
+        str(configfile),
+    ]
     env = dict(os.environ, PYTHONHASHSEED="0")
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
     if check and p.returncode != 0:
@@ -56,9 +70,11 @@ def smoke_results(smoke_run) -> Path:
 def kill_at_fsync(write_call: str, imports: str, while_stalled=None) -> None:
     """Run `write_call` in a child process whose os.fsync stalls (the data written, the rename not yet
     done), call `while_stalled()` there, then kill the child: what a killed job leaves behind."""
-    child = (f"import os, time\n{imports}\n"
-             "def stall(fd):\n    print('written', flush=True); time.sleep(60)\n"
-             f"os.fsync = stall\n{write_call}\n")
+    child = (
+        f"import os, time\n{imports}\n"
+        "def stall(fd):\n    print('written', flush=True); time.sleep(60)\n"
+        f"os.fsync = stall\n{write_call}\n"
+    )
     p = subprocess.Popen([sys.executable, "-c", child], stdout=subprocess.PIPE, text=True)
     try:
         assert p.stdout.readline().strip() == "written"
@@ -83,5 +99,4 @@ def loop_sequence(n: int, seed: int, loops: float = 2.0, noise=(0.3, 0.2, 0.6)) 
         X = np.column_stack([np.cos(a), np.sin(a), g.normal(0, sd, (n, f - 2))])
         return (X / np.linalg.norm(X, axis=1, keepdims=True)).astype(np.float32)
 
-    return {"depth": desc(noise[0], 16), "intensity": desc(noise[1], 24), "thumbnail": desc(noise[2], 12),
-            "overlap": O}
+    return {"depth": desc(noise[0], 16), "intensity": desc(noise[1], 24), "thumbnail": desc(noise[2], 12), "overlap": O}

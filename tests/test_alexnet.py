@@ -31,8 +31,9 @@ def test_fast_lrn_float32_within_1e6_and_gradcheck():
     x = torch.randn(4, 96, 13, 13)
     torch.testing.assert_close(FastLRN()(x), nn.LocalResponseNorm(5, 1e-4, 0.75, 1.0)(x), atol=1e-6, rtol=1e-6)
     # other alpha / beta / k take the general pow path
-    torch.testing.assert_close(FastLRN(5, 1e-2, 0.6, 2.0)(x), nn.LocalResponseNorm(5, 1e-2, 0.6, 2.0)(x),
-                               atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(
+        FastLRN(5, 1e-2, 0.6, 2.0)(x), nn.LocalResponseNorm(5, 1e-2, 0.6, 2.0)(x), atol=1e-6, rtol=1e-6
+    )
     xd = (torch.randn(1, 6, 3, 3, dtype=torch.float64) * 30).requires_grad_(True)
     assert torch.autograd.gradcheck(FastLRN(5, 1e-2, 0.75, 1.0), (xd,))
 
@@ -45,12 +46,20 @@ def test_caffenet_layers_and_names():
     net = AlexNet()
     sd = net.state_dict()
     assert list(dict.fromkeys(k.rsplit(".", 1)[0] for k in sd)) == [
-        "conv1", "conv2", "conv3", "conv4", "conv5", "fc6", "fc7", "embed"]
+        "conv1",
+        "conv2",
+        "conv3",
+        "conv4",
+        "conv5",
+        "fc6",
+        "fc7",
+        "embed",
+    ]
     assert sd["conv1.weight"].shape == (96, 3, 11, 11)
-    assert sd["conv2.weight"].shape == (256, 48, 5, 5)      # group 2
+    assert sd["conv2.weight"].shape == (256, 48, 5, 5)  # group 2
     assert sd["conv3.weight"].shape == (384, 256, 3, 3)
-    assert sd["conv4.weight"].shape == (384, 192, 3, 3)     # group 2
-    assert sd["conv5.weight"].shape == (256, 192, 3, 3)     # group 2
+    assert sd["conv4.weight"].shape == (384, 192, 3, 3)  # group 2
+    assert sd["conv5.weight"].shape == (256, 192, 3, 3)  # group 2
     assert sd["fc6.weight"].shape == (4096, 9216) and sd["fc7.weight"].shape == (4096, 4096)
     assert sd["embed.weight"].shape == (128, 4096)
     assert net.pool5_size == 6 and sum(isinstance(m, FastLRN) for m in net.modules()) == 1
@@ -76,7 +85,7 @@ def test_width_and_input_size(size):
     net = AlexNet(width=0.25, input_size=size, embedding_dim=16).eval()
     assert net.widths == {"conv1": 24, "conv2": 64, "conv3": 96, "conv4": 96, "conv5": 64, "fc": 1024}
     assert all(c % 2 == 0 for c in net.widths.values())
-    s = _pool_caffe(_pool_caffe(_pool_caffe((size - 11) // 4 + 1)))   # Caffe rounds pooling up
+    s = _pool_caffe(_pool_caffe(_pool_caffe((size - 11) // 4 + 1)))  # Caffe rounds pooling up
     assert net.pool5_size == s
     x = torch.randn(3, 3, size, size)
     assert net.features(x, "pool5").shape == (3, 64, s, s)
@@ -87,7 +96,7 @@ def test_width_and_input_size(size):
 
 def test_fc6_is_after_relu_before_dropout():
     torch.manual_seed(0)
-    net = AlexNet(width=0.125, input_size=64).train()          # dropout active
+    net = AlexNet(width=0.125, input_size=64).train()  # dropout active
     x = torch.randn(2, 3, 64, 64)
     a, b = net.features(x, "fc6"), net.features(x, "fc6")
     assert torch.equal(a, b) and (a >= 0).all()
@@ -100,15 +109,16 @@ def test_fc6_is_after_relu_before_dropout():
 def test_torchvision_layout():
     net = TorchvisionAlexNet(num_classes=365).eval()
     keys = [k for k in net.state_dict()]
-    assert keys == [f"features.{i}.{p}" for i in (0, 3, 6, 8, 10) for p in ("weight", "bias")] + \
-                   [f"classifier.{i}.{p}" for i in (1, 4, 6) for p in ("weight", "bias")]
+    assert keys == [f"features.{i}.{p}" for i in (0, 3, 6, 8, 10) for p in ("weight", "bias")] + [
+        f"classifier.{i}.{p}" for i in (1, 4, 6) for p in ("weight", "bias")
+    ]
     x = torch.randn(2, 3, 224, 224)
-    conv = nn.Sequential.forward(net.features, x)               # the plain torchvision feature stack
+    conv = nn.Sequential.forward(net.features, x)  # the plain torchvision feature stack
     assert conv.shape == (2, 256, 6, 6)
     fc6 = net.classifier[2](net.classifier[1](torch.flatten(net.avgpool(conv), 1)))
     assert torch.equal(net.features(x, "fc6"), fc6)
     assert net(x).shape == (2, 365)
-    twin = copy.deepcopy(net)                                   # the layer API survives a copy
+    twin = copy.deepcopy(net)  # the layer API survives a copy
     assert torch.equal(twin.features(x, "fc6"), fc6)
     assert twin.features.__dict__["_owner"] is twin
     assert isinstance(build("torchvision", num_classes=None), TorchvisionAlexNet)

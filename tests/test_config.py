@@ -120,11 +120,45 @@ def test_scene_seed_is_stable_and_name_dependent():
     assert config.Plan(config.validate(c)).scene("other_room")["seed"] != p1.scene("smoke_room")["seed"]
 
 
-KEYWORDS = {"$schema", "$id", "$ref", "title", "description", "type", "properties", "additionalProperties",
-            "required", "items", "minItems", "maxItems", "minimum", "maximum", "exclusiveMinimum",
-            "exclusiveMaximum", "default", "enum", "pattern", "propertyNames", "definitions", "$defs", "oneOf",
-            "anyOf", "allOf", "const", "uniqueItems", "examples", "minLength", "maxLength", "not", "if", "then",
-            "else", "minProperties", "maxProperties", "format"}
+KEYWORDS = {
+    "$schema",
+    "$id",
+    "$ref",
+    "title",
+    "description",
+    "type",
+    "properties",
+    "additionalProperties",
+    "required",
+    "items",
+    "minItems",
+    "maxItems",
+    "minimum",
+    "maximum",
+    "exclusiveMinimum",
+    "exclusiveMaximum",
+    "default",
+    "enum",
+    "pattern",
+    "propertyNames",
+    "definitions",
+    "$defs",
+    "oneOf",
+    "anyOf",
+    "allOf",
+    "const",
+    "uniqueItems",
+    "examples",
+    "minLength",
+    "maxLength",
+    "not",
+    "if",
+    "then",
+    "else",
+    "minProperties",
+    "maxProperties",
+    "format",
+}
 
 
 def _schemas(node, path="#"):

@@ -12,7 +12,9 @@ from synthloc.io import datasets
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "config" / "README.md"
 # default cells that describe a default instead of giving a value (the schema has none for these keys)
-DESCRIPTIVE = re.compile(r"^(\(?required\)?$|—|-$|estimated|grey|from |`|lamps |the |first |per format|its |derived)", re.I)
+DESCRIPTIVE = re.compile(
+    r"^(\(?required\)?$|—|-$|estimated|grey|from |`|lamps |the |first |per format|its |derived)", re.I
+)
 
 
 def deref(schema: dict, node: dict) -> dict:
@@ -128,8 +130,10 @@ def check(text: str, schema: dict) -> tuple[list[str], int]:
             if "default" not in node and full.startswith("datasets.[].") and full.rsplit(".", 1)[1] in readers:
                 compared += 1
                 if not any(same(d, v) for d in readers[full.rsplit(".", 1)[1]]):
-                    problems.append(f"README line {n}: {full} documents default {v!r}, its readers have "
-                                    f"{readers[full.rsplit('.', 1)[1]]!r}")
+                    problems.append(
+                        f"README line {n}: {full} documents default {v!r}, its readers have "
+                        f"{readers[full.rsplit('.', 1)[1]]!r}"
+                    )
                 continue
             if "default" not in node:
                 if v not in (None, "null", {}, []):
@@ -150,8 +154,10 @@ def test_every_documented_key_and_default_matches_the_schema():
 
 def test_the_check_catches_a_wrong_default_and_an_unknown_key():
     schema = yaml.safe_load(config.SCHEMA.read_text())
-    text = ("### `overlap`\n\n| key | default | meaning |\n|---|---|---|\n| `eps` | 0.5 | radius |\n"
-            "| `stride`, `max_depth` | 4, 8.0 | x |\n| `epss` | 1 | typo |\n")
+    text = (
+        "### `overlap`\n\n| key | default | meaning |\n|---|---|---|\n| `eps` | 0.5 | radius |\n"
+        "| `stride`, `max_depth` | 4, 8.0 | x |\n| `epss` | 1 | typo |\n"
+    )
     problems, compared = check(text, schema)
     assert compared == 3
     assert any("overlap.eps documents default 0.5" in p for p in problems)

@@ -120,8 +120,17 @@ def test_import_round_trip_7scenes(tmp_path, shared_data):
     out = tmp_path / "imported"
     info = import_sequence(seq, out, stride=25, source=str(src), format="7scenes", threads=2)
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["associations.txt", "camera.yaml", "depth", "depth.txt", "gravity.txt", "groundtruth.txt",
-                     "import.yaml", "rgb", "rgb.txt"]
+    assert names == [
+        "associations.txt",
+        "camera.yaml",
+        "depth",
+        "depth.txt",
+        "gravity.txt",
+        "groundtruth.txt",
+        "import.yaml",
+        "rgb",
+        "rgb.txt",
+    ]
     back = read_sequence(out)
     assert len(back) == 4 and back.dropped == 0
     assert back.intrinsics == seq.intrinsics and back.depth_scale == 5000.0 and back.intrinsics.fy > 0
@@ -130,8 +139,9 @@ def test_import_round_trip_7scenes(tmp_path, shared_data):
     for i in range(4):
         a, b = back.depth(i), seq.depth(25 * i)
         assert np.array_equal(a > 0, b > 0) and np.abs(a - b).max() <= 0.5 / 5000 + 1e-6
-    assert (out / "rgb" / f"{back.timestamps[1]:.6f}.jpg").read_bytes() == \
-        (src / "seq-01" / "frame-000250.color.jpg").read_bytes()  # colour copied unchanged
+    assert (out / "rgb" / f"{back.timestamps[1]:.6f}.jpg").read_bytes() == (
+        src / "seq-01" / "frame-000250.color.jpg"
+    ).read_bytes()  # colour copied unchanged
     assert read_camera_yaml(out / "camera.yaml")[0] == seq.intrinsics
     assert yaml.safe_load((out / "camera.yaml").read_text())["rgb_registered"] is False
     meta = yaml.safe_load((out / "import.yaml").read_text())
@@ -185,8 +195,14 @@ def test_import_dataset_entry_errors(tmp_path, shared_data):
     entry = {"dataset": "tum", "name": "x", "format": "tum", "path": "tum/nowhere", "stride": 1}
     with pytest.raises(SynthlocError, match=r"datasets entry tum/x: source folder .*nowhere not found .*data_root"):
         import_dataset(entry, shared_data / "tum" / "nowhere", tmp_path / "out")
-    entry = {"dataset": "k", "name": "r", "format": "7scenes", "path": "7scenes/redkitchen", "stride": 50,
-             "sequence": "seq-07"}
+    entry = {
+        "dataset": "k",
+        "name": "r",
+        "format": "7scenes",
+        "path": "7scenes/redkitchen",
+        "stride": 50,
+        "sequence": "seq-07",
+    }
     with pytest.raises(SynthlocError, match="datasets entry k/r: .*no sequence folder 'seq-07'"):
         import_dataset(entry, shared_data / "7scenes" / "redkitchen", tmp_path / "out")
     entry["sequence"] = "seq-01"
@@ -205,8 +221,11 @@ def test_config_entries_checked_and_missing_source_named(tmp_path, shared_data):
     cfg = validate(dict(base, data_root=str(shared_data)))
     assert datasets.source_folder(Plan(cfg), "7scenes", "redkitchen") == str(shared_data / "7scenes" / "redkitchen")
     bad = [dict(cfg["datasets"][0], undistort=False)]
-    with pytest.raises(SynthlocError, match=r"datasets\[0\] \(7scenes/redkitchen\): format '7scenes' takes no "
-                                            r"option undistort"):
+    with pytest.raises(
+        SynthlocError,
+        match=r"datasets\[0\] \(7scenes/redkitchen\): format '7scenes' takes no "
+        r"option undistort",
+    ):
         datasets.check_entries(bad)
     with pytest.raises(SynthlocError, match="config key datasets.0.format"):
         validate(dict(base, datasets=[dict(cfg["datasets"][0], format="nyu")]))

@@ -7,11 +7,11 @@ import pandas as pd
 import pytest
 import torch
 import yaml
+from test_shards import tum_folder
 
 from synthloc import descriptors, shards, siamese
 from synthloc.io.tum_folder import read_sequence
 from synthloc.utils import SynthlocError
-from test_shards import tum_folder
 
 SIZE = 48
 
@@ -22,8 +22,11 @@ def _model(path, modality: str, seed: int):
     torch.manual_seed(seed)
     branch = siamese.build_branch(args)
     siamese.init_weights(branch)
-    siamese.save_model(path, branch, {"arch_args": args, "modality": modality, "input_size": SIZE,
-                                      "iterations": 0, "final": {"val_auc": 0.5}})
+    siamese.save_model(
+        path,
+        branch,
+        {"arch_args": args, "modality": modality, "input_size": SIZE, "iterations": 0, "final": {"val_auc": 0.5}},
+    )
     return path
 
 
@@ -34,8 +37,14 @@ def seq_setup(tmp_path_factory):
     seq = read_sequence(folder)
     shards.encode_sequence(seq, root / "hha.npy", "hha", SIZE)
     shards.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE)
-    return {"root": root, "seq": folder, "hha": root / "hha.npy", "rgb": root / "rgb.npy",
-            "depth_model": _model(root / "depth.pt", "hha", 1), "rgb_model": _model(root / "rgb.pt", "rgb", 2)}
+    return {
+        "root": root,
+        "seq": folder,
+        "hha": root / "hha.npy",
+        "rgb": root / "rgb.npy",
+        "depth_model": _model(root / "depth.pt", "hha", 1),
+        "rgb_model": _model(root / "rgb.pt", "rgb", 2),
+    }
 
 
 def _extract(s, out, **kw):
@@ -43,8 +52,19 @@ def _extract(s, out, **kw):
     files = {m: out / f"{m}.npy" for m in ("depth", "intensity", "thumbnail")}
     kw.setdefault("rgb_frames", s["rgb"])
     kw.setdefault("rgb_model", s["rgb_model"])
-    meta = descriptors.extract("tiny/seq", s["seq"], s["hha"], s["depth_model"], files, out / "frames.csv",
-                               out / "meta.yaml", layer="fc6", batch_size=2, device="cpu", **kw)
+    meta = descriptors.extract(
+        "tiny/seq",
+        s["seq"],
+        s["hha"],
+        s["depth_model"],
+        files,
+        out / "frames.csv",
+        out / "meta.yaml",
+        layer="fc6",
+        batch_size=2,
+        device="cpu",
+        **kw,
+    )
     return meta, files
 
 
@@ -114,8 +134,9 @@ def test_places_weights_give_the_places_intensity(seq_setup, tmp_path):
     torch.manual_seed(0)
     net = TorchvisionAlexNet(num_classes=205, channels=(8, 8, 8, 8, 8), fc_width=16)
     torch.save(net.state_dict(), tmp_path / "places.pth")
-    meta, files = _extract(seq_setup, tmp_path / "o", intensity_weights=tmp_path / "places.pth",
-                           rgb_frames=None, rgb_model=None)
+    meta, files = _extract(
+        seq_setup, tmp_path / "o", intensity_weights=tmp_path / "places.pth", rgb_frames=None, rgb_model=None
+    )
     assert meta["intensity_network"] == "Places205 AlexNet"
     assert np.load(files["intensity"]).shape == (5, 16)
 

@@ -12,8 +12,7 @@ from synthloc.utils import SynthlocError
 
 # NYU v2 colour camera of the golden data, calibrated in MATLAB's 1-based pixel convention; the project's
 # Intrinsics are 0-based, hence cx - 1, cy - 1 (the same X = (u - cx) Z / fx as the reference computes).
-NYU = Intrinsics(640, 480, 518.85790117450188, 519.46961112127485,
-                 325.58244941119034 - 1.0, 253.73616633400465 - 1.0)
+NYU = Intrinsics(640, 480, 518.85790117450188, 519.46961112127485, 325.58244941119034 - 1.0, 253.73616633400465 - 1.0)
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +34,18 @@ def collinear_windows(mask: np.ndarray, R: int) -> np.ndarray:
     off = np.arange(-R, R + 1, dtype=np.float64)
     k = {0: np.ones_like(off), 1: off, 2: off * off}
     m = mask.astype(np.float64)
-    s = {(i, j): correlate2d(m, np.outer(k[j], k[i]), mode="same") for i, j in
-         [(2, 0), (1, 1), (1, 0), (0, 2), (0, 1), (0, 0)]}
-    M = np.stack([np.stack([s[2, 0], s[1, 1], s[1, 0]], -1), np.stack([s[1, 1], s[0, 2], s[0, 1]], -1),
-                  np.stack([s[1, 0], s[0, 1], s[0, 0]], -1)], -2)
+    s = {
+        (i, j): correlate2d(m, np.outer(k[j], k[i]), mode="same")
+        for i, j in [(2, 0), (1, 1), (1, 0), (0, 2), (0, 1), (0, 0)]
+    }
+    M = np.stack(
+        [
+            np.stack([s[2, 0], s[1, 1], s[1, 0]], -1),
+            np.stack([s[1, 1], s[0, 2], s[0, 1]], -1),
+            np.stack([s[1, 0], s[0, 1], s[0, 0]], -1),
+        ],
+        -2,
+    )
     return np.abs(np.linalg.det(M)) < 0.5
 
 
@@ -87,6 +94,7 @@ def test_missing_depth_is_zero_everywhere(golden):
 
 # ------------------------------------------------------------------------------------------- box room
 
+
 def box_room(K: Intrinsics, pitch_deg: float, roll_deg: float = 0.0, cam_h: float = 1.5, ceiling: float = 2.7):
     """Analytic z-depth of a 4 x 2.7 x 7 m box room seen from inside; room frame y down, floor at y = cam_h.
 
@@ -100,14 +108,14 @@ def box_room(K: Intrinsics, pitch_deg: float, roll_deg: float = 0.0, cam_h: floa
     p, r = np.deg2rad(pitch_deg), np.deg2rad(roll_deg)
     rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
     rz = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
-    R = rx @ rz                                     # camera -> room
+    R = rx @ rz  # camera -> room
     d = rays @ R.T
     lo = np.array([-2.0, -(ceiling - cam_h), -3.0])
     hi = np.array([2.0, cam_h, 4.0])
     with np.errstate(divide="ignore"):
         t = np.where(d > 0, hi / d, np.where(d < 0, lo / d, np.inf))
     axis = t.argmin(axis=-1)
-    depth = t.min(axis=-1)                          # rays have camera z = 1: t is z-depth
+    depth = t.min(axis=-1)  # rays have camera z = 1: t is z-depth
     surface = np.select([axis == 0, (axis == 1) & (d[..., 1] > 0), axis == 1], [0, 1, 2], 3)
     height = cam_h - depth * d[..., 1]
     return depth, R.T @ np.array([0.0, 1.0, 0.0]), surface, height
@@ -150,7 +158,7 @@ def test_box_room_channels(known_gravity):
 
 def test_floor_rule():
     """A lowest point less than 90 cm below the camera: the floor is assumed 130 cm below it."""
-    depth, g, surface, height = box_room(BOX_K, pitch_deg=35.0)   # looking up: no floor in view
+    depth, g, surface, height = box_room(BOX_K, pitch_deg=35.0)  # looking up: no floor in view
     assert not (surface == 1).any()
     out = E.hha(depth, BOX_K, gravity_cam=g)
     lowest_drop = (1.5 - height.min()) * 100
@@ -171,7 +179,7 @@ def test_normals_of_planes():
     K = Intrinsics(64, 48, 50.0, 50.0, 31.5, 23.5)
     flat = np.full((48, 64), 2.0)
     n = E.normals(flat, K, R=3)
-    assert np.allclose(n[5:-5, 5:-5], [0, 0, 1], atol=1e-5)       # away from the camera
+    assert np.allclose(n[5:-5, 5:-5], [0, 0, 1], atol=1e-5)  # away from the camera
     # plane through (0, 0, 2) tilted about x: z = 2 + 0.5 y  ->  normal ~ (0, -0.5, 1), oriented n . p >= 0
     b = (np.arange(48) - K.cy) / K.fy
     z = np.repeat((2.0 / (1 - 0.5 * b))[:, None], 64, axis=1)
@@ -208,7 +216,7 @@ def test_single_and_triple_values():
 def test_jet_is_rgb_and_zero_where_missing():
     jet = E.encode_depth(KNOWN, "jet")
     assert jet.shape == (2, 4, 3)
-    assert (jet[0, 0] == 0).all() and (jet[1, 2] == 0).all()         # missing: 0 after colouring
+    assert (jet[0, 0] == 0).all() and (jet[1, 2] == 0).all()  # missing: 0 after colouring
     # a valid 1 cm depth encodes as 0 in `single`, yet is coloured (JET of 0 is dark blue: RGB (0, 0, 128))
     assert jet[0, 1].tolist() == [0, 0, 128]
     # JET of 255 is dark red: RGB (128, 0, 0), so channels are in RGB order
@@ -220,7 +228,7 @@ def test_jet_is_rgb_and_zero_where_missing():
 def test_normals_encoding():
     K = Intrinsics(40, 30, 40.0, 40.0, 19.5, 14.5)
     b = (np.arange(30) - K.cy) / K.fy
-    z = np.repeat((2.0 / (1 - 0.5 * b))[:, None], 40, axis=1)       # normal (0, -0.5, 1) / |.|
+    z = np.repeat((2.0 / (1 - 0.5 * b))[:, None], 40, axis=1)  # normal (0, -0.5, 1) / |.|
     z[0:3, 0:3] = 0.0
     enc = E.encode_depth(z, "normals", K)
     assert enc.shape == (30, 40, 3) and enc.dtype == np.uint8

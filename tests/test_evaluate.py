@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import loop_sequence
 from sklearn.metrics import average_precision_score, f1_score, precision_score, recall_score
 
-from conftest import loop_sequence
 from synthloc import evaluate as ev
 from synthloc import pairs
 from synthloc.utils import SynthlocError
@@ -92,8 +92,7 @@ def test_scoring_monotone_in_predicted_overlap():
     D, I = g.uniform(0, 1.4, (12, 12)), g.uniform(0, 1.4, (12, 12))
     D, I = (D + D.T) / 2, (I + I.T) / 2
     model = {"terms": ["Intercept", "I", "D:I"], "MM": {"Intercept": 0.9, "I": -0.5, "D:I": -0.1}}
-    seq = ev.SequenceData("a/b", "evaluation", {"Depth": D, "Intensity": I, "Thumbnail": I},
-                          np.eye(12))
+    seq = ev.SequenceData("a/b", "evaluation", {"Depth": D, "Intensity": I, "Thumbnail": I}, np.eye(12))
     m = ev.Method("Joint-MM (I + D:I)", "overlap", model="I + D:I", estimator="MM")
     S = ev.similarity(seq, m, {"I + D:I": model})
     pred = 0.9 - 0.5 * I - 0.1 * D * I
@@ -139,21 +138,45 @@ def write(tmp_path, key, seed, n=36):
 
 
 def test_evaluation_job_end_to_end(tmp_path):
-    seqs = {"room/t00": ("calibration", write(tmp_path, "room/t00", 1)),
-            "room/t01": ("evaluation", write(tmp_path, "room/t01", 2)),
-            "tum/cab": ("evaluation", write(tmp_path, "tum/cab", 3, n=30))}
-    models = {"models": {"I + D:I": {"slug": "I_DxI", "terms": ["Intercept", "I", "D:I"],
-                                     "OLS": {"Intercept": 1.0, "I": -0.6, "D:I": -0.1},
-                                     "MM": {"Intercept": 1.1, "I": -0.7, "D:I": -0.05}}}}
+    seqs = {
+        "room/t00": ("calibration", write(tmp_path, "room/t00", 1)),
+        "room/t01": ("evaluation", write(tmp_path, "room/t01", 2)),
+        "tum/cab": ("evaluation", write(tmp_path, "tum/cab", 3, n=30)),
+    }
+    models = {
+        "models": {
+            "I + D:I": {
+                "slug": "I_DxI",
+                "terms": ["Intercept", "I", "D:I"],
+                "OLS": {"Intercept": 1.0, "I": -0.6, "D:I": -0.1},
+                "MM": {"Intercept": 1.1, "I": -0.7, "D:I": -0.05},
+            }
+        }
+    }
     mj = tmp_path / "models.json"
     mj.write_text(json.dumps(models))
     keys = list(seqs)
     files = {k: [seqs[key][1][k] for key in keys] for k in ("depth", "intensity", "thumbnail", "overlap", "meta")}
-    out = {k: str(tmp_path / "eval" / f) for k, f in (("fs", "fscores.csv"), ("pr", "pr_curves.csv"),
-                                                      ("prp", "pr_curves.png"), ("f2", "fig2.png"))}
+    out = {
+        k: str(tmp_path / "eval" / f)
+        for k, f in (("fs", "fscores.csv"), ("pr", "pr_curves.csv"), ("prp", "pr_curves.png"), ("f2", "fig2.png"))
+    }
     st = ev.EvalSettings(thresholds=30, n_bootstrap=50, seed=3)
-    ev.run_job(keys, [seqs[k][0] for k in keys], files["depth"], files["intensity"], files["thumbnail"],
-               files["overlap"], files["meta"], str(mj), out["fs"], out["pr"], out["prp"], out["f2"], st)
+    ev.run_job(
+        keys,
+        [seqs[k][0] for k in keys],
+        files["depth"],
+        files["intensity"],
+        files["thumbnail"],
+        files["overlap"],
+        files["meta"],
+        str(mj),
+        out["fs"],
+        out["pr"],
+        out["prp"],
+        out["f2"],
+        st,
+    )
     fs = pd.read_csv(out["fs"])
     assert len(fs) == 3 * 5
     assert set(fs["method"]) == {"Depth", "Intensity", "Thumbnail", "Joint-OLS (I + D:I)", "Joint-MM (I + D:I)"}
@@ -176,22 +199,55 @@ def test_evaluation_job_end_to_end(tmp_path):
     assert set(curves["key"]) == set(keys) and curves["precision"].between(0, 1).all()
     # rerun: identical table (seeded bootstrap)
     fs1 = open(out["fs"]).read()
-    ev.run_job(keys, [seqs[k][0] for k in keys], files["depth"], files["intensity"], files["thumbnail"],
-               files["overlap"], files["meta"], str(mj), out["fs"], out["pr"], out["prp"], out["f2"], st)
+    ev.run_job(
+        keys,
+        [seqs[k][0] for k in keys],
+        files["depth"],
+        files["intensity"],
+        files["thumbnail"],
+        files["overlap"],
+        files["meta"],
+        str(mj),
+        out["fs"],
+        out["pr"],
+        out["prp"],
+        out["f2"],
+        st,
+    )
     assert open(out["fs"]).read() == fs1
 
 
 def test_evaluation_without_joint_models_and_bad_inputs(tmp_path):
     s = write(tmp_path, "a/b", 1)
     out = [str(tmp_path / f) for f in ("f.csv", "p.csv", "p.png", "f2.png")]
-    ev.run_job(["a/b"], ["evaluation"], [s["depth"]], [s["intensity"]], [s["thumbnail"]], [s["overlap"]],
-               [s["meta"]], None, *out, ev.EvalSettings(thresholds=10, n_bootstrap=5))
+    ev.run_job(
+        ["a/b"],
+        ["evaluation"],
+        [s["depth"]],
+        [s["intensity"]],
+        [s["thumbnail"]],
+        [s["overlap"]],
+        [s["meta"]],
+        None,
+        *out,
+        ev.EvalSettings(thresholds=10, n_bootstrap=5),
+    )
     fs = pd.read_csv(out[0])
     assert fs["method"].tolist() == ["Depth", "Intensity", "Thumbnail"]
     assert fs["calibration_threshold"].isna().all()  # no calibration sequence
     np.save(s["thumbnail"], np.zeros((35, 12), np.float32))
     with pytest.raises(SynthlocError, match="thumbnail.npy: 35 descriptor rows"):
-        ev.run_job(["a/b"], ["evaluation"], [s["depth"]], [s["intensity"]], [s["thumbnail"]], [s["overlap"]],
-                   [s["meta"]], None, *out, ev.EvalSettings())
+        ev.run_job(
+            ["a/b"],
+            ["evaluation"],
+            [s["depth"]],
+            [s["intensity"]],
+            [s["thumbnail"]],
+            [s["overlap"]],
+            [s["meta"]],
+            None,
+            *out,
+            ev.EvalSettings(),
+        )
     with pytest.raises(SynthlocError, match="none or mismatched"):
         ev.run_job([], [], [], [], [], [], [], None, *out, ev.EvalSettings())

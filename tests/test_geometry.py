@@ -42,7 +42,7 @@ def test_tum_rows_round_trip():
 
 def test_look_at_is_opencv_camera():
     T = g.look_at(np.array([[0, 0, 1.5]]), np.array([[2, 0, 1.5]]))[0]
-    assert np.allclose(T[:3, 2], [1, 0, 0])   # z forward
+    assert np.allclose(T[:3, 2], [1, 0, 0])  # z forward
     assert np.allclose(T[:3, 1], [0, 0, -1])  # y down
     assert np.allclose(T[:3, 0], [0, -1, 0])  # x right
     assert np.allclose(g.gravity_in_camera(T), [0, 1, 0])  # down is +y in the image
@@ -55,7 +55,7 @@ def test_backproject_and_transform_recover_a_plane():
     pts, idx = g.backproject(depth, K, stride=2)
     assert np.allclose(pts[:, 2], 2.0)
     assert len(pts) == (24 - 1) * 32  # first row missing
-    u, v = idx % 64, idx // 64
+    u = idx % 64
     assert np.allclose(pts[:, 0], (u - K.cx) * 2 / K.fx)
     T = g.look_at(np.array([[0, 0, 1]]), np.array([[0, 5, 1]]))[0]
     w = g.transform(T, pts)

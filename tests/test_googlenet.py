@@ -133,8 +133,16 @@ def test_other_layouts_and_formats(source, tmp_path, style, suffix):
     if suffix == ".npz":
         np.savez(path, **{k: v for k, v in d.items() if not isinstance(v, dict)})
     else:
-        torch.save({"state_dict": {k: [torch.from_numpy(a) for a in v] if isinstance(v, list) else v
-                                   for k, v in d.items() if not isinstance(v, dict)}}, path)
+        torch.save(
+            {
+                "state_dict": {
+                    k: [torch.from_numpy(a) for a in v] if isinstance(v, list) else v
+                    for k, v in d.items()
+                    if not isinstance(v, dict)
+                }
+            },
+            path,
+        )
     m = PoseNet(3, 224)
     load_googlenet_weights(m, path)
     torch.testing.assert_close(m.inception_5b.b4.weight, source.inception_5b.b4.weight)

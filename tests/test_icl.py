@@ -106,8 +106,14 @@ def _write_povray(folder, seq, frames, units=1.0):
         stem.with_suffix(".depth").write_text(" ".join(f"{x:.6f}" for x in dist.ravel()) + " ")
         T = F4 @ seq.poses[i] @ F4  # back to ICL's convention: columns x right, y up, z forward
         f = 1.0
-        vec = {"cam_pos": T[:3, 3] * units, "cam_dir": T[:3, 2] * f, "cam_up": T[:3, 1] * (K.height * f / K.fy),
-               "cam_lookat": [0, 0, 1], "cam_sky": [0, 1, 0], "cam_right": T[:3, 0] * (K.width * f / K.fx)}
+        vec = {
+            "cam_pos": T[:3, 3] * units,
+            "cam_dir": T[:3, 2] * f,
+            "cam_up": T[:3, 1] * (K.height * f / K.fy),
+            "cam_lookat": [0, 0, 1],
+            "cam_sky": [0, 1, 0],
+            "cam_right": T[:3, 0] * (K.width * f / K.fx),
+        }
         lines = [f"{k:<12} = [{', '.join(f'{x:.9g}' for x in v)}]';" for k, v in vec.items()]
         stem.with_suffix(".txt").write_text("\n".join(lines + ["cam_angle    = 90;"]) + "\n")
         shutil.copy(seq.rgb_paths[i], stem.with_suffix(".png"))
@@ -170,8 +176,12 @@ def test_povray_depth_of_wrong_size(tmp_path, seq):
 
 
 def test_povray_default_camera_and_mirrored_right_vector():
-    cam = {"cam_pos": np.array([1.0, 2.0, 3.0]), "cam_dir": np.array([0.0, 0.0, 1.0]),
-           "cam_up": np.array([0.0, 1.0, 0.0]), "cam_right": np.array([4 / 3, 0.0, 0.0])}
+    cam = {
+        "cam_pos": np.array([1.0, 2.0, 3.0]),
+        "cam_dir": np.array([0.0, 0.0, 1.0]),
+        "cam_up": np.array([0.0, 1.0, 0.0]),
+        "cam_right": np.array([4 / 3, 0.0, 0.0]),
+    }
     K = icl.povray_intrinsics(cam, 640, 480)
     assert (K.fx, K.fy, K.cx, K.cy) == (480.0, 480.0, 319.5, 239.5)
     T = icl.icl_to_opencv(icl.povray_pose_icl(cam))

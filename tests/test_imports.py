@@ -153,7 +153,7 @@ def test_cycle_finder_reports_a_planted_cycle():
     g = {"a": ["b"], "b": ["c"], "c": ["a", "d"], "d": [], "e": ["a"], "f": ["f"]}
     assert cycles(g) == [["a", "b", "c", "a"], ["f", "f"]]
     assert components(g) == [["a", "b", "c"], ["f"]]
-    g = {"x": ["y", "z"], "y": ["x"], "z": ["y"]}                        # two cycles through x: the shorter one
+    g = {"x": ["y", "z"], "y": ["x"], "z": ["y"]}  # two cycles through x: the shorter one
     assert cycles(g) == [["x", "y", "x"]] and components(g) == [["x", "y", "z"]]
 
 
@@ -166,12 +166,14 @@ def test_cycle_finder_accepts_an_acyclic_graph():
 def test_a_submodule_importing_its_package_back_is_a_cycle():
     known = {"pkg", "pkg.data", "pkg.config", "pkg.training"}
     init = "from . import data\nfrom .config import INPUTS\n"
-    data = "from . import INPUTS\nfrom .config import rooms\n"   # INPUTS is a name of pkg/__init__, not a module
+    data = "from . import INPUTS\nfrom .config import rooms\n"  # INPUTS is a name of pkg/__init__, not a module
     training = "from . import data\nimport pkg.config\nfrom pkg import nothing_module\n"
-    g = {"pkg": imports_of("pkg", True, init, known, "pkg"),
-         "pkg.data": imports_of("pkg.data", False, data, known, "pkg"),
-         "pkg.config": [],
-         "pkg.training": imports_of("pkg.training", False, training, known, "pkg")}
+    g = {
+        "pkg": imports_of("pkg", True, init, known, "pkg"),
+        "pkg.data": imports_of("pkg.data", False, data, known, "pkg"),
+        "pkg.config": [],
+        "pkg.training": imports_of("pkg.training", False, training, known, "pkg"),
+    }
     assert g["pkg"] == ["pkg.config", "pkg.data"]
     assert g["pkg.data"] == ["pkg", "pkg.config"]
     assert g["pkg.training"] == ["pkg", "pkg.config", "pkg.data"]
@@ -183,12 +185,13 @@ def test_a_submodule_importing_its_package_back_is_a_cycle():
 
 def test_relative_and_lazy_imports_resolve_to_modules():
     known = {"top", "top.io", "top.io.datasets", "top.io.icl", "top.utils"}
-    src = ("from ..utils import SynthlocError\n"
-           "def readers():\n    from . import icl\n    return icl\n"
-           "from .gone import x\n")
+    src = (
+        "from ..utils import SynthlocError\n"
+        "def readers():\n    from . import icl\n    return icl\n"
+        "from .gone import x\n"
+    )
     assert imports_of("top.io.datasets", False, src, known, "top") == ["?top.io.gone", "top.io.icl", "top.utils"]
-    assert imports_of("top.io", True, "from .datasets import read\nimport numpy\n", known, "top") == \
-        ["top.io.datasets"]
+    assert imports_of("top.io", True, "from .datasets import read\nimport numpy\n", known, "top") == ["top.io.datasets"]
 
 
 # -- the package ----------------------------------------------------------------------------------------------------
@@ -210,5 +213,5 @@ def test_every_internal_import_names_an_existing_module(graph):
 def test_the_package_has_no_import_cycle(graph):
     found = components(graph)
     assert not found, "import cycles:\n" + "\n".join(
-        f"  {' -> '.join(_cycle_in(graph, set(c)))}   (one circle of imports among: {', '.join(c)})"
-        for c in found)
+        f"  {' -> '.join(_cycle_in(graph, set(c)))}   (one circle of imports among: {', '.join(c)})" for c in found
+    )

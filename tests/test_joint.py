@@ -13,6 +13,7 @@ import pytest
 from synthloc import joint, pairs, robust
 from synthloc.utils import SynthlocError
 
+
 def synthetic_sequence(n=40, seed=0, loops=2.0):
     """Frames on a closed loop: overlap falls with angular distance; descriptors embed the angle plus noise."""
     g = np.random.default_rng(seed)
@@ -92,7 +93,7 @@ def test_mm_recovers_planted_coefficients_under_outliers_ols_does_not():
     beta = np.array([0.95, -0.3, -0.4, 0.12])
     X = f.design(D, I)
     y = X @ beta + g.normal(0, 0.02, n)
-    far = np.argsort(D + I)[-int(0.4 * n):]  # 20 % gross outliers among the distant pairs: O reads ~1
+    far = np.argsort(D + I)[-int(0.4 * n) :]  # 20 % gross outliers among the distant pairs: O reads ~1
     out = g.choice(far, int(0.2 * n), replace=False)
     y[out] = g.uniform(0.9, 1.0, len(out))
     mm, ols = robust.fit_mm(y, X), robust.fit_ols(y, X)
@@ -104,12 +105,19 @@ def test_mm_recovers_planted_coefficients_under_outliers_ols_does_not():
 
 def test_significance_summary():
     g = np.random.default_rng(0)
-    rows = [("m", "OLS", b, t, c, 0.1, p, .5, .5, 1, 100, True)
-            for b in range(50)
-            for t, c, p in (("Intercept", 1 + g.normal(0, .01), 1e-9), ("D", g.normal(0, .05), .5),
-                            ("I", -0.4 + g.normal(0, .05), 1e-6))]
-    fits = pd.DataFrame(rows, columns=["model", "estimator", "b", "term", "coef", "se", "pvalue", "r2", "adj_r2",
-                                       "scale", "n", "converged"])
+    rows = [
+        ("m", "OLS", b, t, c, 0.1, p, 0.5, 0.5, 1, 100, True)
+        for b in range(50)
+        for t, c, p in (
+            ("Intercept", 1 + g.normal(0, 0.01), 1e-9),
+            ("D", g.normal(0, 0.05), 0.5),
+            ("I", -0.4 + g.normal(0, 0.05), 1e-6),
+        )
+    ]
+    fits = pd.DataFrame(
+        rows,
+        columns=["model", "estimator", "b", "term", "coef", "se", "pvalue", "r2", "adj_r2", "scale", "n", "converged"],
+    )
     s = joint.summarise_coefficients(fits).set_index("term")
     assert bool(s.loc["I", "significant"]) and not bool(s.loc["D", "significant"])
     assert s.loc["I", "share_p_below_alpha"] == 1.0 and s.loc["D", "share_p_below_alpha"] == 0.0
@@ -122,14 +130,36 @@ def test_fit_and_summarise_jobs(tmp_path):
     for text in ("I", "I + D:I", "D + I + D:I"):
         f = joint.parse_formula(text)
         out = tmp_path / "fits" / f"{f.slug}.csv"
-        joint.fit_model_job(text, [s["depth"] for s in seqs], [s["intensity"] for s in seqs],
-                            [s["overlap"] for s in seqs], ["x/cal"], str(out), n_bootstrap=3, bootstrap_pairs=120,
-                            positive_overlap=0.3, seed=1)
+        joint.fit_model_job(
+            text,
+            [s["depth"] for s in seqs],
+            [s["intensity"] for s in seqs],
+            [s["overlap"] for s in seqs],
+            ["x/cal"],
+            str(out),
+            n_bootstrap=3,
+            bootstrap_pairs=120,
+            positive_overlap=0.3,
+            seed=1,
+        )
         fits.append(str(out))
     coefs, comp, models = tmp_path / "coefficients.csv", tmp_path / "model_comparison.csv", tmp_path / "m.json"
-    joint.summarise_job(fits, str(coefs), str(comp), str(models), eval_models=["D + I + D:I", "I + D:I"],
-                        alpha=0.05, ci=0.95, efficiency=0.95, breakdown_point=0.5, n_bootstrap=3,
-                        bootstrap_pairs=120, positive_overlap=0.3, seed=1, calibration=["x/cal"])
+    joint.summarise_job(
+        fits,
+        str(coefs),
+        str(comp),
+        str(models),
+        eval_models=["D + I + D:I", "I + D:I"],
+        alpha=0.05,
+        ci=0.95,
+        efficiency=0.95,
+        breakdown_point=0.5,
+        n_bootstrap=3,
+        bootstrap_pairs=120,
+        positive_overlap=0.3,
+        seed=1,
+        calibration=["x/cal"],
+    )
     c = pd.read_csv(coefs)
     assert set(c["estimator"]) == {"OLS", "MM"} and (c["n_fits"] == 3).all()
     m = pd.read_csv(comp)
@@ -148,26 +178,55 @@ def test_fit_and_summarise_jobs(tmp_path):
     np.testing.assert_allclose(pred, expect)
     # rerunning a fit gives identical numbers (seeded bootstrap)
     again = tmp_path / "again.csv"
-    joint.fit_model_job("I", [seqs[0]["depth"]], [seqs[0]["intensity"]], [seqs[0]["overlap"]], ["x/cal"],
-                        str(again), n_bootstrap=3, bootstrap_pairs=120, positive_overlap=0.3, seed=1)
+    joint.fit_model_job(
+        "I",
+        [seqs[0]["depth"]],
+        [seqs[0]["intensity"]],
+        [seqs[0]["overlap"]],
+        ["x/cal"],
+        str(again),
+        n_bootstrap=3,
+        bootstrap_pairs=120,
+        positive_overlap=0.3,
+        seed=1,
+    )
     pd.testing.assert_frame_equal(pd.read_csv(again), pd.read_csv(fits[0]))
 
 
 def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_sequences(tmp_path):
     s = write_sequence(tmp_path, "seq", seed=2, n=50)
     out = tmp_path / "per_seq.csv"
-    ps = joint.per_sequence_job("x/seq", "evaluation", str(s["depth"]), str(s["intensity"]), str(s["overlap"]),
-                                str(out), models=["D", "I", "I + D:I"], n_bootstrap=3, bootstrap_pairs=120,
-                                positive_overlap=0.3, seed=1)
+    ps = joint.per_sequence_job(
+        "x/seq",
+        "evaluation",
+        str(s["depth"]),
+        str(s["intensity"]),
+        str(s["overlap"]),
+        str(out),
+        models=["D", "I", "I + D:I"],
+        n_bootstrap=3,
+        bootstrap_pairs=120,
+        positive_overlap=0.3,
+        seed=1,
+    )
     assert set(ps["model"]) == {"D", "I", "I + D:I"} and set(ps["estimator"]) == {"OLS", "MM"}
     assert (ps["sequence"] == "x/seq").all() and (ps["n_fits"] == 3).all()
     O = np.load(s["overlap"])
     i, j = pairs.pair_index(len(O))
     assert ps["positive_rate"].iloc[0] == pytest.approx((O[i, j] >= 0.3).mean())
     # same seed, same samples: the numbers equal those of the calibration fit of that sequence
-    fit = joint.fit_model_job("I + D:I", [s["depth"]], [s["intensity"]], [s["overlap"]], ["x/seq"],
-                              str(tmp_path / "fit.csv"), n_bootstrap=3, bootstrap_pairs=120, positive_overlap=0.3,
-                              seed=1)
+    fit = joint.fit_model_job(
+        "I + D:I",
+        [s["depth"]],
+        [s["intensity"]],
+        [s["overlap"]],
+        ["x/seq"],
+        str(tmp_path / "fit.csv"),
+        n_bootstrap=3,
+        bootstrap_pairs=120,
+        positive_overlap=0.3,
+        seed=1,
+    )
     ref = joint.compare_models(fit).set_index("estimator")["adj_r2_mean"]
     got = ps[ps["model"] == "I + D:I"].set_index("estimator")["adj_r2_mean"]
     np.testing.assert_allclose(got[["OLS", "MM"]], ref[["OLS", "MM"]], rtol=1e-5)
@@ -178,8 +237,18 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
     np.save(full / "overlap.npy", np.ones((20, 20), np.float32))
     for m in ("depth", "intensity"):
         np.save(full / f"{m}.npy", np.eye(20, 8, dtype=np.float32))
-    bad = joint.per_sequence_job("x/full", "evaluation", str(full / "depth.npy"), str(full / "intensity.npy"),
-                                 str(full / "overlap.npy"), str(tmp_path / "full.csv"), models=["D"], n_bootstrap=2,
-                                 bootstrap_pairs=50, positive_overlap=0.3, seed=1)
+    bad = joint.per_sequence_job(
+        "x/full",
+        "evaluation",
+        str(full / "depth.npy"),
+        str(full / "intensity.npy"),
+        str(full / "overlap.npy"),
+        str(tmp_path / "full.csv"),
+        models=["D"],
+        n_bootstrap=2,
+        bootstrap_pairs=50,
+        positive_overlap=0.3,
+        seed=1,
+    )
     assert (bad["n_fits"] == 0).all() and bad["note"].str.contains("balanced bootstrap needs both").all()
     assert (tmp_path / "full.csv").exists()

@@ -35,8 +35,13 @@ def test_rows_sizes_and_hashes(tree, tmp_path):
     rows = [line.split("\t") for line in lines[1:]]
     paths = [r[0] for r in rows]
     assert paths == sorted(paths)
-    assert set(paths) == {"render/s/t00/on/depth/000.png", "render/s/t00/on/rgb.txt", "report.md",
-                          "scenes/s/.snakemake_timestamp", "scenes/s/mesh.ply"}
+    assert set(paths) == {
+        "render/s/t00/on/depth/000.png",
+        "render/s/t00/on/rgb.txt",
+        "report.md",
+        "scenes/s/.snakemake_timestamp",
+        "scenes/s/mesh.ply",
+    }
     for rel, size, digest in rows:
         data = (tree / rel).read_bytes()
         assert int(size) == len(data)
@@ -61,20 +66,24 @@ def test_deterministic_across_copies_and_threads(tree, tmp_path):
 def test_detects_changed_missing_extra(tree, tmp_path):
     a = tmp_path / "a.tsv"
     mf.write_manifest(tree, a)
-    (tree / "report.md").write_text("# report, edited\n")                       # changed, other size
+    (tree / "report.md").write_text("# report, edited\n")  # changed, other size
     png = tree / "render/s/t00/on/depth/000.png"
     data = bytearray(png.read_bytes())
     data[10] ^= 1
-    png.write_bytes(bytes(data))                                                # changed, same size
-    (tree / "scenes/s/mesh.ply").unlink()                                      # missing from B
+    png.write_bytes(bytes(data))  # changed, same size
+    (tree / "scenes/s/mesh.ply").unlink()  # missing from B
     (tree / "eval").mkdir()
-    (tree / "eval/fscores.csv").write_text("a,b\n")                            # extra in B
+    (tree / "eval/fscores.csv").write_text("a,b\n")  # extra in B
     b = tmp_path / "b.tsv"
     mf.write_manifest(tree, b)
     diffs = mf.compare_manifests(a, b)
     got = {(d.kind, d.path) for d in diffs}
-    assert got == {("changed", "report.md"), ("changed", "render/s/t00/on/depth/000.png"),
-                   ("missing", "scenes/s/mesh.ply"), ("extra", "eval/fscores.csv")}
+    assert got == {
+        ("changed", "report.md"),
+        ("changed", "render/s/t00/on/depth/000.png"),
+        ("missing", "scenes/s/mesh.ply"),
+        ("extra", "eval/fscores.csv"),
+    }
     text = {d.path: str(d) for d in diffs}
     assert "bytes 9 -> 17" in text["report.md"]
     assert "bytes" not in text["render/s/t00/on/depth/000.png"] and "sha256" in text["render/s/t00/on/depth/000.png"]
@@ -83,7 +92,9 @@ def test_detects_changed_missing_extra(tree, tmp_path):
     # Subsets: only the render tree, or everything but it.
     assert {d.path for d in mf.compare_manifests(a, b, only=["render/*"])} == {"render/s/t00/on/depth/000.png"}
     assert {d.path for d in mf.compare_manifests(a, b, exclude=["render/*", "report.md"])} == {
-        "scenes/s/mesh.ply", "eval/fscores.csv"}
+        "scenes/s/mesh.ply",
+        "eval/fscores.csv",
+    }
 
 
 def test_excludes_itself_and_patterns(tree):
@@ -130,14 +141,17 @@ def test_atomic_on_interrupted_write(tree, tmp_path, monkeypatch):
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
 
-@pytest.mark.parametrize("text, where", [
-    ("", "line 1"),
-    ("path\tsize\tsha256\n", "line 1"),
-    ("path\tbytes\tsha256\na\t1\n", "line 2"),
-    ("path\tbytes\tsha256\na\tx\t" + "0" * 64 + "\n", "line 2"),
-    ("path\tbytes\tsha256\na\t1\t" + "0" * 63 + "\n", "line 2"),
-    ("path\tbytes\tsha256\na\t1\t" + "0" * 64 + "\na\t1\t" + "0" * 64 + "\n", "line 3"),
-])
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ("", "line 1"),
+        ("path\tsize\tsha256\n", "line 1"),
+        ("path\tbytes\tsha256\na\t1\n", "line 2"),
+        ("path\tbytes\tsha256\na\tx\t" + "0" * 64 + "\n", "line 2"),
+        ("path\tbytes\tsha256\na\t1\t" + "0" * 63 + "\n", "line 2"),
+        ("path\tbytes\tsha256\na\t1\t" + "0" * 64 + "\na\t1\t" + "0" * 64 + "\n", "line 3"),
+    ],
+)
 def test_malformed_manifest_named(tmp_path, text, where):
     p = tmp_path / "bad.tsv"
     p.write_text(text)
@@ -152,8 +166,13 @@ def test_missing_results_folder(tmp_path):
 
 def _cli(*args):
     env = dict(os.environ)
-    return subprocess.run([sys.executable, "-m", "synthloc.manifest", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "synthloc.manifest", *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
 
 
 def test_cli_write_and_compare(tree, tmp_path):

@@ -1,11 +1,9 @@
 """Mesh loading (OBJ/PLY/GLB, up axis, scale, colours, errors) and the deterministic binary PLY writer."""
 
-
 import numpy as np
 import pytest
-
-from conftest import kill_at_fsync
 import trimesh
+from conftest import kill_at_fsync
 
 from synthloc.io.mesh import load_mesh, make_trimesh, mesh_to_world, save_mesh_ply, up_rotation
 from synthloc.utils import SynthlocError
@@ -30,7 +28,7 @@ def test_habitat_glb_is_flattened_z_up_with_colours(shared_data):
     # its stage_config.json says up = [0, 0, 1]: the file is z-up already (a 10 x 10 m room, 2.2 m high)
     assert ext[2] < 2.5 and ext[0] > 9 and ext[1] > 9
     assert m.visual.face_colors.shape == (len(m.faces), 4)
-    assert len(np.unique(m.visual.face_colors[:, :3], axis=0)) >= 2   # material colour + fallback grey
+    assert len(np.unique(m.visual.face_colors[:, :3], axis=0)) >= 2  # material colour + fallback grey
 
 
 def test_vertex_colours_become_face_colours(shared_data):
@@ -109,8 +107,10 @@ def test_errors_name_the_file(tmp_path):
     with pytest.raises(SynthlocError, match="no (faces|triangle mesh)"):
         load_mesh(empty)
     cloud = tmp_path / "cloud.ply"
-    cloud.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                     "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n")
+    cloud.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
+    )
     with pytest.raises(SynthlocError, match="no (faces|triangle mesh)") as e:
         load_mesh(cloud)
     assert str(cloud) in str(e.value)
@@ -120,9 +120,11 @@ def test_errors_name_the_file(tmp_path):
 def test_nan_vertices_rejected(tmp_path, suffix):
     p = tmp_path / f"nan.{suffix}"
     if suffix == "ply":
-        p.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                     "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
-                     "0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n")
+        p.write_text(
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+            "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+            "0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n"
+        )
     else:
         p.write_text("v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n")
     with pytest.raises(SynthlocError, match="NaN") as e:
@@ -132,6 +134,8 @@ def test_nan_vertices_rejected(tmp_path, suffix):
 
 def test_killed_ply_writer_leaves_no_mesh(tmp_path):
     target = tmp_path / "mesh.ply"
-    kill_at_fsync(f"save_mesh_ply(trimesh.creation.icosphere(4), {str(target)!r})",
-                  "import trimesh\nfrom synthloc.io.mesh import save_mesh_ply")
+    kill_at_fsync(
+        f"save_mesh_ply(trimesh.creation.icosphere(4), {str(target)!r})",
+        "import trimesh\nfrom synthloc.io.mesh import save_mesh_ply",
+    )
     assert not target.exists()

@@ -1,16 +1,13 @@
 """Ground-truth overlap: the definition of O, exact vs fast, the workflow step's outputs and their bytes."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from test_render import K, _render, _tree_bytes, box_room, write_scene
 
 from synthloc import overlap, render
 from synthloc.geometry import Intrinsics, backproject, look_at, transform
 from synthloc.io import tum_folder
 from synthloc.utils import SynthlocError
-
-from test_render import K, _render, _tree_bytes, box_room, write_scene
 
 
 def _grid(n, spacing, offset=(0.0, 0.0, 0.0)):
@@ -20,8 +17,8 @@ def _grid(n, spacing, offset=(0.0, 0.0, 0.0)):
 
 
 def test_definition_min_of_the_two_counts_over_the_larger_set():
-    A = _grid(10, 0.01)                               # 100 points, 9 cm square
-    B = _grid(5, 0.01)                                # 25 points inside A's square
+    A = _grid(10, 0.01)  # 100 points, 9 cm square
+    B = _grid(5, 0.01)  # 25 points inside A's square
     far = _grid(4, 0.01, (10.0, 0, 0))
     for method in ("exact", "fast"):
         O = overlap.overlap_from_points([A, B, far, np.zeros((0, 3))], eps=0.075, method=method)
@@ -31,7 +28,7 @@ def test_definition_min_of_the_two_counts_over_the_larger_set():
         # c_AB = points of A within 7.5 cm of B (most), c_BA = 25: O = min / max(|A|, |B|) = 25 / 100
         assert O[0, 1] == pytest.approx(0.25)
         assert O[0, 2] == 0 and O[1, 2] == 0
-        assert np.all(O[3, :3] == 0)                  # a frame with no points overlaps nothing
+        assert np.all(O[3, :3] == 0)  # a frame with no points overlaps nothing
 
 
 def test_exact_uses_a_strict_distance():
@@ -91,7 +88,7 @@ def test_exact_and_fast_agree_on_a_room():
     assert np.abs(Oe - Of).max() < 0.05
     for t in (0.3, 0.75):
         assert ((Oe[iu] >= t) == (Of[iu] >= t)).mean() >= 0.95
-    assert (Oe[iu] > 0.3).any() and (Oe[iu] < 0.05).any()   # the test covers both kinds of pairs
+    assert (Oe[iu] > 0.3).any() and (Oe[iu] < 0.05).any()  # the test covers both kinds of pairs
 
 
 def test_views_of_opposite_walls_do_not_overlap():
@@ -120,8 +117,9 @@ def test_compute_overlap_outputs_use_clean_depth_and_rerun_identically(tmp_path)
     outs = []
     for k, folder in enumerate((noisy, clean, noisy)):
         d = tmp_path / f"o{k}"
-        O = overlap.compute_overlap(folder, d / "overlap.npy", d / "pairs.parquet", d / "overlap.png",
-                                    stride=2, threads=2)
+        O = overlap.compute_overlap(
+            folder, d / "overlap.npy", d / "pairs.parquet", d / "overlap.png", stride=2, threads=2
+        )
         outs.append(d)
         assert np.array_equal(np.load(d / "overlap.npy"), O)
     # noise on: overlap comes from depth_gt/, identical to the clean render's
@@ -141,11 +139,12 @@ def test_compute_overlap_outputs_use_clean_depth_and_rerun_identically(tmp_path)
 
 
 def test_real_tum_keyframes_overlap(shared_data):
-    seq = tum_folder.read_sequence(shared_data / "tum" / "fr3_cabinet_58keyframes",
-                            camera=Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6))
+    seq = tum_folder.read_sequence(
+        shared_data / "tum" / "fr3_cabinet_58keyframes", camera=Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6)
+    )
     seq = seq.subsample(4)
     O = overlap.sequence_overlap(seq, stride=8)
     assert O.shape == (len(seq), len(seq))
-    assert O[0, 1] > 0.2                       # neighbouring keyframes overlap
-    assert O[0, -1] > 0.2                      # the loop closes
+    assert O[0, 1] > 0.2  # neighbouring keyframes overlap
+    assert O[0, -1] > 0.2  # the loop closes
     assert np.median(O[np.triu_indices(len(seq), 1)]) < O[0, 1]

@@ -19,9 +19,9 @@ def test_distance_matrix_matches_cdist():
 def test_pairs_skip_neighbours_and_use_upper_triangle():
     i, j = pairs.pair_index(5)
     assert set(zip(i, j)) == {(0, 2), (0, 3), (0, 4), (1, 3), (1, 4), (2, 4)}
-    O = np.array([[1, .5, .2], [.4, 1, .3], [.1, .9, 1]])
+    O = np.array([[1, 0.5, 0.2], [0.4, 1, 0.3], [0.1, 0.9, 1]])
     S = pairs.symmetric_overlap(O)
-    np.testing.assert_allclose(S, [[1, .5, .2], [.5, 1, .3], [.2, .3, 1]])
+    np.testing.assert_allclose(S, [[1, 0.5, 0.2], [0.5, 1, 0.3], [0.2, 0.3, 1]])
     with pytest.raises(SynthlocError, match="square"):
         pairs.symmetric_overlap(np.zeros((2, 3)))
     with pytest.raises(SynthlocError, match=r"\[0, 1\]"):

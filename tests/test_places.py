@@ -31,7 +31,7 @@ class _Py2Pickler(pickle._Pickler):
     dispatch[str] = save_py2_str
 
 
-_PY2 = types.ModuleType("py2_pickle")            # a pickle module for torch.save(pickle_module=...)
+_PY2 = types.ModuleType("py2_pickle")  # a pickle module for torch.save(pickle_module=...)
 _PY2.Pickler = _Py2Pickler
 _PY2.dump = lambda obj, f, protocol=2: _Py2Pickler(f, protocol).dump(obj)
 
@@ -44,14 +44,17 @@ CAFFE_SMALL = 0.125
 def test_standard_shapes_give_the_real_networks():
     """Checkpoints with the real shapes load as the standard nets (in memory: no 240 MB files in a test)."""
     tv = {k: torch.zeros(v.shape) for k, v in TorchvisionAlexNet(num_classes=365).state_dict().items()}
-    model, info = places.from_state({"state_dict": {k.replace("features.", "features.module."): v
-                                                    for k, v in tv.items()}, "arch": "alexnet"})
+    model, info = places.from_state(
+        {"state_dict": {k.replace("features.", "features.module."): v for k, v in tv.items()}, "arch": "alexnet"}
+    )
     assert info["standard_widths"] and info["layout"] == "torchvision" and info["num_classes"] == 365
     assert model.widths == {"conv1": 64, "conv2": 192, "conv3": 384, "conv4": 256, "conv5": 256, "fc": 4096}
     del tv, model
     shapes = {k: v.shape for k, v in AlexNet(num_classes=205, embedding_dim=None).state_dict().items()}
-    caffe = {n: {"weights": np.zeros(shapes[f"{n}.weight"], np.float32), "biases": np.zeros(shapes[f"{n}.bias"])}
-             for n in ("conv1", "conv2", "conv3", "conv4", "conv5", "fc6", "fc7", "fc8")}
+    caffe = {
+        n: {"weights": np.zeros(shapes[f"{n}.weight"], np.float32), "biases": np.zeros(shapes[f"{n}.bias"])}
+        for n in ("conv1", "conv2", "conv3", "conv4", "conv5", "fc6", "fc7", "fc8")
+    }
     model, info = places.from_state(caffe)
     assert info["standard_widths"] and info["layout"] == "caffe" and info["num_classes"] == 205
     assert model.pool5_size == 6 and model.use_lrn
@@ -68,6 +71,7 @@ def mean_path(shared_data):
 
 
 # ------------------------------------------------------------------------------------- torchvision layout
+
 
 @pytest.fixture(scope="module")
 def tv_files(tmp_path_factory):
@@ -107,12 +111,13 @@ def test_python2_strings_need_latin1(tv_files):
     """The legacy file's strings are Python 2 byte strings (one not valid UTF-8): only latin-1 reads it."""
     _, files = tv_files
     with pytest.raises(UnicodeDecodeError):
-        torch.load(files[0], weights_only=False)          # torch's default utf-8 decoding
+        torch.load(files[0], weights_only=False)  # torch's default utf-8 decoding
     model, info = places.load_places_alexnet(files[0], layout="torchvision")
     assert isinstance(model, TorchvisionAlexNet)
 
 
 # ------------------------------------------------------------------------------------------- Caffe layout
+
 
 @pytest.fixture(scope="module")
 def caffe_files(tmp_path_factory):
@@ -155,7 +160,7 @@ def test_caffe_containers_same_fc6(caffe_files, image, mean_path):
             assert isinstance(model, AlexNet) and model.use_lrn
             namings.add(info["naming"].split(" (")[1].split(",")[0])
             torch.testing.assert_close(model.features(x, "fc6"), ref, atol=1e-5, rtol=0)
-    assert len(namings) >= 2            # nested and flat names both recognised
+    assert len(namings) >= 2  # nested and flat names both recognised
     _, info = places.load_places_alexnet(files[0])
     assert info["container"] == "npy" and sorted(info["ignored_keys"]) == ["prob", "relu1"]
     assert places.load_places_alexnet(files[2])[1]["naming"].startswith("caffe (flat names")
@@ -170,17 +175,21 @@ def test_places365_caffe_fc8(tmp_path):
 
 # ------------------------------------------------------------------------------------------------ refusals
 
+
 def test_wrong_shape_is_refused(caffe_files, tmp_path):
     _, w, _ = caffe_files
     bad = {f"{k.split('.')[0]}_{'w' if k.endswith('weight') else 'b'}": v for k, v in w.items()}
-    bad["conv2_w"] = np.zeros((32, 12, 5, 5), np.float32)          # ungrouped conv2
+    bad["conv2_w"] = np.zeros((32, 12, 5, 5), np.float32)  # ungrouped conv2
     f = tmp_path / "ungrouped.npz"
     np.savez(f, **bad)
-    with pytest.raises(SynthlocError, match=r"ungrouped\.npz: conv2\.weight has shape \[32, 12, 5, 5\], "
-                                            r"expected \[32, 6, 5, 5\]"):
+    with pytest.raises(
+        SynthlocError,
+        match=r"ungrouped\.npz: conv2\.weight has shape \[32, 12, 5, 5\], "
+        r"expected \[32, 6, 5, 5\]",
+    ):
         places.load_places_alexnet(f)
     bad["conv2_w"] = w["conv2.weight"]
-    bad["fc6_w"] = np.zeros((512, 1000), np.float32)                # fc6 that does not fit pool5 at 227 px
+    bad["fc6_w"] = np.zeros((512, 1000), np.float32)  # fc6 that does not fit pool5 at 227 px
     np.savez(f, **bad)
     with pytest.raises(SynthlocError, match=r"fc6\.weight has shape \[512, 1000\], expected \[512, 1152\]"):
         places.load_places_alexnet(f)
@@ -244,6 +253,7 @@ def test_other_bad_files(caffe_files, tv_files, tmp_path):
 
 # ------------------------------------------------------------------------------------------- preprocessing
 
+
 def test_preprocess_values(mean_path):
     img = np.empty((300, 400, 3), np.uint8)
     img[:] = (10, 20, 30)
@@ -257,7 +267,7 @@ def test_preprocess_values(mean_path):
     # BGR, 0..255, minus the mean image at Caffe's centre-crop offset (256 - 227) // 2 = 14
     assert np.allclose(cf[0, :, 0, 0].numpy(), np.array([30, 20, 10]) - mean[:, 14, 14], atol=1e-4)
     assert np.allclose(cf[0, :, 226, 100].numpy(), np.array([30, 20, 10]) - mean[:, 240, 114], atol=1e-4)
-    ramp = np.repeat(np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 256, 0), 3, 2)   # value = column
+    ramp = np.repeat(np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 256, 0), 3, 2)  # value = column
     out = places.preprocess(ramp, "caffe", mean=np.zeros((3, 256, 256)))
     assert out[0, 0, 5, :3].tolist() == [14.0, 15.0, 16.0]
     with pytest.raises(SynthlocError, match="intensity.mean"):

@@ -62,7 +62,9 @@ def test_bad_joint_formula_names_its_key(smoke):
 def test_posenet_questions(smoke):
     plan = Plan(smoke, ROOT)
     rooms = plan.posenet_rooms("res")
-    assert rooms == {"smoke_room": {"train": ["res/render/smoke_room/t04/on"], "test": ["res/render/smoke_room/t05/dim"]}}
+    assert rooms == {
+        "smoke_room": {"train": ["res/render/smoke_room/t04/on"], "test": ["res/render/smoke_room/t05/dim"]}
+    }
     settings = plan.posenet_train_settings()
     assert "epochs" in settings and not {"scene", "volume", "inputs", "nn_size", "threads"} & set(settings)
     assert plan.trajectory_volume("smoke_room", "t04") == list(smoke["posenet"]["volume"])

@@ -29,12 +29,32 @@ def one_thread():
     yield
     torch.set_num_threads(n)
 
+
 ROOM = np.array([4.0, 3.5, 2.5])
 WALL_RGB = np.array([[200, 60, 60], [60, 200, 60], [60, 60, 200], [200, 200, 60], [120, 120, 120], [230, 230, 230]])
-TINY = dict(resize=[64, 48], crop=48, width=0.125, lrn=False, channels_last=True, amp=True, optimizer="adam",
-            lr=1e-3, momentum=0.9, weight_decay=0.0, lr_schedule="constant", lr_step_epochs=80, lr_gamma=0.94,
-            epochs=3, batch_size=8, beta=300.0, head_weights=[0.3, 0.3, 1.0], dropout_aux=0.0, dropout_final=0.0,
-            input_norm="dataset", init_pose_bias=True)
+TINY = dict(
+    resize=[64, 48],
+    crop=48,
+    width=0.125,
+    lrn=False,
+    channels_last=True,
+    amp=True,
+    optimizer="adam",
+    lr=1e-3,
+    momentum=0.9,
+    weight_decay=0.0,
+    lr_schedule="constant",
+    lr_step_epochs=80,
+    lr_gamma=0.94,
+    epochs=3,
+    batch_size=8,
+    beta=300.0,
+    head_weights=[0.3, 0.3, 1.0],
+    dropout_aux=0.0,
+    dropout_final=0.0,
+    input_norm="dataset",
+    init_pose_bias=True,
+)
 
 
 def box_room_frame(T: np.ndarray, K: Intrinsics, dim: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -68,8 +88,10 @@ def tum_folder(path, poses: np.ndarray, K: Intrinsics, t0: float = 0.0, dim: boo
         write_depth_png(path / "depth" / n, depth)
         write_rgb_png(path / "rgb" / n, rgb)
     write_sequence_lists(path, stamps, [f"depth/{n}" for n in names], [f"rgb/{n}" for n in names], poses)
-    (path / "camera.yaml").write_text("width: %d\nheight: %d\nfx: %f\nfy: %f\ncx: %f\ncy: %f\ndepth_scale: 5000\n"
-                                      % (K.width, K.height, K.fx, K.fy, K.cx, K.cy))
+    (path / "camera.yaml").write_text(
+        f"width: {K.width:d}\nheight: {K.height:d}\nfx: {K.fx:f}\nfy: {K.fy:f}\ncx: {K.cx:f}\ncy: {K.cy:f}\n"
+        "depth_scale: 5000\n"
+    )
     return str(path)
 
 
@@ -89,8 +111,10 @@ K_TINY = Intrinsics(80, 60, 70.0, 70.0, 39.5, 29.5)
 def room(tmp_path_factory):
     """Two training folders (lights on) and one dim test folder of the box room, with their encoded frames."""
     root = tmp_path_factory.mktemp("posenet_room")
-    train = [tum_folder(root / "t00", circle_poses(24), K_TINY),
-             tum_folder(root / "t01", circle_poses(24, 0.13, 0.7), K_TINY, t0=0.0)]
+    train = [
+        tum_folder(root / "t00", circle_poses(24), K_TINY),
+        tum_folder(root / "t01", circle_poses(24, 0.13, 0.7), K_TINY, t0=0.0),
+    ]
     test = [tum_folder(root / "t02", circle_poses(12, 0.07, 0.75), K_TINY, dim=True)]
     return root, train, test
 
@@ -164,7 +188,7 @@ def test_learning_rate_schedules():
     assert training.lr_at(0, p) == pytest.approx(1e-5)
     assert training.lr_at(79.9, p) == pytest.approx(1e-5)
     assert training.lr_at(80, p) == pytest.approx(0.94e-5)
-    assert training.lr_at(250, p) == pytest.approx(1e-5 * 0.94 ** 3)
+    assert training.lr_at(250, p) == pytest.approx(1e-5 * 0.94**3)
     p.update(lr_schedule="cosine", epochs=10, lr=1.0)
     assert training.lr_at(0, p) == pytest.approx(1.0) and training.lr_at(5, p) == pytest.approx(0.5)
     assert training.lr_at(10, p) == pytest.approx(0.0, abs=1e-12)
@@ -175,8 +199,9 @@ def test_learning_rate_schedules():
 def test_chordal_mean_and_mean_pose():
     q = np.stack([quat_z(20), quat_z(-20), quat_z(0)])
     np.testing.assert_allclose(np.abs(training.chordal_mean_quat(q)), [0, 0, 0, 1], atol=1e-9)
-    y = np.concatenate([np.array([[0, 0, 1], [2, 0, 1], [1, 3, 1]]), np.stack([quat_z(80), quat_z(100),
-                                                                               -quat_z(90)])], 1)
+    y = np.concatenate(
+        [np.array([[0, 0, 1], [2, 0, 1], [1, 3, 1]]), np.stack([quat_z(80), quat_z(100), -quat_z(90)])], 1
+    )
     m = evaluation.mean_pose(y)
     np.testing.assert_allclose(m[:3], [1, 1, 1])
     assert rotation_error_deg(m[3:], quat_z(90)) == pytest.approx(0.0, abs=1e-6)  # -q counts as q
@@ -225,7 +250,7 @@ def test_crop_batch_matches_slicing():
     idx, oy, ox = np.array([4, 0, 2]), np.array([0, 3, 2]), np.array([5, 0, 1])
     out = data.crop_batch(frames, idx, oy, ox, 6)
     for k in range(3):
-        np.testing.assert_array_equal(out[k], frames[idx[k], oy[k]:oy[k] + 6, ox[k]:ox[k] + 6])
+        np.testing.assert_array_equal(out[k], frames[idx[k], oy[k] : oy[k] + 6, ox[k] : ox[k] + 6])
     assert data.centre_offsets((10, 12), 6) == (2, 3)
     with pytest.raises(SynthlocError, match="crop"):
         data.centre_offsets((10, 12), 11)
@@ -260,8 +285,9 @@ def test_normalisation_modes():
 def test_short_training_run_loss_falls(room, tmp_path):
     npy, tsv = encoded(room, "jet", "train")
     p = dict(TINY, epochs=12, lr=2e-3)
-    meta = training.train("jet", npy, tsv, tmp_path / "model.pt", tmp_path / "log.csv", p, seed=1, scene="box",
-                          device="cpu")
+    meta = training.train(
+        "jet", npy, tsv, tmp_path / "model.pt", tmp_path / "log.csv", p, seed=1, scene="box", device="cpu"
+    )
     log = pd.read_csv(tmp_path / "log.csv")  # one row an epoch
     assert len(log) == 12 and meta["iterations"] == 12 * 6
     first, last = log["loss"].iloc[:3].mean(), log["loss"].iloc[-3:].mean()
@@ -273,14 +299,16 @@ def test_same_seed_same_model_and_evaluation_outputs(room, tmp_path):
     npy, tsv = encoded(room, "single", "train")
     p = dict(TINY, epochs=2)
     for k in (1, 2):
-        training.train("single", npy, tsv, tmp_path / f"m{k}.pt", tmp_path / f"l{k}.csv", p, seed=5, scene="box",
-                       device="cpu")
+        training.train(
+            "single", npy, tsv, tmp_path / f"m{k}.pt", tmp_path / f"l{k}.csv", p, seed=5, scene="box", device="cpu"
+        )
     s1 = torch.load(tmp_path / "m1.pt", weights_only=True)["state_dict"]
     s2 = torch.load(tmp_path / "m2.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(s1[k], s2[k]) for k in s1)  # deterministic on the CPU
     tnpy, ttsv = encoded(room, "single", "test")
-    m = evaluation.evaluate("single", tmp_path / "m1.pt", tnpy, ttsv, tmp_path / "pred.txt", tmp_path / "m.json",
-                            device="cpu")
+    m = evaluation.evaluate(
+        "single", tmp_path / "m1.pt", tnpy, ttsv, tmp_path / "pred.txt", tmp_path / "m.json", device="cpu"
+    )
     saved = json.loads((tmp_path / "m.json").read_text())
     assert saved["n_test"] == 12 and saved["infer_ms"] > 0 and saved["train_s"] > 0
     assert m["median_t_m"] == pytest.approx(saved["median_t_m"])
@@ -292,8 +320,9 @@ def test_predictions_load_in_evo_with_the_right_poses(tmp_path):
     from evo.tools import file_interface
 
     stamps = np.array([0.0, 0.1, 1.5])
-    pred = np.array([[1.0, 2.0, 3.0, *quat_z(30)], [0.5, -1.0, 1.2, 0.1, 0.2, 0.3, 0.927],
-                     [0.0, 0.0, 0.0, *quat_z(-170)]])
+    pred = np.array(
+        [[1.0, 2.0, 3.0, *quat_z(30)], [0.5, -1.0, 1.2, 0.1, 0.2, 0.3, 0.927], [0.0, 0.0, 0.0, *quat_z(-170)]]
+    )
     pred = evaluation.as_prediction(pred[:, :3], pred[:, 3:])
     evaluation.write_poses(tmp_path / "predictions.txt", stamps, pred, "test")
     traj = file_interface.read_tum_trajectory_file(str(tmp_path / "predictions.txt"))
@@ -324,15 +353,25 @@ def test_summary_writes_table2_figures_and_baselines(room, tmp_path):
         npy, tsv = encoded(room, kind, "train")
         tnpy, ttsv = encoded(room, kind, "test")
         d = tmp_path / kind
-        posenet.train(kind, npy, tsv, d / "model.pt", d / "log.csv", dict(TINY, epochs=1), seed=1, scene="box",
-                      device="cpu")
+        posenet.train(
+            kind, npy, tsv, d / "model.pt", d / "log.csv", dict(TINY, epochs=1), seed=1, scene="box", device="cpu"
+        )
         posenet.evaluate(kind, d / "model.pt", tnpy, ttsv, d / "predictions.txt", d / "metrics.json", "cpu")
     root = room[0]
-    table = posenet.summarise(kinds, [str(tmp_path / k / "metrics.json") for k in kinds],
-                              [str(tmp_path / k / "predictions.txt") for k in kinds], root / "frames/train_single.tsv",
-                              root / "frames/test_single.tsv", tmp_path / "groundtruth_test.txt",
-                              tmp_path / "table2.csv", tmp_path / "cdf.png", tmp_path / "fig5.png",
-                              tmp_path / "baselines", nn_size=(16, 12), scene="box")
+    table = posenet.summarise(
+        kinds,
+        [str(tmp_path / k / "metrics.json") for k in kinds],
+        [str(tmp_path / k / "predictions.txt") for k in kinds],
+        root / "frames/train_single.tsv",
+        root / "frames/test_single.tsv",
+        tmp_path / "groundtruth_test.txt",
+        tmp_path / "table2.csv",
+        tmp_path / "cdf.png",
+        tmp_path / "fig5.png",
+        tmp_path / "baselines",
+        nn_size=(16, 12),
+        scene="box",
+    )
     csv = pd.read_csv(tmp_path / "table2.csv")
     assert list(csv.columns) == evaluation.TABLE_COLUMNS
     assert csv["method"].tolist() == ["PoseNet", "PoseNet", "nearest_neighbour", "mean_pose"]
@@ -342,8 +381,13 @@ def test_summary_writes_table2_figures_and_baselines(room, tmp_path):
     mean = csv[csv["method"] == "mean_pose"].iloc[0]
     # the box room's test circle lies between the training circles: retrieval beats the constant guess
     assert nn["median_r_deg"] < mean["median_r_deg"] and nn["median_t_m"] < mean["median_t_m"]
-    for f in ("cdf.png", "fig5.png", "groundtruth_test.txt", "baselines/mean_pose.txt",
-              "baselines/nearest_neighbour.txt"):
+    for f in (
+        "cdf.png",
+        "fig5.png",
+        "groundtruth_test.txt",
+        "baselines/mean_pose.txt",
+        "baselines/nearest_neighbour.txt",
+    ):
         assert (tmp_path / f).stat().st_size > 0
     gt_t, gt = evaluation.read_poses(tmp_path / "groundtruth_test.txt")
     assert len(gt_t) == 12 and (gt[:, 6] >= 0).all()
@@ -357,9 +401,18 @@ def test_summary_refuses_predictions_of_other_frames(room, tmp_path):
     evaluation.write_poses(tmp_path / "p.txt", np.arange(3.0), np.tile([0, 0, 0, 0, 0, 0, 1.0], (3, 1)), "x")
     (tmp_path / "m.json").write_text(json.dumps({"train_s": 1.0, "infer_ms": 1.0}))
     with pytest.raises(SynthlocError, match="do not match the test frames"):
-        evaluation.summarise(["single"], [str(tmp_path / "m.json")], [str(tmp_path / "p.txt")],
-                             root / "frames/train_single.tsv", root / "frames/test_single.tsv", tmp_path / "g.txt",
-                             tmp_path / "t.csv", tmp_path / "c.png", tmp_path / "f.png", tmp_path / "b")
+        evaluation.summarise(
+            ["single"],
+            [str(tmp_path / "m.json")],
+            [str(tmp_path / "p.txt")],
+            root / "frames/train_single.tsv",
+            root / "frames/test_single.tsv",
+            tmp_path / "g.txt",
+            tmp_path / "t.csv",
+            tmp_path / "c.png",
+            tmp_path / "f.png",
+            tmp_path / "b",
+        )
 
 
 # -- rooms of a config ---------------------------------------------------------------------------------------------
@@ -376,14 +429,17 @@ def smoke_config(**extra):
 def test_rooms_synthetic_and_real():
     from synthloc import config as slconfig
 
-    sets = [{"dataset": "kitchen", "name": "seq01", "format": "7scenes", "path": "a", "roles": ["posenet_train"]},
-            {"dataset": "kitchen", "name": "seq02", "format": "7scenes", "path": "b", "roles": ["posenet_test"]},
-            {"dataset": "tum", "name": "cab", "format": "tum", "path": "c", "roles": ["evaluation"]}]
+    sets = [
+        {"dataset": "kitchen", "name": "seq01", "format": "7scenes", "path": "a", "roles": ["posenet_train"]},
+        {"dataset": "kitchen", "name": "seq02", "format": "7scenes", "path": "b", "roles": ["posenet_test"]},
+        {"dataset": "tum", "name": "cab", "format": "tum", "path": "c", "roles": ["evaluation"]},
+    ]
     plan = slconfig.Plan(smoke_config(datasets=sets))
     rooms = plan.posenet_rooms("res")
     assert rooms == {
         "smoke_room": {"train": ["res/render/smoke_room/t04/on"], "test": ["res/render/smoke_room/t05/dim"]},
-        "kitchen": {"train": ["res/datasets/kitchen/seq01"], "test": ["res/datasets/kitchen/seq02"]}}
+        "kitchen": {"train": ["res/datasets/kitchen/seq01"], "test": ["res/datasets/kitchen/seq02"]},
+    }
     one_sided = slconfig.Plan(smoke_config(datasets=sets[:1]))
     with pytest.raises(SynthlocError, match="kitchen.*posenet_test"):
         one_sided.posenet_rooms("res")

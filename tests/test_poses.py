@@ -4,7 +4,6 @@ import re
 
 import numpy as np
 import pytest
-
 from conftest import kill_at_fsync
 
 from synthloc import geometry
@@ -55,8 +54,10 @@ def test_no_negative_zero_and_canonical_sign():
     T[0, :3, 3] = [-1e-13, 0.0, -0.0]
     text = format_tum_poses(np.array([0.0, 1.0]), T)
     assert "-0.000000000" not in text
-    assert text.splitlines()[1] == "0.000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 " \
-                                   "0.000000000 1.000000000"
+    assert (
+        text.splitlines()[1] == "0.000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 "
+        "0.000000000 1.000000000"
+    )
 
 
 def test_comments_and_blank_lines_skipped(tmp_path):
@@ -67,15 +68,18 @@ def test_comments_and_blank_lines_skipped(tmp_path):
     assert np.allclose(T[1, :3, 3], [1, 2, 3])
 
 
-@pytest.mark.parametrize("body,line,what", [
-    ("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 1\n", 3, "expected 8 columns"),
-    ("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 0 1 5\n", 3, "expected 8 columns"),
-    ("1.0 0 0 0 0 0 0 1\n2.0 0 0 x 0 0 0 1\n", 3, "not a number"),
-    ("1.0 0 0 0 0 0 0 1\n2.0 0 nan 0 0 0 0 1\n", 3, "NaN"),
-    ("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 0 1.01\n", 3, "norm 1.01"),
-    ("1.0 0 0 0 0 0 0 1\n1.0 0 0 0 0 0 0 1\n", 3, "not larger"),
-    ("1.0 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n", 3, "not larger"),
-])
+@pytest.mark.parametrize(
+    "body,line,what",
+    [
+        ("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 1\n", 3, "expected 8 columns"),
+        ("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 0 1 5\n", 3, "expected 8 columns"),
+        ("1.0 0 0 0 0 0 0 1\n2.0 0 0 x 0 0 0 1\n", 3, "not a number"),
+        ("1.0 0 0 0 0 0 0 1\n2.0 0 nan 0 0 0 0 1\n", 3, "NaN"),
+        ("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 0 0 0 1.01\n", 3, "norm 1.01"),
+        ("1.0 0 0 0 0 0 0 1\n1.0 0 0 0 0 0 0 1\n", 3, "not larger"),
+        ("1.0 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n", 3, "not larger"),
+    ],
+)
 def test_errors_name_file_and_line(tmp_path, body, line, what):
     p = tmp_path / "poses.txt"
     p.write_text("# a comment\n" + body)
@@ -119,7 +123,9 @@ def assert_temporary(folder):
 def test_killed_writer_leaves_no_file(tmp_path):
     """A process killed while writing (after the data, before the rename) leaves no groundtruth.txt."""
     target = tmp_path / "groundtruth.txt"
-    kill_at_fsync(f"write_tum_poses({str(target)!r}, np.arange(5.0), np.tile(np.eye(4), (5, 1, 1)))",
-                  "import numpy as np\nfrom synthloc.io.poses import write_tum_poses",
-                  lambda: assert_temporary(tmp_path))
+    kill_at_fsync(
+        f"write_tum_poses({str(target)!r}, np.arange(5.0), np.tile(np.eye(4), (5, 1, 1)))",
+        "import numpy as np\nfrom synthloc.io.poses import write_tum_poses",
+        lambda: assert_temporary(tmp_path),
+    )
     assert not target.exists()

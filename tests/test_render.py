@@ -36,10 +36,14 @@ def analytic_box_depth(T, K, lo=LO, hi=HI):
     return t.min(axis=1).reshape(K.height, K.width)
 
 
-POSES = np.concatenate([
-    look_at(np.array([[0.0, 0.0, 1.2], [0.5, -0.3, 1.6], [-1.0, 0.8, 0.7]]),
-            np.array([[1.0, 0.0, 1.2], [-1.0, 1.0, 0.3], [1.5, -0.5, 2.0]])),
-])
+POSES = np.concatenate(
+    [
+        look_at(
+            np.array([[0.0, 0.0, 1.2], [0.5, -0.3, 1.6], [-1.0, 0.8, 0.7]]),
+            np.array([[1.0, 0.0, 1.2], [-1.0, 1.0, 0.3], [1.5, -0.5, 2.0]]),
+        ),
+    ]
+)
 
 
 def test_box_room_depth_is_exact_up_to_quantisation(tmp_path):
@@ -77,11 +81,11 @@ def test_irradiance_grid_interpolates_linearly_between_its_nodes():
     assert g.n.max() > 4 and g.n.min() >= 1
     # a field linear in each face's barycentrics, different per face and side
     vals = np.zeros((2, g.total), dtype=np.float32)
-    for f, m in enumerate(g.n[:len(F)]):
+    for f, m in enumerate(g.n[: len(F)]):
         i, j = (x.ravel() for x in np.meshgrid(np.arange(m + 1), np.arange(m + 1), indexing="ij"))
         keep = i + j <= m
         for side in (0, 1):
-            vals[side, g.offset[f]:g.offset[f] + keep.sum()] = 10 * side + f % 7 + 3 * i[keep] / m + 5 * j[keep] / m
+            vals[side, g.offset[f] : g.offset[f] + keep.sum()] = 10 * side + f % 7 + 3 * i[keep] / m + 5 * j[keep] / m
     g.values = vals
     rng = np.random.default_rng(0)
     f = rng.integers(0, len(F), 20000)
@@ -99,8 +103,8 @@ def test_lit_face_is_brighter_and_dim_is_darker_and_noisier():
     light = np.array([[1.5, 0.0, 1.25]])  # close to the +x wall
     r = render.Renderer(V, F, K, C, light, render.defaults(lights={"shadows": False}).lights)
     on, dim = render.defaults().levels["on"], render.defaults().levels["dim"]
-    near = look_at(np.array([0.0, 0.0, 1.25]), np.array([1.0, 0.0, 1.25]))[0]   # faces the lit wall
-    far = look_at(np.array([0.0, 0.0, 1.25]), np.array([-1.0, 0.0, 1.25]))[0]   # faces the far wall
+    near = look_at(np.array([0.0, 0.0, 1.25]), np.array([1.0, 0.0, 1.25]))[0]  # faces the lit wall
+    far = look_at(np.array([0.0, 0.0, 1.25]), np.array([-1.0, 0.0, 1.25]))[0]  # faces the far wall
     h_near, h_far = r.cast(near), r.cast(far)
     rgb_near = r.rgb(h_near, on, np.random.default_rng(0)).astype(float)
     rgb_far = r.rgb(h_far, on, np.random.default_rng(0)).astype(float)
@@ -111,7 +115,7 @@ def test_lit_face_is_brighter_and_dim_is_darker_and_noisier():
     for img, d in ((rgb_near, 0.5), (rgb_far, 3.5)):
         E = s.power / (1 + (d / s.falloff) ** 2)
         expect = 255 * (albedo * (on.ambient + E)) ** (1 / s.gamma)
-        got = img[K.height // 2 - 1:K.height // 2 + 1, K.width // 2 - 1:K.width // 2 + 1].mean(axis=(0, 1))
+        got = img[K.height // 2 - 1 : K.height // 2 + 1, K.width // 2 - 1 : K.width // 2 + 1].mean(axis=(0, 1))
         assert np.abs(got - expect).max() < 3, (d, got, expect)
     assert rgb_near[K.height // 2, K.width // 2].mean() > rgb_far[K.height // 2, K.width // 2].mean() + 40
     # the lit wall darkens away from the point nearest the light
@@ -120,7 +124,7 @@ def test_lit_face_is_brighter_and_dim_is_darker_and_noisier():
     d2 = r.rgb(h_near, dim, np.random.default_rng(2)).astype(float)
     assert d1.mean() < 0.35 * rgb_near.mean()
     assert d1.mean() < 60
-    assert (d1 - d2).std() > 2.0                                   # noisy, seeded per frame
+    assert (d1 - d2).std() > 2.0  # noisy, seeded per frame
     assert np.array_equal(r.rgb(h_near, dim, np.random.default_rng(1)), d1.astype(np.uint8))
     on_again = r.rgb(h_near, on, np.random.default_rng(5)).astype(float)
     assert (rgb_near - on_again).std() < (d1 - d2).std()
@@ -144,8 +148,8 @@ def test_cast_shadows_darken_the_floor_behind_a_block():
     a = lit.rgb(lit.cast(cam), on, rng).astype(float).mean(axis=2)
     b = sh.rgb(sh.cast(cam), on, rng).astype(float).mean(axis=2)
     assert np.array_equal(lit.depth(cam), sh.depth(cam))  # shading never changes depth
-    assert (b < a - 5).mean() > 0.03                          # some floor falls into shadow
-    assert (b > a + 1).mean() == 0.0                          # nothing gets brighter
+    assert (b < a - 5).mean() > 0.03  # some floor falls into shadow
+    assert (b > a + 1).mean() == 0.0  # nothing gets brighter
 
 
 def test_noise_sigma_follows_nguyen():
@@ -153,8 +157,7 @@ def test_noise_sigma_follows_nguyen():
     rng = np.random.default_rng(3)
     for z in (1.0, 2.0, 3.5):
         clean = np.full((200, 200), z)
-        noisy = render.kinect_noise(clean, np.zeros(clean.size), Intrinsics(200, 200, 100, 100, 99.5, 99.5),
-                                    noise, rng)
+        noisy = render.kinect_noise(clean, np.zeros(clean.size), Intrinsics(200, 200, 100, 100, 99.5, 99.5), noise, rng)
         sigma = 0.0012 + 0.0019 * (z - 0.4) ** 2
         assert np.std(noisy - z) == pytest.approx(sigma, rel=0.05)
         assert abs(np.mean(noisy - z)) < 3 * sigma / 200
@@ -165,15 +168,15 @@ def test_noise_dropouts_and_quantisation():
     noise = render.defaults(noise={"enabled": True}).noise
     Kq = Intrinsics(100, 50, 525, 525, 49.5, 24.5)
     z = np.full((50, 100), 2.0)
-    z[:, 50:] = 3.0                                               # a depth edge
+    z[:, 50:] = 3.0  # a depth edge
     theta = np.zeros(z.size)
-    theta[:100] = np.radians(85)                                  # first row seen at grazing angle
+    theta[:100] = np.radians(85)  # first row seen at grazing angle
     out = render.kinect_noise(z, theta, Kq, noise, np.random.default_rng(0))
     assert np.all(out[0] == 0)
-    assert (out[:, 48:52] == 0).mean() > 0.5                      # edge pixels mostly dropped
+    assert (out[:, 48:52] == 0).mean() > 0.5  # edge pixels mostly dropped
     vals = out[5:, :40][out[5:, :40] > 0]
     disp = 525 * 0.075 / vals * 8
-    assert np.allclose(disp, np.rint(disp), atol=1e-3)            # 1/8 px disparity steps
+    assert np.allclose(disp, np.rint(disp), atol=1e-3)  # 1/8 px disparity steps
     assert np.std(vals - 2.0) > 0.004
 
 
@@ -185,15 +188,24 @@ def write_scene(tmp_path, with_lights=False):
         info["lights"] = [[0.0, 0.0, 2.2]]
     (tmp_path / "scene.yaml").write_text(yaml.safe_dump(info))
     n = 5
-    T = look_at(np.stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, 1.3)], 1),
-                np.stack([np.linspace(-1, 1, n), np.ones(n), np.full(n, 1.0)], 1))
+    T = look_at(
+        np.stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, 1.3)], 1),
+        np.stack([np.linspace(-1, 1, n), np.ones(n), np.full(n, 1.0)], 1),
+    )
     write_tum_poses(tmp_path / "groundtruth.txt", np.arange(n) / 3.0, T)
     return T
 
 
 def _render(tmp_path, out, **kw):
-    args = dict(scene_yaml=tmp_path / "scene.yaml", lighting="on", camera=K.to_dict(), seed=7, scene="box",
-                traj="t00", threads=1)
+    args = dict(
+        scene_yaml=tmp_path / "scene.yaml",
+        lighting="on",
+        camera=K.to_dict(),
+        seed=7,
+        scene="box",
+        traj="t00",
+        threads=1,
+    )
     args.update(kw)
     return render.render_sequence(tmp_path / "mesh.ply", tmp_path / "groundtruth.txt", out, **args)
 
@@ -206,8 +218,16 @@ def test_render_sequence_writes_a_tum_folder_byte_identically(tmp_path):
     T = write_scene(tmp_path)
     out = _render(tmp_path, tmp_path / "r1" / "on")
     names = {p.name for p in out.iterdir()}
-    assert {"depth", "rgb", "rgb.txt", "depth.txt", "groundtruth.txt", "associations.txt", "camera.yaml",
-            "gravity.txt"} <= names
+    assert {
+        "depth",
+        "rgb",
+        "rgb.txt",
+        "depth.txt",
+        "groundtruth.txt",
+        "associations.txt",
+        "camera.yaml",
+        "gravity.txt",
+    } <= names
     assert "depth_gt" not in names
     Kr, scale = read_camera_yaml(out / "camera.yaml")
     assert Kr == K and scale == 5000.0
@@ -266,8 +286,7 @@ def test_errors_are_clear(tmp_path):
     with pytest.raises(SynthlocError, match="lighting"):
         _render(tmp_path, tmp_path / "x", lighting="sunset")
     with pytest.raises(SynthlocError, match="not found"):
-        render.render_sequence(tmp_path / "nope.ply", tmp_path / "groundtruth.txt", tmp_path / "y",
-                               camera=K.to_dict())
+        render.render_sequence(tmp_path / "nope.ply", tmp_path / "groundtruth.txt", tmp_path / "y", camera=K.to_dict())
     (tmp_path / "bad.txt").write_text("0 1 2 3\n")
     with pytest.raises(SynthlocError, match=r"bad\.txt:1"):
         render.render_sequence(tmp_path / "mesh.ply", tmp_path / "bad.txt", tmp_path / "z", camera=K.to_dict())

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import loop_sequence
 
 from synthloc import config as slconfig
-from conftest import loop_sequence
 from synthloc import evaluate as ev
 from synthloc import joint, report
 from synthloc.report import common, papers, provenance, sections
@@ -50,8 +50,9 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
             dd.mkdir(parents=True)
             for m in ("depth", "intensity", "thumbnail"):
                 np.save(dd / f"{m}.npy", s[m])
-            (dd / "meta.yaml").write_text("intensity_network: Siamese RGB (synthetic)\n"
-                                          "departures: ['raw fc6 replaced by pool5 (a test)']\n")
+            (dd / "meta.yaml").write_text(
+                "intensity_network: Siamese RGB (synthetic)\ndepartures: ['raw fc6 replaced by pool5 (a test)']\n"
+            )
     ev_keys = [k for k, r in seqs.items() if r in ("calibration", "evaluation")]
     models_json = None
     inp = report.Inputs()
@@ -59,38 +60,78 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
         fits = []
         for text in ("D", "I", "I + D:I", "D + I + D:I"):
             out = R / "joint" / "fits" / f"{joint.parse_formula(text).slug}.csv"
-            joint.fit_model_job(text, [str(R / "descriptors/room/t02/depth.npy")],
-                                [str(R / "descriptors/room/t02/intensity.npy")], [str(R / "overlap/room/t02/overlap.npy")],
-                                ["room/t02"], str(out), n_bootstrap=3, bootstrap_pairs=100, positive_overlap=0.3,
-                                seed=1)
+            joint.fit_model_job(
+                text,
+                [str(R / "descriptors/room/t02/depth.npy")],
+                [str(R / "descriptors/room/t02/intensity.npy")],
+                [str(R / "overlap/room/t02/overlap.npy")],
+                ["room/t02"],
+                str(out),
+                n_bootstrap=3,
+                bootstrap_pairs=100,
+                positive_overlap=0.3,
+                seed=1,
+            )
             fits.append(str(out))
         jd = R / "joint"
-        joint.summarise_job(fits, str(jd / "coefficients.csv"), str(jd / "model_comparison.csv"),
-                            str(jd / "models.json"), eval_models=["D + I + D:I", "I + D:I"], alpha=0.05, ci=0.95,
-                            efficiency=0.95, breakdown_point=0.5, n_bootstrap=3, bootstrap_pairs=100,
-                            positive_overlap=0.3, seed=1, calibration=["room/t02"])
+        joint.summarise_job(
+            fits,
+            str(jd / "coefficients.csv"),
+            str(jd / "model_comparison.csv"),
+            str(jd / "models.json"),
+            eval_models=["D + I + D:I", "I + D:I"],
+            alpha=0.05,
+            ci=0.95,
+            efficiency=0.95,
+            breakdown_point=0.5,
+            n_bootstrap=3,
+            bootstrap_pairs=100,
+            positive_overlap=0.3,
+            seed=1,
+            calibration=["room/t02"],
+        )
         models_json = str(jd / "models.json")
-        inp.coefficients, inp.comparison, inp.models = (str(jd / "coefficients.csv"),
-                                                        str(jd / "model_comparison.csv"), models_json)
+        inp.coefficients, inp.comparison, inp.models = (
+            str(jd / "coefficients.csv"),
+            str(jd / "model_comparison.csv"),
+            models_json,
+        )
     inp.per_sequence = []
     for key in ev_keys:
         out = R / "joint" / "per_sequence" / f"{key}.csv"
-        joint.per_sequence_job(key, seqs[key], str(R / "descriptors" / key / "depth.npy"),
-                               str(R / "descriptors" / key / "intensity.npy"), str(R / "overlap" / key / "overlap.npy"),
-                               str(out), models=["D", "I"], n_bootstrap=2, bootstrap_pairs=80, positive_overlap=0.3,
-                               seed=1)
+        joint.per_sequence_job(
+            key,
+            seqs[key],
+            str(R / "descriptors" / key / "depth.npy"),
+            str(R / "descriptors" / key / "intensity.npy"),
+            str(R / "overlap" / key / "overlap.npy"),
+            str(out),
+            models=["D", "I"],
+            n_bootstrap=2,
+            bootstrap_pairs=80,
+            positive_overlap=0.3,
+            seed=1,
+        )
         inp.per_sequence.append(str(out))
     e = R / "eval"
-    ev.run_job(ev_keys, [seqs[k] for k in ev_keys], *[[str(R / "descriptors" / k / f"{m}.npy") for k in ev_keys]
-                                                      for m in ("depth", "intensity", "thumbnail")],
-               [str(R / "overlap" / k / "overlap.npy") for k in ev_keys],
-               [str(R / "descriptors" / k / "meta.yaml") for k in ev_keys], models_json, str(e / "fscores.csv"),
-               str(e / "pr_curves.csv"), str(e / "pr_curves.png"), str(e / "fig2.png"),
-               ev.EvalSettings(thresholds=20, n_bootstrap=20))
+    ev.run_job(
+        ev_keys,
+        [seqs[k] for k in ev_keys],
+        *[[str(R / "descriptors" / k / f"{m}.npy") for k in ev_keys] for m in ("depth", "intensity", "thumbnail")],
+        [str(R / "overlap" / k / "overlap.npy") for k in ev_keys],
+        [str(R / "descriptors" / k / "meta.yaml") for k in ev_keys],
+        models_json,
+        str(e / "fscores.csv"),
+        str(e / "pr_curves.csv"),
+        str(e / "pr_curves.png"),
+        str(e / "fig2.png"),
+        ev.EvalSettings(thresholds=20, n_bootstrap=20),
+    )
     inp.fscores, inp.fig2, inp.pr_png = str(e / "fscores.csv"), str(e / "fig2.png"), str(e / "pr_curves.png")
     (R / "shards").mkdir()
     pd.DataFrame({"split": ["train", "val"], "pairs": [400, 100], "positive": [200, 50]}).to_csv(
-        R / "shards/summary.csv", index=False)
+        R / "shards/summary.csv", index=False
+    )
     inp.shards_summary, inp.overlap_hist = str(R / "shards/summary.csv"), png(R / "shards/overlap_hist.png")
     inp.overlap_keys, inp.overlap_roles = list(seqs), list(seqs.values())
     inp.overlap_npy, inp.overlap_png = ov_npy, ov_png
@@ -98,22 +139,38 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
     for net in inp.nets:
         d = R / "models/siamese" / net
         d.mkdir(parents=True)
-        pd.DataFrame({"iteration": [10, 20], "train_loss": [0.5, 0.3], "val_loss": [0.6, 0.4],
-                      "val_acc": [0.6, 0.7], "val_auc": [0.65, 0.8]}).to_csv(d / "train_log.csv", index=False)
+        pd.DataFrame(
+            {
+                "iteration": [10, 20],
+                "train_loss": [0.5, 0.3],
+                "val_loss": [0.6, 0.4],
+                "val_acc": [0.6, 0.7],
+                "val_auc": [0.65, 0.8],
+            }
+        ).to_csv(d / "train_log.csv", index=False)
         png(d / "loss.png")
     inp.train_logs = [str(R / f"models/siamese/{n}/train_log.csv") for n in inp.nets]
     inp.loss_pngs = [str(R / f"models/siamese/{n}/loss.png") for n in inp.nets]
     inp.meta = [str(R / "descriptors" / k / "meta.yaml") for k in ev_keys]
     if real:
         (R / "datasets/tum/cabinet").mkdir(parents=True)
-        (R / "datasets/tum/cabinet/import.yaml").write_text("source: ../shared/data/tum/fr3\nformat: tum\n"
-                                                             "frames: 30\ngravity: from poses\n")
+        (R / "datasets/tum/cabinet/import.yaml").write_text(
+            "source: ../shared/data/tum/fr3\nformat: tum\nframes: 30\ngravity: from poses\n"
+        )
         inp.import_keys, inp.imports = ["tum/cabinet"], [str(R / "datasets/tum/cabinet/import.yaml")]
     if posenet:
         p = R / "posenet/room"
         p.mkdir(parents=True)
-        rows = [("PoseNet", i, 50, t, r) for i, t, r in (("single", 0.6, 11), ("triple", 0.5, 9), ("normals", 0.4, 7),
-                                                          ("jet", 0.42, 7.5), ("rgb", 1.3, 30))]
+        rows = [
+            ("PoseNet", i, 50, t, r)
+            for i, t, r in (
+                ("single", 0.6, 11),
+                ("triple", 0.5, 9),
+                ("normals", 0.4, 7),
+                ("jet", 0.42, 7.5),
+                ("rgb", 1.3, 30),
+            )
+        ]
         rows.append(("nearest_neighbour", "depth", 50, 0.7, 12))
         t = pd.DataFrame(rows, columns=["method", "input", "n_test", "median_t_m", "median_r_deg"])
         for c in ("mean_t_m", "mean_r_deg", "p75_t_m", "p75_r_deg", "p95_t_m", "p95_r_deg"):
@@ -124,8 +181,12 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
         inp.posenet_cdfs, inp.posenet_fig5s = [png(p / "cdf.png")], [png(p / "fig5.png")]
         inp.other_roles = {"room/t04": "posenet_train", "room/t05": "posenet_test"}
     b = tmp_path / "benchmarks"
-    for rule, wc, s in (("compute_overlap", "room/t00", 3.0), ("compute_overlap", "room/t02", 5.0),
-                        ("fit_joint_model", "D", 40.0), ("evaluate_place_recognition", "all", 2.5)):
+    for rule, wc, s in (
+        ("compute_overlap", "room/t00", 3.0),
+        ("compute_overlap", "room/t02", 5.0),
+        ("fit_joint_model", "D", 40.0),
+        ("evaluate_place_recognition", "all", 2.5),
+    ):
         f = b / rule / f"{wc}.tsv"
         f.parent.mkdir(parents=True, exist_ok=True)
         f.write_text(f"s\th:m:s\tmax_rss\n{s}\t0:00:0{int(s) % 10}\t100.0\n")
@@ -144,21 +205,46 @@ def cfg():
 def test_full_report(tmp_path, cfg):
     inp, R = fake_results(tmp_path)
     out = R / "report.md"
-    report.write_report(inp, cfg, str(out), str(R / "manifest.tsv"), results_dir=str(R),
-                        digest=slconfig.digest(cfg), root=str(ROOT), bench_dir=str(tmp_path / "benchmarks"))
+    report.write_report(
+        inp,
+        cfg,
+        str(out),
+        str(R / "manifest.tsv"),
+        results_dir=str(R),
+        digest=slconfig.digest(cfg),
+        root=str(ROOT),
+        bench_dir=str(tmp_path / "benchmarks"),
+    )
     text = out.read_text()
-    for h in ("1. Data sets and roles", "2. Siamese training", "3. Joint depth-intensity model",
-              "4. Place recognition", "5. PoseNet", "6. This run against the papers", "7. Departures",
-              "8. Provenance"):
+    for h in (
+        "1. Data sets and roles",
+        "2. Siamese training",
+        "3. Joint depth-intensity model",
+        "4. Place recognition",
+        "5. PoseNet",
+        "6. This run against the papers",
+        "7. Departures",
+        "8. Provenance",
+    ):
         assert h in text
     # every link and image is relative and resolves from the report's folder
     ls = links(text)
     assert ls and not any(Path(p).is_absolute() for p in ls)
     for p in ls:
         assert (out.parent / p).exists(), p
-    for f in ("eval/fig2.png", "eval/pr_curves.png", "eval/fscores.csv", "joint/model_comparison.csv",
-              "joint/coefficients.csv", "shards/overlap_hist.png", "models/siamese/depth/loss.png",
-              "posenet/room/table2.csv", "posenet/room/cdf.png", "posenet/room/fig5.png", "manifest.tsv"):
+    for f in (
+        "eval/fig2.png",
+        "eval/pr_curves.png",
+        "eval/fscores.csv",
+        "joint/model_comparison.csv",
+        "joint/coefficients.csv",
+        "shards/overlap_hist.png",
+        "models/siamese/depth/loss.png",
+        "posenet/room/table2.csv",
+        "posenet/room/cdf.png",
+        "posenet/room/fig5.png",
+        "manifest.tsv",
+    ):
         assert f in ls, f
     # the paper's numbers beside ours
     assert "| I + D:I | MM |" in text and "0.700" in text  # paper column of the comparison table
@@ -189,8 +275,16 @@ def test_full_report(tmp_path, cfg):
 def test_report_without_posenet_real_data_or_joint(tmp_path, cfg):
     inp, R = fake_results(tmp_path, posenet=False, real=False, joint_on=False)
     out = R / "report.md"
-    report.write_report(inp, cfg, str(out), str(R / "manifest.tsv"), results_dir=str(R), digest="x",
-                        root=str(tmp_path), bench_dir=str(tmp_path / "nobench"))
+    report.write_report(
+        inp,
+        cfg,
+        str(out),
+        str(R / "manifest.tsv"),
+        results_dir=str(R),
+        digest="x",
+        root=str(tmp_path),
+        bench_dir=str(tmp_path / "nobench"),
+    )
     text = out.read_text()
     assert "PoseNet is disabled" in text
     assert "No real data sets" in text
@@ -206,15 +300,25 @@ def test_departures_follow_config(cfg):
     inp = report.Inputs()
     d = " ".join(papers.departures(cfg, inp, []))
     assert "no Places205 weights" in d and "trained from scratch" in d
-    cfg2 = dict(cfg, intensity={"weights": "places/alexnet.pth"}, posenet=dict(cfg["posenet"], init_weights="g.pt"),
-                descriptors=dict(cfg["descriptors"], l2_normalise=False))
+    cfg2 = dict(
+        cfg,
+        intensity={"weights": "places/alexnet.pth"},
+        posenet=dict(cfg["posenet"], init_weights="g.pt"),
+        descriptors=dict(cfg["descriptors"], l2_normalise=False),
+    )
     d2 = " ".join(papers.departures(cfg2, inp, []))
     assert "places/alexnet.pth" in d2 and "initialised from the weights given" in d2 and "unnormalised" in d2
 
 
 def test_beats_and_tables():
-    fs = pd.DataFrame({"key": ["a", "a", "b", "b", "c", "c"], "role": ["evaluation"] * 4 + ["calibration"] * 2,
-                       "method": ["Intensity", "Joint-MM (I + D:I)"] * 3, "best_f1": [.5, .6, .7, .7, .1, .9]})
+    fs = pd.DataFrame(
+        {
+            "key": ["a", "a", "b", "b", "c", "c"],
+            "role": ["evaluation"] * 4 + ["calibration"] * 2,
+            "method": ["Intensity", "Joint-MM (I + D:I)"] * 3,
+            "best_f1": [0.5, 0.6, 0.7, 0.7, 0.1, 0.9],
+        }
+    )
     assert sections.beats(fs, "Joint-MM (I + D:I)") == (1, 2)  # b is a tie; c is calibration
     assert sections.beats(fs, "Depth") == (0, 0)
     lines = common.md_table(pd.DataFrame({"x": [1, 2], "y": [0.12345, np.nan], "z": ["a|b", True]}))
@@ -222,18 +326,28 @@ def test_beats_and_tables():
 
 
 def test_wide_f1_marks_scores_at_the_all_positive_floor():
-    fs = pd.DataFrame({"key": ["s"] * 3, "role": ["evaluation"] * 3, "method": ["Depth", "Intensity", "Thumbnail"],
-                       "best_f1": [0.929, 0.95, 0.93], "f1_ci_low": [0.92, 0.94, np.nan],
-                       "f1_ci_high": [0.94, 0.96, np.nan], "floor_f1": [0.929] * 3, "positive_rate": [0.868] * 3})
+    fs = pd.DataFrame(
+        {
+            "key": ["s"] * 3,
+            "role": ["evaluation"] * 3,
+            "method": ["Depth", "Intensity", "Thumbnail"],
+            "best_f1": [0.929, 0.95, 0.93],
+            "f1_ci_low": [0.92, 0.94, np.nan],
+            "f1_ci_high": [0.94, 0.96, np.nan],
+            "floor_f1": [0.929] * 3,
+            "positive_rate": [0.868] * 3,
+        }
+    )
     row = sections._wide_f1(fs).iloc[0]
-    assert row["Depth"].endswith("\u00b0")            # interval reaches the floor
+    assert row["Depth"].endswith("\u00b0")  # interval reaches the floor
     assert row["Intensity"] == "**0.950 [0.94, 0.96]**"  # clear of it, and the best of the row
-    assert row["Thumbnail"] == "0.930"                # no interval: judged by the point value
+    assert row["Thumbnail"] == "0.930"  # no interval: judged by the point value
 
 
 def test_departures_count_synthetic_trajectories_and_state_l2_once(cfg, tmp_path):
-    inp = report.Inputs(overlap_keys=["a/t00", "a/t01", "tum/x"], import_keys=["tum/x"],
-                        other_roles={"b/t00": "posenet_train"})
+    inp = report.Inputs(
+        overlap_keys=["a/t00", "a/t01", "tum/x"], import_keys=["tum/x"], other_roles={"b/t00": "posenet_train"}
+    )
     d = papers.departures(cfg, inp, [])
     assert any(x.startswith("Trajectories: 3 in this run") for x in d)
     from synthloc.descriptors import L2_DEPARTURE

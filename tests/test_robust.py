@@ -45,8 +45,8 @@ def test_robust_r2_known_cases():
     assert r2 == pytest.approx(ols.r2, rel=1e-12) and adj == pytest.approx(ols.adj_r2, rel=1e-12)
     # hand-computed: y = [0, 1, 2, 3], fitted = [0, 1, 2, 2], w = [1, 1, 1, .5], a = 2
     # ybar_w = 4.5/3.5, yMy = 6.2143, rMr = 0.5 -> R^2 = 5.7143/6.7143
-    r2, adj = robust.robust_r2(np.array([0., 1, 2, 3]), np.array([0., 1, 2, 2]), np.array([1, 1, 1, .5]), 2.0, 2)
+    r2, adj = robust.robust_r2(np.array([0.0, 1, 2, 3]), np.array([0.0, 1, 2, 2]), np.array([1, 1, 1, 0.5]), 2.0, 2)
     ybar = 4.5 / 3.5
-    yMy = ybar ** 2 + (1 - ybar) ** 2 + (2 - ybar) ** 2 + .5 * (3 - ybar) ** 2
-    assert r2 == pytest.approx((yMy - .5) / (yMy + .5))
+    yMy = ybar**2 + (1 - ybar) ** 2 + (2 - ybar) ** 2 + 0.5 * (3 - ybar) ** 2
+    assert r2 == pytest.approx((yMy - 0.5) / (yMy + 0.5))
     assert adj == pytest.approx(1 - (1 - r2) * 3 / 2)

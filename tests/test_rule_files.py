@@ -6,7 +6,6 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
 from conftest import ROOT, SHARED_DATA, SNAKEMAKE
 
 RULES = ROOT / "workflow" / "rules"
@@ -51,8 +50,24 @@ def test_no_rule_file_reads_another_rule_files_globals():
 
 def dag(snakefile: Path, workdir: Path, configfile: Path) -> list[str]:
     """The jobs of a forced dry run as sorted 'rule | outputs | inputs' lines."""
-    cmd = [SNAKEMAKE, "-s", str(snakefile), "-n", "--forceall", "--workflow-profile", "none", "--cores", "2", "all",
-           "--directory", str(workdir), "--configfile", str(configfile), "--config", f"data_root={SHARED_DATA}"]
+    cmd = [
+        SNAKEMAKE,
+        "-s",
+        str(snakefile),
+        "-n",
+        "--forceall",
+        "--workflow-profile",
+        "none",
+        "--cores",
+        "2",
+        "all",
+        "--directory",
+        str(workdir),
+        "--configfile",
+        str(configfile),
+        "--config",
+        f"data_root={SHARED_DATA}",
+    ]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     jobs, cur = [], None
@@ -76,11 +91,17 @@ def test_any_include_order_gives_the_same_dag(tmp_path, config_name):
     stages = includes[1:]
     random.Random(1).shuffle(stages)
     stages = stages[::-1] if stages == includes[1:] else stages
-    shuffled = re.sub(r"(^include: .*\n)+", "".join(f'include: "{RULES}/{s}.smk"\n' for s in ["common", *stages]),
-                      text, count=1, flags=re.M)
+    shuffled = re.sub(
+        r"(^include: .*\n)+",
+        "".join(f'include: "{RULES}/{s}.smk"\n' for s in ["common", *stages]),
+        text,
+        count=1,
+        flags=re.M,
+    )
     shuffled = shuffled.replace('validate(config, "config/schema', f'validate(config, "{ROOT}/config/schema')
-    shuffled = shuffled.replace("os.path.join(workflow.basedir, \"config\", \"config.yaml\")",
-                                f"\"{ROOT}/config/config.yaml\"")
+    shuffled = shuffled.replace(
+        'os.path.join(workflow.basedir, "config", "config.yaml")', f'"{ROOT}/config/config.yaml"'
+    )
     assert shuffled.count("include:") == len(includes) and str(ROOT) in shuffled
     (tmp_path / "Snakefile").write_text(shuffled)
     config = ROOT / "config" / config_name

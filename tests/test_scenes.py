@@ -10,8 +10,12 @@ from synthloc import scenes
 from synthloc.io.mesh import load_mesh
 from synthloc.utils import SynthlocError
 
-GEN = {"room_size": {"x": [3.0, 7.0], "y": [3.0, 6.0], "z": [2.4, 3.0]}, "textures": True,
-       "free_space_resolution": 0.025, "obstacle_heights": [0.2, 2.0]}
+GEN = {
+    "room_size": {"x": [3.0, 7.0], "y": [3.0, 6.0], "z": [2.4, 3.0]},
+    "textures": True,
+    "free_space_resolution": 0.025,
+    "obstacle_heights": [0.2, 2.0],
+}
 
 
 def _room(kind, seed, textures=True):
@@ -63,7 +67,7 @@ def test_furniture_boxes_disjoint_and_inside_the_room(kind):
             assert np.all(it.lo >= -1e-9) and it.hi[0] <= room.W + 1e-9 and it.hi[1] <= room.D + 1e-9, it
             assert it.hi[2] < room.H
         for a, b in itertools.combinations(room.items, 2):
-            sep = np.maximum(a.lo - b.hi, b.lo - a.hi).max()   # > 0 when the boxes are apart along some axis
+            sep = np.maximum(a.lo - b.hi, b.lo - a.hi).max()  # > 0 when the boxes are apart along some axis
             assert sep >= scenes.GAP - 1e-9, (seed, a.name, b.name)
 
 
@@ -125,9 +129,9 @@ def test_free_space_is_exact_and_clearance_a_lower_bound():
     inside_obstacle = exact <= 0
     assert not fs.is_free(p[inside_obstacle]).any()
     c = fs.clearance(p)
-    assert np.all(c <= np.maximum(exact, 0) + 1e-9)          # never claims more room than there is
+    assert np.all(c <= np.maximum(exact, 0) + 1e-9)  # never claims more room than there is
     far = exact > 0.1
-    assert np.mean(c[far] >= exact[far] - 3 * fs.resolution) > 0.99   # and at most ~3 cells pessimistic
+    assert np.mean(c[far] >= exact[far] - 3 * fs.resolution) > 0.99  # and at most ~3 cells pessimistic
     assert fs.is_free(p[exact > 0.05]).all()
 
 
@@ -147,7 +151,7 @@ def test_free_space_from_mesh_agrees_with_the_boxes():
     assert np.mean(fs_box.is_free(centres)) > 0.97
     ii, jj = np.nonzero(fs_box.free)
     centres = fs_box.origin + (np.column_stack([jj, ii]) + 0.5) * r
-    assert np.mean(fs_mesh.is_free(centres)) > 0.9   # boxes are conservative (chairs, tables are solid boxes)
+    assert np.mean(fs_mesh.is_free(centres)) > 0.9  # boxes are conservative (chairs, tables are solid boxes)
 
 
 def test_scene_yaml_and_free_space_round_trip(tmp_path):
@@ -161,7 +165,7 @@ def test_scene_yaml_and_free_space_round_trip(tmp_path):
     meta2, fs = scenes.read_scene(yml)
     assert meta2 == d
     assert fs.free.shape == tuple(d["free_space"]["shape"]) and fs.free.any()
-    assert np.isclose(fs.free.sum() * fs.resolution ** 2, d["free_space"]["free_area_m2"], atol=1e-3)
+    assert np.isclose(fs.free.sum() * fs.resolution**2, d["free_space"]["free_area_m2"], atol=1e-3)
 
 
 def test_user_mesh_scene(tmp_path, shared_data):
@@ -172,8 +176,8 @@ def test_user_mesh_scene(tmp_path, shared_data):
     # a 10.5 x 10.8 m floor slab (top at z = 0.15) with a table and a 2 m cube on it, no walls
     assert meta["floor_z"] == pytest.approx(0.1535, abs=0.01)
     _, fs = scenes.read_scene(yml)
-    assert 90 < fs.free.sum() * fs.resolution ** 2 < 110
-    assert not fs.is_free(np.array([[2.37, -1.39], [0.25, 0.25]])).any()     # inside the cube, under the table
+    assert 90 < fs.free.sum() * fs.resolution**2 < 110
+    assert not fs.is_free(np.array([[2.37, -1.39], [0.25, 0.25]])).any()  # inside the cube, under the table
     assert fs.is_free(np.array([[-3.0, 3.0], [4.0, -4.0]])).all()
     # the same file declared y-up is turned on its side: the free space changes (floor_z follows)
     meta_y, _ = _make(tmp_path, "v", dict(scene, up_axis="y"), mesh_path=path)
@@ -184,7 +188,7 @@ def test_failed_scene_write_leaves_nothing_finished(tmp_path, monkeypatch):
     def boom(path, meta):
         raise SynthlocError("disk full (simulated)")
 
-    monkeypatch.setattr("synthloc.scenes.make.write_scene_yaml", boom)   # where make_scene looks it up
+    monkeypatch.setattr("synthloc.scenes.make.write_scene_yaml", boom)  # where make_scene looks it up
     with pytest.raises(SynthlocError):
         _make(tmp_path, "f", {"name": "s", "type": "office", "seed": 1})
     assert not (tmp_path / "f" / "scene.yaml").exists()

@@ -28,8 +28,13 @@ def seq(kitchen):
 def take(seq, idx):
     """The frames `idx` of a sequence, as a sequence of the same type."""
     idx = list(idx)
-    return dataclasses.replace(seq, timestamps=seq.timestamps[idx], rgb_paths=[seq.rgb_paths[i] for i in idx],
-                               depth_paths=[seq.depth_paths[i] for i in idx], poses=seq.poses[idx])
+    return dataclasses.replace(
+        seq,
+        timestamps=seq.timestamps[idx],
+        rgb_paths=[seq.rgb_paths[i] for i in idx],
+        depth_paths=[seq.depth_paths[i] for i in idx],
+        poses=seq.poses[idx],
+    )
 
 
 def test_sample_counts_camera_and_flags(seq):
@@ -98,8 +103,9 @@ def test_gravity_file_is_in_the_world_frame_not_frame0_camera(seq, kitchen):
     g_cam0 = seq.poses[0, :3, :3] @ g_world  # the same numbers read in frame 0's camera frame
     assert np.degrees(np.arccos(g_world @ g_cam0)) == pytest.approx(6.6, abs=0.1)
     assert np.allclose(seq.gravity, g_world) and seq.gravity_source == "dataset file"
-    P = np.concatenate([transform(seq.poses[i], backproject(seq.depth(i), seq.intrinsics, stride=8)[0])
-                        for i in (7, 8, 9)])
+    P = np.concatenate(
+        [transform(seq.poses[i], backproject(seq.depth(i), seq.intrinsics, stride=8)[0]) for i in (7, 8, 9)]
+    )
     mean = (g_world + g_cam0) / np.linalg.norm(g_world + g_cam0)
     normal, inl = _horizontal_plane(P, mean, np.random.default_rng(0))
     assert inl.mean() > 0.25  # the floor is the largest horizontal plane of these frames

@@ -17,8 +17,9 @@ from synthloc.utils import SynthlocError, rng
 
 
 # -- tiny data shared by the learning tests (imported by test_siamese / test_descriptors) ---------------------
-def panorama_trajectory(root: Path, tid: str, n: int = 40, size: int = 48, seed: int = 0,
-                        modality: str = "hha") -> tuple[Path, Path]:
+def panorama_trajectory(
+    root: Path, tid: str, n: int = 40, size: int = 48, seed: int = 0, modality: str = "hha"
+) -> tuple[Path, Path]:
     """A camera panning along a random smooth panorama: frames (uint8 n x size x size x 3) and an overlap
     matrix O_ij = max(0, 1 - |x_i - x_j| / size) (x = crop offset), as the frames and overlap stages write them.
     The task is learnable (overlapping crops share texture), so training on it must make progress."""
@@ -29,7 +30,7 @@ def panorama_trajectory(root: Path, tid: str, n: int = 40, size: int = 48, seed:
     pano = r.integers(0, 256, (size // 4, width // 4, 3)).astype(np.uint8)
     pano = cv2.GaussianBlur(cv2.resize(pano, (width, size), interpolation=cv2.INTER_CUBIC), (0, 0), 1.5)
     x = np.linspace(0, width - size, n).astype(int)
-    frames = np.stack([pano[:, xi:xi + size] for xi in x])
+    frames = np.stack([pano[:, xi : xi + size] for xi in x])
     O = np.clip(1 - np.abs(x[:, None] - x[None, :]) / size, 0, 1).astype(np.float32)
     fpath = root / "frames" / tid / f"{modality}.npy"
     opath = root / "overlap" / tid / "overlap.npy"
@@ -60,7 +61,7 @@ def tum_folder(root: Path, n: int = 4, w: int = 80, h: int = 60, gravity: bool =
     vv, uu = np.mgrid[0:h, 0:w]
     for k in range(n):
         depth = 1.5 + 0.01 * vv + 0.1 * k
-        depth[h // 3: h // 2, w // 3: w // 2] -= 0.4
+        depth[h // 3 : h // 2, w // 3 : w // 2] -= 0.4
         depth[0, 0] = 0.0
         d_name, r_name = f"depth/{t[k]:.6f}.png", f"rgb/{t[k]:.6f}.png"
         write_depth_png(root / d_name, depth)
@@ -121,9 +122,15 @@ def test_build_shards_role_split_summary_and_parquet(tmp_path):
         np.save(p, _overlap(30, seed))
         over[name] = p
     dirs = {"train": tmp_path / "train", "val": tmp_path / "val"}
-    summary = shards.build_shards({"train": {k: over[k] for k in ("a/t00", "a/t01")}, "val": {"b/t00": over["b/t00"]}},
-                                  dirs, tmp_path / "summary.csv", tmp_path / "hist.png", 0.75, seed=5,
-                                  pairs_per_shard=100)
+    summary = shards.build_shards(
+        {"train": {k: over[k] for k in ("a/t00", "a/t01")}, "val": {"b/t00": over["b/t00"]}},
+        dirs,
+        tmp_path / "summary.csv",
+        tmp_path / "hist.png",
+        0.75,
+        seed=5,
+        pairs_per_shard=100,
+    )
     tr, va = shards.read_split(dirs["train"]), shards.read_split(dirs["val"])
     assert set(tr["trajectory"]) == {"a/t00", "a/t01"} and set(va["trajectory"]) == {"b/t00"}
     assert list(tr.columns) == ["trajectory", "i", "j", "O", "label"]
@@ -135,16 +142,22 @@ def test_build_shards_role_split_summary_and_parquet(tmp_path):
         npos = int((O[np.triu_indices(30, 1)] > 0.75).sum())
         assert row["all_pairs"] == 435 and row["all_positives"] == npos
         assert row["positives"] == row["negatives"] == min(npos, 435 - npos)
-        part = (tr if row["split"] == "train" else va)
+        part = tr if row["split"] == "train" else va
         assert (part["trajectory"] == row["trajectory"]).sum() == row["pairs"]
     assert summary["pairs"].sum() == len(tr) + len(va)
     assert (tmp_path / "hist.png").read_bytes()[:4] == b"\x89PNG"
     index = json.loads((dirs["train"] / "index.json").read_text())
     assert index["pairs"] == len(tr)
     # rerun: identical shards (seeded)
-    shards.build_shards({"train": {k: over[k] for k in ("a/t00", "a/t01")}, "val": {"b/t00": over["b/t00"]}},
-                        {"train": tmp_path / "train2", "val": tmp_path / "val2"}, tmp_path / "s2.csv",
-                        tmp_path / "h2.png", 0.75, seed=5, pairs_per_shard=100)
+    shards.build_shards(
+        {"train": {k: over[k] for k in ("a/t00", "a/t01")}, "val": {"b/t00": over["b/t00"]}},
+        {"train": tmp_path / "train2", "val": tmp_path / "val2"},
+        tmp_path / "s2.csv",
+        tmp_path / "h2.png",
+        0.75,
+        seed=5,
+        pairs_per_shard=100,
+    )
     pd.testing.assert_frame_equal(tr, shards.read_split(tmp_path / "train2"))
 
 
@@ -152,8 +165,12 @@ def test_build_shards_refuses_a_trajectory_in_both_splits(tmp_path):
     p = tmp_path / "o.npy"
     np.save(p, _overlap(10, 0))
     with pytest.raises(SynthlocError, match="both the training and validation"):
-        shards.build_shards({"train": {"a/t00": p}, "val": {"a/t00": p}},
-                            {"train": tmp_path / "tr", "val": tmp_path / "va"}, tmp_path / "s.csv", tmp_path / "h.png")
+        shards.build_shards(
+            {"train": {"a/t00": p}, "val": {"a/t00": p}},
+            {"train": tmp_path / "tr", "val": tmp_path / "va"},
+            tmp_path / "s.csv",
+            tmp_path / "h.png",
+        )
 
 
 def test_bad_overlap_matrix_names_the_file(tmp_path):

@@ -6,15 +6,36 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from test_shards import panorama_shards
 
 from synthloc import siamese
 from synthloc.utils import SynthlocError
-from test_shards import panorama_shards
 
-TINY = dict(input_size=48, width=0.125, embedding_dim=16, margin=1.0, positive_overlap=0.75, iterations=8,
-            batch_size=16, lr=0.01, momentum=0.9, weight_decay=5e-4, warmup=2, lr_steps=[0.75], lr_gamma=0.1,
-            lrn=True, dropout=0.5, augment=True, checkpoint_every=3, keep_checkpoints=2, val_every=4,
-            val_pairs=60, threshold_pairs=60, workers=0, rgb_iterations=None)
+TINY = dict(
+    input_size=48,
+    width=0.125,
+    embedding_dim=16,
+    margin=1.0,
+    positive_overlap=0.75,
+    iterations=8,
+    batch_size=16,
+    lr=0.01,
+    momentum=0.9,
+    weight_decay=5e-4,
+    warmup=2,
+    lr_steps=[0.75],
+    lr_gamma=0.1,
+    lrn=True,
+    dropout=0.5,
+    augment=True,
+    checkpoint_every=3,
+    keep_checkpoints=2,
+    val_every=4,
+    val_pairs=60,
+    threshold_pairs=60,
+    workers=0,
+    rgb_iterations=None,
+)
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +46,20 @@ def pano(tmp_path_factory):
 def _run(pano, out, cfg=None, **kw):
     cfg = dict(TINY, **(cfg or {}))
     out.mkdir(parents=True, exist_ok=True)
-    res = siamese.train("depth", cfg, pano["train_dir"], pano["val_dir"], pano["frames"], out / "model.pt",
-                        out / "train_log.csv", out / "loss.png", out / "ckpt", seed=11, device="cpu", **kw)
+    res = siamese.train(
+        "depth",
+        cfg,
+        pano["train_dir"],
+        pano["val_dir"],
+        pano["frames"],
+        out / "model.pt",
+        out / "train_log.csv",
+        out / "loss.png",
+        out / "ckpt",
+        seed=11,
+        device="cpu",
+        **kw,
+    )
     return res, out
 
 
@@ -90,8 +123,7 @@ def test_normalise_layout_and_scale():
 
 # -- training ------------------------------------------------------------------------------------------------
 def test_short_training_run_learns_and_writes_outputs(pano, tmp_path):
-    final, out = _run(pano, tmp_path / "run", {"iterations": 24, "val_every": 8, "checkpoint_every": 8,
-                                              "warmup": 5})
+    final, out = _run(pano, tmp_path / "run", {"iterations": 24, "val_every": 8, "checkpoint_every": 8, "warmup": 5})
     log = pd.read_csv(out / "train_log.csv")
     assert list(log.columns) == list(siamese.LOG_COLUMNS)
     assert log["iteration"].tolist() == [0, 8, 16, 24]  # row 0: the untrained net
@@ -126,7 +158,7 @@ def test_resume_after_kill_equals_uninterrupted(pano, tmp_path):
 
 def test_corrupt_checkpoint_is_refused_with_a_clear_error(pano, tmp_path):
     _run(pano, tmp_path / "r", stop_after=3)
-    (it, path), = siamese.checkpoints(tmp_path / "r" / "ckpt")
+    ((it, path),) = siamese.checkpoints(tmp_path / "r" / "ckpt")
     raw = bytearray(path.read_bytes())
     raw[len(raw) // 2] ^= 0xFF
     path.write_bytes(bytes(raw))

@@ -53,12 +53,15 @@ def cluster() -> dict:
     """The running test cluster: its node's CPUs and memory (MB). Skips (or fails, see above) without one."""
     if shutil.which("sinfo") is None:
         _unavailable("SLURM clients (sinfo) are not installed: run tests/cluster/slurm-local.sh up")
-    p = subprocess.run(["sinfo", "-h", "-N", "-o", "%T %c %m"], capture_output=True, text=True, env=_slurm_env(),
-                       timeout=30)
+    p = subprocess.run(
+        ["sinfo", "-h", "-N", "-o", "%T %c %m"], capture_output=True, text=True, env=_slurm_env(), timeout=30
+    )
     state = p.stdout.split()
     if p.returncode != 0 or not state or not state[0].rstrip("*~#").startswith(("idle", "mixed", "alloc")):
-        _unavailable(f"no SLURM cluster is up (sinfo: {(p.stdout + p.stderr).strip()[:200]!r}): "
-                     "run tests/cluster/slurm-local.sh up")
+        _unavailable(
+            f"no SLURM cluster is up (sinfo: {(p.stdout + p.stderr).strip()[:200]!r}): "
+            "run tests/cluster/slurm-local.sh up"
+        )
     return {"cpus": int(state[1]), "mem_mb": int(state[2])}
 
 
@@ -70,25 +73,48 @@ def slurm_profile(cluster, tmp_path_factory) -> Path:
     for res in prof.get("set-resources", {}).values():
         if "mem_mb" in res:
             res["mem_mb"] = min(int(res["mem_mb"]), cap)
-    prof.update({
-        "slurm-status-command": "squeue",                 # sacct needs slurmdbd, which the test cluster lacks
-        "slurm-init-seconds-before-status-checks": 2,     # the default waits 40 s before the first check
-        "cores": cluster["cpus"],
-        "max-threads": cluster["cpus"],
-        "retries": 0,
-        "latency-wait": 5,
-    })
+    prof.update(
+        {
+            "slurm-status-command": "squeue",  # sacct needs slurmdbd, which the test cluster lacks
+            "slurm-init-seconds-before-status-checks": 2,  # the default waits 40 s before the first check
+            "cores": cluster["cpus"],
+            "max-threads": cluster["cpus"],
+            "retries": 0,
+            "latency-wait": 5,
+        }
+    )
     folder = tmp_path_factory.mktemp("slurm-profile")
     (folder / "config.yaml").write_text(yaml.safe_dump(prof, sort_keys=False))
     return folder
 
 
-def run_slurm(workdir: Path, profile: Path, *args: str, snakefile: Path | None = None, limit_s: int = 900,
-              configfile: Path | None = ROOT / "config" / "smoke.yaml") -> tuple[subprocess.CompletedProcess, float]:
+def run_slurm(
+    workdir: Path,
+    profile: Path,
+    *args: str,
+    snakefile: Path | None = None,
+    limit_s: int = 900,
+    configfile: Path | None = ROOT / "config" / "smoke.yaml",
+) -> tuple[subprocess.CompletedProcess, float]:
     """Run Snakemake through the SLURM executor under `timeout -s INT` (after SIGTERM it may wait forever)."""
-    cmd = ["timeout", "-s", "INT", "-k", "60", str(limit_s), SNAKEMAKE,
-           "-s", str(snakefile or ROOT / "Snakefile"), "--directory", str(workdir),
-           "--workflow-profile", "none", "--profile", str(profile), *args]
+    cmd = [
+        "timeout",
+        "-s",
+        "INT",
+        "-k",
+        "60",
+        str(limit_s),
+        SNAKEMAKE,
+        "-s",
+        str(snakefile or ROOT / "Snakefile"),
+        "--directory",
+        str(workdir),
+        "--workflow-profile",
+        "none",
+        "--profile",
+        str(profile),
+        *args,
+    ]
     if configfile is not None:
         cmd += ["--configfile", str(configfile)]
     t0 = time.perf_counter()
@@ -100,7 +126,7 @@ def _report_time(what: str, seconds: float) -> None:
     print(f"[slurm timing] {what}: {seconds:.1f} s", file=sys.__stderr__)
 
 
-TINY = r'''
+TINY = r"""
 rule all:
     input: "cpu.txt", "gpu_siamese.txt", "gpu_posenet.txt", "boom.txt"
 
@@ -123,7 +149,7 @@ rule boom:
     output: "boom.txt"
     resources: mem_mb=100, runtime=2
     shell: "echo this job fails on purpose >&2; exit 1"
-'''
+"""
 
 
 @pytest.fixture(scope="module")

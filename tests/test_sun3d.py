@@ -44,7 +44,7 @@ def _tree(root, formats, n=3, depth_names=None):
     raw = cv2.imread(str(formats / "SUN_depth.png"), cv2.IMREAD_UNCHANGED)
     mm = sun3d.decode_sun_depth(raw)
     names = [f"{k + 1:07d}-{(k * 33366):012d}" for k in range(n)]
-    for k, s in enumerate(names):
+    for s in names:
         shutil.copy(formats / "SUN_color.jpg", root / "image" / f"{s}.jpg")
     for k, s in enumerate(depth_names or names):
         d = np.where(mm > 0, mm + 10 * k, 0).astype(np.uint16)  # frame k a centimetre per frame further

@@ -5,28 +5,49 @@ import math
 import numpy as np
 import pytest
 
-from synthloc import geometry, scenes, trajectories as tr
+from synthloc import geometry, scenes
+from synthloc import trajectories as tr
 from synthloc.io.poses import read_tum_poses, write_tum_poses
 from synthloc.utils import SynthlocError
 
-GEN = {"room_size": {"x": [4.5, 6.0], "y": [4.0, 5.5], "z": [2.4, 3.0]}, "textures": False,
-       "free_space_resolution": 0.025, "obstacle_heights": [0.2, 2.0]}
-SETTINGS = {"n_poses": 600, "rate_hz": 30, "keep_every": 10, "loops": [2, 4], "height": [1.1, 1.7],
-            "clearance": 0.35, "look_height": [0.5, 1.3], "speed_variation": 3.0, "control_points": [6, 9]}
+GEN = {
+    "room_size": {"x": [4.5, 6.0], "y": [4.0, 5.5], "z": [2.4, 3.0]},
+    "textures": False,
+    "free_space_resolution": 0.025,
+    "obstacle_heights": [0.2, 2.0],
+}
+SETTINGS = {
+    "n_poses": 600,
+    "rate_hz": 30,
+    "keep_every": 10,
+    "loops": [2, 4],
+    "height": [1.1, 1.7],
+    "clearance": 0.35,
+    "look_height": [0.5, 1.3],
+    "speed_variation": 3.0,
+    "control_points": [6, 9],
+}
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     d = tmp_path_factory.mktemp("scene")
-    scenes.make_scene("room", {"name": "room", "type": "living_room", "seed": 4}, GEN, d / "mesh.ply",
-                      d / "scene.yaml", d / "free_space.png")
+    scenes.make_scene(
+        "room",
+        {"name": "room", "type": "living_room", "seed": 4},
+        GEN,
+        d / "mesh.ply",
+        d / "scene.yaml",
+        d / "free_space.png",
+    )
     return d / "scene.yaml"
 
 
 def _plan(scene_yaml, tmp_path, seed=1, volume=None, **kw):
     gt, full = tmp_path / f"gt{seed}.txt", tmp_path / f"full{seed}.txt"
-    info = tr.plan_trajectory(scene_yaml, gt, full, name="room/t", seed=seed, settings=dict(SETTINGS, **kw),
-                              volume=volume)
+    info = tr.plan_trajectory(
+        scene_yaml, gt, full, name="room/t", seed=seed, settings=dict(SETTINGS, **kw), volume=volume
+    )
     return info, gt, full
 
 
@@ -91,7 +112,7 @@ def test_kept_poses_are_every_kth_line(scene, tmp_path):
     _, gt, full = _plan(scene, tmp_path, seed=2)
     g = [l for l in gt.read_text().splitlines() if not l.startswith("#")]
     f = [l for l in full.read_text().splitlines() if not l.startswith("#")]
-    assert len(g) == math.ceil(SETTINGS["n_poses"] / SETTINGS["keep_every"]) and g == f[::SETTINGS["keep_every"]]
+    assert len(g) == math.ceil(SETTINGS["n_poses"] / SETTINGS["keep_every"]) and g == f[:: SETTINGS["keep_every"]]
 
 
 def test_deterministic_and_seed_dependent(scene, tmp_path):
@@ -119,7 +140,7 @@ def test_camera_looks_at_the_second_curve_across_the_room(scene, tmp_path):
     T = read_tum_poses(full)[1]
     fwd = T[:, :3, 2]
     pitch = np.degrees(np.arcsin(-fwd[:, 2]))
-    assert np.all(pitch > -5) and np.all(pitch < tr.MAX_PITCH_DEG)    # mostly looking slightly down
+    assert np.all(pitch > -5) and np.all(pitch < tr.MAX_PITCH_DEG)  # mostly looking slightly down
     # views sweep all directions over the trajectory
     yaw = np.degrees(np.arctan2(fwd[:, 1], fwd[:, 0]))
     assert len(np.unique(np.floor((yaw + 180) / 45))) == 8
@@ -135,7 +156,7 @@ def test_posenet_volume_respected(scene, tmp_path):
     assert np.all(np.abs(p[:, 0] - c[0]) <= vol[0] / 2 + 1e-9)
     assert np.all(np.abs(p[:, 1] - c[1]) <= vol[1] / 2 + 1e-9)
     assert np.all(np.abs(p[:, 2] - zc) <= vol[2] / 2 + 1e-9)
-    assert np.ptp(p[:, 0]) > 0.5 * vol[0] and np.ptp(p[:, 1]) > 0.5 * vol[1]   # and uses it
+    assert np.ptp(p[:, 0]) > 0.5 * vol[0] and np.ptp(p[:, 1]) > 0.5 * vol[1]  # and uses it
 
 
 def test_impossible_clearance_is_a_clear_error(scene, tmp_path):
@@ -188,13 +209,20 @@ def test_user_file_follows_the_mesh_conversion(tmp_path):
     (tmp_path / "scene.yaml").write_text(yaml.safe_dump(meta))
     fs.save_png(tmp_path / "free_space.png")
     T = np.tile(np.eye(4), (3, 1, 1))
-    T[:, :3, 3] = [[0.1, 0.6, -0.2], [0.2, 0.6, -0.2], [0.3, 0.6, -0.1]]    # y is up in the file
+    T[:, :3, 3] = [[0.1, 0.6, -0.2], [0.2, 0.6, -0.2], [0.3, 0.6, -0.1]]  # y is up in the file
     write_tum_poses(tmp_path / "p.txt", np.arange(3.0), T)
-    tr.plan_trajectory(tmp_path / "scene.yaml", tmp_path / "gt.txt", tmp_path / "f.txt", name="m/t", seed=0,
-                       settings=SETTINGS, user_file=tmp_path / "p.txt")
+    tr.plan_trajectory(
+        tmp_path / "scene.yaml",
+        tmp_path / "gt.txt",
+        tmp_path / "f.txt",
+        name="m/t",
+        seed=0,
+        settings=SETTINGS,
+        user_file=tmp_path / "p.txt",
+    )
     T2 = read_tum_poses(tmp_path / "gt.txt")[1]
     assert np.allclose(T2[:, :3, 3], T[:, :3, 3] @ M[:3, :3].T, atol=1e-8)
-    assert np.allclose(T2[:, 2, 3], 2 * 0.6)          # file y (0.6) -> z, times the scale 2
+    assert np.allclose(T2[:, 2, 3], 2 * 0.6)  # file y (0.6) -> z, times the scale 2
     assert np.allclose(T2[:, :3, :3], M[:3, :3] / 2.0 @ T[:, :3, :3], atol=1e-8)
 
 
@@ -211,5 +239,5 @@ def test_failed_write_leaves_no_groundtruth(scene, tmp_path, monkeypatch):
     monkeypatch.setattr(tr, "write_tum_poses", flaky)
     with pytest.raises(OSError):
         _plan(scene, tmp_path, seed=9)
-    assert not (tmp_path / "gt9.txt").exists()     # the file later stages read is written last
+    assert not (tmp_path / "gt9.txt").exists()  # the file later stages read is written last
     assert not list(tmp_path.glob(".*tmp*"))

@@ -89,16 +89,19 @@ def _folder(tmp_path, n=6, rgb=True):
     """A small TUM folder written by the package's own writers."""
     K = Intrinsics(16, 12, 10.0, 10.0, 7.5, 5.5)
     t = 100.0 + np.arange(n) / 30.0
-    T = look_at(np.stack([np.arange(n) * 0.1, np.zeros(n), np.ones(n)], 1),
-                np.stack([np.arange(n) * 0.1, np.ones(n) * 3, np.ones(n)], 1))
+    T = look_at(
+        np.stack([np.arange(n) * 0.1, np.zeros(n), np.ones(n)], 1),
+        np.stack([np.arange(n) * 0.1, np.ones(n) * 3, np.ones(n)], 1),
+    )
     names = [tum_folder.frame_name(x) for x in t]
     for k, name in enumerate(names):
         write_depth_png(tmp_path / "depth" / name, np.full((12, 16), 1.0 + k))
         write_depth_png(tmp_path / "depth_gt" / name, np.full((12, 16), 2.0 + k))
         if rgb:
             write_rgb_png(tmp_path / "rgb" / name, np.full((12, 16, 3), k, np.uint8))
-    tum_folder.write_sequence_lists(tmp_path, t, [f"depth/{x}" for x in names],
-                             [f"rgb/{x}" for x in names] if rgb else None, T)
+    tum_folder.write_sequence_lists(
+        tmp_path, t, [f"depth/{x}" for x in names], [f"rgb/{x}" for x in names] if rgb else None, T
+    )
     write_camera_yaml(tmp_path / "camera.yaml", K, 5000.0)
     tum_folder.write_gravity(tmp_path / "gravity.txt", (0, 0, -1))
     return t, T, K
@@ -125,16 +128,15 @@ def test_unsorted_comments_missing_files_and_missing_poses(tmp_path):
     t, T, K = _folder(tmp_path)
     rows = (tmp_path / "depth.txt").read_text().splitlines()
     body = [r for r in rows if not r.startswith("#")]
-    body.append(f"{t[-1] + 1:.6f} depth/not_there.png")          # listed, file missing
+    body.append(f"{t[-1] + 1:.6f} depth/not_there.png")  # listed, file missing
     (tmp_path / "depth.txt").write_text("# comment\n\n" + "\n".join(body[::-1]) + "\n")
-    (tmp_path / "rgb" / tum_folder.frame_name(t[1])).unlink()               # colour image missing for frame 1
+    (tmp_path / "rgb" / tum_folder.frame_name(t[1])).unlink()  # colour image missing for frame 1
     gt = (tmp_path / "groundtruth.txt").read_text().splitlines()
     (tmp_path / "groundtruth.txt").write_text("\n".join(r for r in gt if not r.startswith(f"{t[4]:.6f}")) + "\n")
     seq = tum_folder.read_sequence(tmp_path)
     assert len(seq) == 4
     assert seq.dropped == 3
-    assert seq.meta["dropped_by"] == {"missing_depth_file": 1, "rgb_entries_missing_file": 1, "no_rgb": 1,
-                                      "no_pose": 1}
+    assert seq.meta["dropped_by"] == {"missing_depth_file": 1, "rgb_entries_missing_file": 1, "no_rgb": 1, "no_pose": 1}
     assert np.allclose(seq.timestamps, t[[0, 2, 3, 5]])
     assert np.all(np.diff(seq.timestamps) > 0)
 

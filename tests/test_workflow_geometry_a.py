@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import ROOT
+
 from synthloc import config as slconfig
 from synthloc import scenes, trajectories
 from synthloc.io.mesh import load_mesh
@@ -27,7 +27,7 @@ def test_scenes_exist_and_are_valid(smoke_results, plan):
         d = smoke_results / "scenes" / name
         mesh = load_mesh(d / "mesh.ply")
         assert 5_000 <= len(mesh.faces) <= 100_000
-        assert len(np.unique(mesh.visual.face_colors, axis=0)) > 50       # textured, coloured parts
+        assert len(np.unique(mesh.visual.face_colors, axis=0)) > 50  # textured, coloured parts
         meta, fs = scenes.read_scene(d / "scene.yaml")
         assert meta["type"] == s["type"] and meta["seed"] == s["seed"] and meta["source"] == "procedural"
         assert meta["n_faces"] == len(mesh.faces)
@@ -35,7 +35,7 @@ def test_scenes_exist_and_are_valid(smoke_results, plan):
         (x0, x1), (y0, y1) = meta["room"]["x"], meta["room"]["y"]
         rs = s.get("room_size", {})
         assert rs["x"][0] <= x1 - x0 <= rs["x"][1] and rs["y"][0] <= y1 - y0 <= rs["y"][1]
-        assert fs.free.sum() * fs.resolution ** 2 > 0.3 * (x1 - x0) * (y1 - y0)
+        assert fs.free.sum() * fs.resolution**2 > 0.3 * (x1 - x0) * (y1 - y0)
 
 
 def test_scene_is_byte_identical_when_rebuilt(smoke_results, plan, tmp_path):
@@ -56,7 +56,7 @@ def test_trajectories_exist_and_are_valid(smoke_results, plan):
         ts_full, T_full = read_tum_poses(d / "trajectory_full.txt")
         ts, T = read_tum_poses(d / "groundtruth.txt")
         assert len(ts_full) == tc["n_poses"] and len(ts) == math.ceil(tc["n_poses"] / tc["keep_every"])
-        assert np.allclose(T, T_full[::tc["keep_every"]], atol=1e-8)
+        assert np.allclose(T, T_full[:: tc["keep_every"]], atol=1e-8)
         assert np.allclose(np.diff(ts_full), 1 / tc["rate_hz"], atol=2e-6)
         _, fs = scenes.read_scene(smoke_results / "scenes" / scene / "scene.yaml")
         pos = T_full[:, :3, 3]
@@ -73,9 +73,14 @@ def test_trajectory_is_byte_identical_when_replanned(smoke_results, plan, tmp_pa
     scene, traj = p.trajectories[0]
     settings = {k: v for k, v in cfg["trajectory"].items() if k not in ("files", "per_scene")}
     gt, full = tmp_path / "groundtruth.txt", tmp_path / "trajectory_full.txt"
-    trajectories.plan_trajectory(smoke_results / "scenes" / scene / "scene.yaml", gt, full,
-                                 name=f"{scene}/{traj}", seed=stable_seed(cfg["seed"], "trajectory", scene, traj),
-                                 settings=settings)
+    trajectories.plan_trajectory(
+        smoke_results / "scenes" / scene / "scene.yaml",
+        gt,
+        full,
+        name=f"{scene}/{traj}",
+        seed=stable_seed(cfg["seed"], "trajectory", scene, traj),
+        settings=settings,
+    )
     d = smoke_results / "trajectories" / scene / traj
     assert gt.read_bytes() == (d / "groundtruth.txt").read_bytes()
     assert full.read_bytes() == (d / "trajectory_full.txt").read_bytes()

@@ -1,11 +1,9 @@
 """Workflow outputs of the render and overlap stages in the shared smoke run."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-
 from conftest import ROOT, snakemake
+
 from synthloc import config as slconfig
 from synthloc.geometry import read_camera_yaml
 from synthloc.io import tum_folder
@@ -32,8 +30,14 @@ def test_render_folders_are_complete_tum_sequences(smoke_results, plan):
         for name in TUM_FILES:
             assert (folder / name).is_file(), folder / name
         K, scale = read_camera_yaml(folder / "camera.yaml")
-        assert (K.width, K.height, K.fx, K.fy, K.cx, K.cy) == (cam["width"], cam["height"], cam["fx"], cam["fy"],
-                                                                cam["cx"], cam["cy"])
+        assert (K.width, K.height, K.fx, K.fy, K.cx, K.cy) == (
+            cam["width"],
+            cam["height"],
+            cam["fx"],
+            cam["fy"],
+            cam["cx"],
+            cam["cy"],
+        )
         assert scale == 5000.0
         seq = tum_folder.read_sequence(folder)
         traj_file = smoke_results / "trajectories" / scene / traj / "groundtruth.txt"

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 import torch
 import yaml
-
 from conftest import ROOT
+
 from synthloc import config as slconfig
 from synthloc import shards, siamese
 

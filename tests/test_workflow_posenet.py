@@ -13,8 +13,22 @@ from synthloc.geometry import rotation_error_deg
 pytestmark = pytest.mark.workflow
 
 INPUTS = ["single", "triple", "normals", "jet", "rgb"]
-COLUMNS = ["method", "input", "n_test", "median_t_m", "median_r_deg", "mean_t_m", "mean_r_deg", "p75_t_m",
-           "p75_r_deg", "p95_t_m", "p95_r_deg", "within_025m_5deg", "train_s", "infer_ms"]
+COLUMNS = [
+    "method",
+    "input",
+    "n_test",
+    "median_t_m",
+    "median_r_deg",
+    "mean_t_m",
+    "mean_r_deg",
+    "p75_t_m",
+    "p75_r_deg",
+    "p95_t_m",
+    "p95_r_deg",
+    "within_025m_5deg",
+    "train_s",
+    "infer_ms",
+]
 
 
 @pytest.fixture(scope="module")

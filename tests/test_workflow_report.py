@@ -9,10 +9,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import ROOT, snakemake
 
 from synthloc import config as slconfig
-
-from conftest import ROOT, snakemake
 
 # as the workflow sees it: the default config with the smoke overlay
 SMOKE = slconfig.load(ROOT / "config" / "config.yaml", overlays=(ROOT / "config" / "smoke.yaml",))
@@ -22,9 +21,17 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 def expected_files() -> list[str]:
     """Tables and figures the report draws on (relative to results/) for the smoke config."""
-    files = ["joint/coefficients.csv", "joint/model_comparison.csv", "joint/models.json", "eval/fscores.csv",
-             "eval/pr_curves.png", "eval/fig2.png", "shards/summary.csv", "shards/overlap_hist.png",
-             "manifest.tsv"]
+    files = [
+        "joint/coefficients.csv",
+        "joint/model_comparison.csv",
+        "joint/models.json",
+        "eval/fscores.csv",
+        "eval/pr_curves.png",
+        "eval/fig2.png",
+        "shards/summary.csv",
+        "shards/overlap_hist.png",
+        "manifest.tsv",
+    ]
     files += [f"overlap/{k.id}/overlap.png" for k in PLAN.eval_sequences()]
     nets = ["depth"] + ([] if SMOKE["intensity"]["weights"] else ["rgb"])
     files += [f"models/siamese/{n}/{f}" for n in nets for f in ("train_log.csv", "loss.png")]
@@ -52,8 +59,16 @@ def test_report_references_them_and_links_resolve(smoke_results):
     for link in links:
         assert not Path(link).is_absolute(), link
         assert (smoke_results / link).exists(), link
-    for heading in ("Data sets and roles", "Siamese training", "Joint depth-intensity model", "Place recognition",
-                    "PoseNet", "This run against the papers", "Departures from the papers", "Provenance"):
+    for heading in (
+        "Data sets and roles",
+        "Siamese training",
+        "Joint depth-intensity model",
+        "Place recognition",
+        "PoseNet",
+        "This run against the papers",
+        "Departures from the papers",
+        "Provenance",
+    ):
         assert heading in text
     assert re.search(r"config digest: `[0-9a-f]{16}`", text)
     manifest = (smoke_results / "manifest.tsv").read_text()
@@ -71,8 +86,9 @@ def test_joint_and_evaluation_contents(smoke_results):
     assert models["mm"]["efficiency"] == 0.95 and models["mm"]["breakdown_point"] == 0.5
     fs = pd.read_csv(smoke_results / "eval/fscores.csv")
     assert set(fs["key"]) == {k.id for k in PLAN.eval_sequences()}
-    methods = {"Depth", "Intensity", "Thumbnail"} | {f"Joint-{e} ({m})" for m in SMOKE["joint"]["eval_models"]
-                                                     for e in ("OLS", "MM")}
+    methods = {"Depth", "Intensity", "Thumbnail"} | {
+        f"Joint-{e} ({m})" for m in SMOKE["joint"]["eval_models"] for e in ("OLS", "MM")
+    }
     assert set(fs["method"]) == methods
     ok = fs["best_f1"].notna()
     assert (fs.loc[ok, "best_f1"] >= fs.loc[ok, "floor_f1"] - 1e-9).all()

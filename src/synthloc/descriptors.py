@@ -30,17 +30,23 @@ NAME_SIAMESE_DEPTH = "Siamese depth (synthetic HHA)"
 NAME_SIAMESE_RGB = "Siamese RGB (synthetic)"
 NAME_PLACES = "Places205 AlexNet"
 METHODS = ("depth", "intensity", "thumbnail")
-L2_DEPARTURE = ("depth and intensity descriptors are L2-normalised (descriptors.l2_normalise: true); the paper "
-                "compares raw fc6 distances")
+L2_DEPARTURE = (
+    "depth and intensity descriptors are L2-normalised (descriptors.l2_normalise: true); the paper "
+    "compares raw fc6 distances"
+)
 
 
-def rule_inputs(key: str, seq_dir: str, results: str, places_weights: str | None = None,
-                places_mean: str | None = None) -> dict:
+def rule_inputs(
+    key: str, seq_dir: str, results: str, places_weights: str | None = None, places_mean: str | None = None
+) -> dict:
     """Named inputs of the extract_descriptors rule for sequence `key` ("dataset/sequence"): its TUM folder,
     HHA frames and the depth model, plus the Places weights (and mean image) when given, else its RGB frames
     and the RGB Siamese model."""
-    d = {"seq": seq_dir, "hha": f"{results}/shards/frames/{key}/hha.npy",
-         "depth_model": f"{results}/models/siamese/depth/model.pt"}
+    d = {
+        "seq": seq_dir,
+        "hha": f"{results}/shards/frames/{key}/hha.npy",
+        "depth_model": f"{results}/models/siamese/depth/model.pt",
+    }
     if places_weights:
         d["places"] = places_weights
         if places_mean:
@@ -91,7 +97,7 @@ def siamese_features(branch, frames: np.ndarray, layer: str, device, batch: int 
     branch.eval()
     with torch.no_grad():
         for s in progress(range(0, len(frames), batch), desc=desc):
-            x = normalise(torch.from_numpy(np.array(frames[s:s + batch])).to(device))
+            x = normalise(torch.from_numpy(np.array(frames[s : s + batch])).to(device))
             out.append(torch.flatten(branch.features(x, layer), 1).float().cpu().numpy())
     return np.concatenate(out).astype(np.float32)
 
@@ -118,8 +124,10 @@ def _check_frames(path: str | Path, n: int, size: int, seq_dir) -> np.ndarray:
 
     arr = open_frames(path, size)
     if arr.shape[0] != n:
-        raise SynthlocError(f"{path}: holds {arr.shape[0]} frames but the sequence {seq_dir} has {n} "
-                            f"(frames encoded from another version of the sequence? rerun encode_frames)")
+        raise SynthlocError(
+            f"{path}: holds {arr.shape[0]} frames but the sequence {seq_dir} has {n} "
+            f"(frames encoded from another version of the sequence? rerun encode_frames)"
+        )
     return arr
 
 
@@ -128,14 +136,22 @@ def _siamese_descriptor(model_path, frames_path, n, seq_dir, layer, device, batc
 
     branch, meta = load_model(model_path, device)
     if meta.get("modality") != expect_modality:
-        raise SynthlocError(f"{model_path}: a Siamese net trained on {meta.get('modality')!r} frames, "
-                            f"expected {expect_modality!r}")
+        raise SynthlocError(
+            f"{model_path}: a Siamese net trained on {meta.get('modality')!r} frames, expected {expect_modality!r}"
+        )
     frames = _check_frames(frames_path, n, int(meta["input_size"]), seq_dir)
     x = siamese_features(branch, frames, layer, device, batch, desc=name)
-    info = {"network": name, "model": str(model_path), "sha256": file_sha256(model_path), "layer": layer,
-            "input_size": int(meta["input_size"]), "modality": meta["modality"],
-            "iterations": int(meta.get("iterations", 0)),
-            "val_auc": float(meta.get("final", {}).get("val_auc", float("nan"))), "frames": str(frames_path)}
+    info = {
+        "network": name,
+        "model": str(model_path),
+        "sha256": file_sha256(model_path),
+        "layer": layer,
+        "input_size": int(meta["input_size"]),
+        "modality": meta["modality"],
+        "iterations": int(meta.get("iterations", 0)),
+        "val_auc": float(meta.get("final", {}).get("val_auc", float("nan"))),
+        "frames": str(frames_path),
+    }
     return x, info
 
 
@@ -150,12 +166,19 @@ def _places_descriptor(weights, seq, layer, device, batch, layout="auto", mean=N
 
     model, pinfo = load_places_alexnet(weights, device, layout)
     if pinfo["layout"] == "caffe" and not mean:
-        raise SynthlocError(f"{weights}: Caffe-layout Places weights need the Places205 mean image: set config "
-                            f"key intensity.mean (e.g. places205_mean.npy)")
+        raise SynthlocError(
+            f"{weights}: Caffe-layout Places weights need the Places205 mean image: set config "
+            f"key intensity.mean (e.g. places205_mean.npy)"
+        )
     x = places_features(model, pinfo, seq, layer, device, batch, mean)
-    info = {"network": places_name(pinfo), "weights": str(weights), "sha256": file_sha256(weights),
-            "layer": layer, "mean": str(mean) if mean else None,
-            "loader": {k: v for k, v in pinfo.items() if isinstance(v, (str, int, float, bool))}}
+    info = {
+        "network": places_name(pinfo),
+        "weights": str(weights),
+        "sha256": file_sha256(weights),
+        "layer": layer,
+        "mean": str(mean) if mean else None,
+        "loader": {k: v for k, v in pinfo.items() if isinstance(v, (str, int, float, bool))},
+    }
     return x, info
 
 
@@ -176,14 +199,34 @@ def _frames_table(seq, seq_dir: Path):
         except ValueError:
             return str(p)
 
-    return pd.DataFrame({"index": np.arange(len(seq)), "timestamp": seq.timestamps,
-                         "rgb": [rel(p) for p in seq.rgb_paths], "depth": [rel(p) for p in seq.depth_paths]})
+    return pd.DataFrame(
+        {
+            "index": np.arange(len(seq)),
+            "timestamp": seq.timestamps,
+            "rgb": [rel(p) for p in seq.rgb_paths],
+            "depth": [rel(p) for p in seq.depth_paths],
+        }
+    )
 
 
-def extract(sequence_id: str, seq_dir, hha_frames, depth_model, out: dict, frames_csv, meta_yaml,
-            layer: str = "fc6", l2: bool = True, batch_size: int = 64, device: str = "auto",
-            intensity_weights=None, rgb_frames=None, rgb_model=None, intensity_layout: str = "auto",
-            intensity_mean=None) -> dict:
+def extract(
+    sequence_id: str,
+    seq_dir,
+    hha_frames,
+    depth_model,
+    out: dict,
+    frames_csv,
+    meta_yaml,
+    layer: str = "fc6",
+    l2: bool = True,
+    batch_size: int = 64,
+    device: str = "auto",
+    intensity_weights=None,
+    rgb_frames=None,
+    rgb_model=None,
+    intensity_layout: str = "auto",
+    intensity_mean=None,
+) -> dict:
     """Write the depth, intensity and thumbnail descriptors (float32 N x F .npy), frames.csv and meta.yaml.
 
     Args:
@@ -201,15 +244,46 @@ def extract(sequence_id: str, seq_dir, hha_frames, depth_model, out: dict, frame
     dev = resolve_device(device)
     torch.use_deterministic_algorithms(dev.type == "cpu", warn_only=True)
     try:
-        return _extract(sequence_id, Path(seq_dir), hha_frames, depth_model, out, frames_csv, meta_yaml, layer, l2,
-                        batch_size, dev, intensity_weights, rgb_frames, rgb_model, intensity_layout,
-                        intensity_mean)
+        return _extract(
+            sequence_id,
+            Path(seq_dir),
+            hha_frames,
+            depth_model,
+            out,
+            frames_csv,
+            meta_yaml,
+            layer,
+            l2,
+            batch_size,
+            dev,
+            intensity_weights,
+            rgb_frames,
+            rgb_model,
+            intensity_layout,
+            intensity_mean,
+        )
     finally:
         torch.use_deterministic_algorithms(previous)
 
 
-def _extract(sequence_id, seq_dir, hha_frames, depth_model, out, frames_csv, meta_yaml, layer, l2, batch_size, dev,
-             intensity_weights, rgb_frames, rgb_model, intensity_layout, intensity_mean) -> dict:
+def _extract(
+    sequence_id,
+    seq_dir,
+    hha_frames,
+    depth_model,
+    out,
+    frames_csv,
+    meta_yaml,
+    layer,
+    l2,
+    batch_size,
+    dev,
+    intensity_weights,
+    rgb_frames,
+    rgb_model,
+    intensity_layout,
+    intensity_mean,
+) -> dict:
     import torch
     import yaml
 
@@ -220,18 +294,21 @@ def _extract(sequence_id, seq_dir, hha_frames, depth_model, out, frames_csv, met
     if n == 0:
         raise SynthlocError(f"{seq_dir}: sequence has no frames")
 
-    depth, depth_info = _siamese_descriptor(depth_model, hha_frames, n, seq_dir, layer, dev, batch_size, "hha",
-                                            NAME_SIAMESE_DEPTH)
+    depth, depth_info = _siamese_descriptor(
+        depth_model, hha_frames, n, seq_dir, layer, dev, batch_size, "hha", NAME_SIAMESE_DEPTH
+    )
     if intensity_weights:
         if not Path(intensity_weights).exists():
             raise SynthlocError(f"config key intensity.weights: {intensity_weights}: file not found")
-        intensity, int_info = _places_descriptor(intensity_weights, seq, layer, dev, batch_size, intensity_layout,
-                                                 intensity_mean)
+        intensity, int_info = _places_descriptor(
+            intensity_weights, seq, layer, dev, batch_size, intensity_layout, intensity_mean
+        )
     else:
         if rgb_model is None or rgb_frames is None:
             raise SynthlocError("descriptors: no intensity.weights and no RGB Siamese model/frames given")
-        intensity, int_info = _siamese_descriptor(rgb_model, rgb_frames, n, seq_dir, layer, dev, batch_size, "rgb",
-                                                  NAME_SIAMESE_RGB)
+        intensity, int_info = _siamese_descriptor(
+            rgb_model, rgb_frames, n, seq_dir, layer, dev, batch_size, "rgb", NAME_SIAMESE_RGB
+        )
     log.info("%s: intensity network: %s", sequence_id, int_info["network"])
     thumbs = np.stack([thumbnail(seq.rgb(i)) for i in progress(range(n), desc="thumbnail")])
     if l2:
@@ -243,19 +320,35 @@ def _extract(sequence_id, seq_dir, hha_frames, depth_model, out, frames_csv, met
     with atomic_write(frames_csv, "w") as fh:
         _frames_table(seq, seq_dir).to_csv(fh, index=False, lineterminator="\n")
     meta = {
-        "sequence": sequence_id, "source": str(seq_dir), "frames": int(n), "layer": layer,
-        "l2_normalise": bool(l2), "departures": [L2_DEPARTURE] if l2 else [],
+        "sequence": sequence_id,
+        "source": str(seq_dir),
+        "frames": int(n),
+        "layer": layer,
+        "l2_normalise": bool(l2),
+        "departures": [L2_DEPARTURE] if l2 else [],
         "intensity_network": int_info["network"],
         "methods": {
             "depth": {**depth_info, "dim": int(depth.shape[1])},
             "intensity": {**int_info, "dim": int(intensity.shape[1])},
-            "thumbnail": {"network": "none (learning-free)", "size": list(THUMB_SIZE), "dim": int(thumbs.shape[1]),
-                          "definition": "grey RGB frame, area-resized to 32x24, zero-mean, unit-norm"},
+            "thumbnail": {
+                "network": "none (learning-free)",
+                "size": list(THUMB_SIZE),
+                "dim": int(thumbs.shape[1]),
+                "definition": "grey RGB frame, area-resized to 32x24, zero-mean, unit-norm",
+            },
         },
-        "device": dev.type, "torch": str(torch.__version__),
+        "device": dev.type,
+        "torch": str(torch.__version__),
     }
     with atomic_write(meta_yaml, "w") as fh:
         yaml.safe_dump(meta, fh, sort_keys=False)
-    log.info("%s: %d frames; depth %d-D, intensity %d-D (%s), thumbnail %d-D", sequence_id, n, depth.shape[1],
-             intensity.shape[1], int_info["network"], thumbs.shape[1])
+    log.info(
+        "%s: %d frames; depth %d-D, intensity %d-D (%s), thumbnail %d-D",
+        sequence_id,
+        n,
+        depth.shape[1],
+        intensity.shape[1],
+        int_info["network"],
+        thumbs.shape[1],
+    )
     return meta

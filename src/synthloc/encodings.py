@@ -37,12 +37,12 @@ from .geometry import Intrinsics
 from .utils import SynthlocError
 
 ENCODINGS = ("single", "triple", "normals", "jet")
-MAX_DEPTH_M = 10.0          # PoseNet encodings saturate here (Li et al. 2016)
-NORMAL_R_ANGLE = 3          # window half-size of the normals of the angle channel
-NORMAL_R_GRAVITY = 10       # window half-size of the smoother normals used to estimate gravity
+MAX_DEPTH_M = 10.0  # PoseNet encodings saturate here (Li et al. 2016)
+NORMAL_R_ANGLE = 3  # window half-size of the normals of the angle channel
+NORMAL_R_GRAVITY = 10  # window half-size of the smoother normals used to estimate gravity
 GRAVITY_THRESHOLDS_DEG = (45.0, 15.0)
 GRAVITY_ITERATIONS = (5, 5)
-FLOOR_MIN_DROP_CM = 90.0    # a lowest point nearer than this below the camera is not taken as the floor ...
+FLOOR_MIN_DROP_CM = 90.0  # a lowest point nearer than this below the camera is not taken as the floor ...
 FLOOR_DEFAULT_DROP_CM = 130.0  # ... and the floor is assumed this far below the camera instead
 
 
@@ -93,12 +93,22 @@ class _WindowSums:
             return cv2.sepFilter2D(img, cv2.CV_32F, k[i], k[j], borderType=cv2.BORDER_CONSTANT)
 
         m, w = self.mask, self.inv_z
-        return [corr(m, 2, 0), corr(m, 1, 1), corr(m, 1, 0), corr(m, 0, 2), corr(m, 0, 1), corr(m, 0, 0),
-                corr(w, 1, 0), corr(w, 0, 1), corr(w, 0, 0)]
+        return [
+            corr(m, 2, 0),
+            corr(m, 1, 1),
+            corr(m, 1, 0),
+            corr(m, 0, 2),
+            corr(m, 0, 1),
+            corr(m, 0, 0),
+            corr(w, 1, 0),
+            corr(w, 0, 1),
+            corr(w, 0, 0),
+        ]
 
 
-def _solve_band(s: list[np.ndarray], a: np.ndarray, b: np.ndarray, fx: float, fy: float, valid: np.ndarray,
-                n: np.ndarray) -> None:
+def _solve_band(
+    s: list[np.ndarray], a: np.ndarray, b: np.ndarray, fx: float, fy: float, valid: np.ndarray, n: np.ndarray
+) -> None:
     """Unit normals into n (3, h, W) float32 from the window sums `s` of a band of rows (a, b: its ray slopes).
 
     Solved, like the reference, with the adjugate of the 3x3 normal matrix (its 1/det is a positive factor that
@@ -142,7 +152,7 @@ def _solve_band(s: list[np.ndarray], a: np.ndarray, b: np.ndarray, fx: float, fy
     n *= flip
 
 
-BAND_ROWS = 64   # rows per band: the per-pixel arithmetic runs band by band so its temporaries stay in cache
+BAND_ROWS = 64  # rows per band: the per-pixel arithmetic runs band by band so its temporaries stay in cache
 
 
 def _bands(h: int):
@@ -165,13 +175,15 @@ def _fit_mask(depth: np.ndarray, raw_depth_m: np.ndarray | None) -> np.ndarray:
         return ok
     raw = np.asarray(raw_depth_m, dtype=np.float64)
     if raw.shape != depth.shape:
-        raise SynthlocError(f"raw depth image is {raw.shape[1]}x{raw.shape[0]}, depth is "
-                            f"{depth.shape[1]}x{depth.shape[0]}")
+        raise SynthlocError(
+            f"raw depth image is {raw.shape[1]}x{raw.shape[0]}, depth is {depth.shape[1]}x{depth.shape[0]}"
+        )
     return ok & valid_mask(raw)
 
 
-def normals(depth_m: np.ndarray, K: Intrinsics, R: int = NORMAL_R_ANGLE,
-            raw_depth_m: np.ndarray | None = None) -> np.ndarray:
+def normals(
+    depth_m: np.ndarray, K: Intrinsics, R: int = NORMAL_R_ANGLE, raw_depth_m: np.ndarray | None = None
+) -> np.ndarray:
     """Least-squares surface normals over (2R+1)^2 windows, (H, W, 3) float64 unit vectors, NaN where undefined.
 
     Normals point away from the camera (n . p >= 0), as in the reference. Pixels whose depth (or raw depth, when
@@ -186,8 +198,13 @@ def normals(depth_m: np.ndarray, K: Intrinsics, R: int = NORMAL_R_ANGLE,
     return np.moveaxis(_solve_normals(sums, K, valid_mask(d)), 0, -1).astype(np.float64)
 
 
-def gravity_from_normals(n: np.ndarray, thresholds_deg=GRAVITY_THRESHOLDS_DEG, iterations=GRAVITY_ITERATIONS,
-                         y0=(0.0, 1.0, 0.0), channels_first: bool = False) -> np.ndarray:
+def gravity_from_normals(
+    n: np.ndarray,
+    thresholds_deg=GRAVITY_THRESHOLDS_DEG,
+    iterations=GRAVITY_ITERATIONS,
+    y0=(0.0, 1.0, 0.0),
+    channels_first: bool = False,
+) -> np.ndarray:
     """Gupta's iterative gravity estimate from a normal field (NaN normals ignored): a unit 3-vector.
 
     n: (..., 3), or (3, ...) with channels_first. Per iteration: floor-like normals (|n . g| > cos t) and
@@ -214,7 +231,7 @@ def gravity_from_normals(n: np.ndarray, thresholds_deg=GRAVITY_THRESHOLDS_DEG, i
             np.abs(c, out=c)
             wall, floor = c < sin_t, c > cos_t
             if prev is not None and np.array_equal(wall, prev[0]) and np.array_equal(floor, prev[1]):
-                break        # same floor and wall sets as the last iteration: the rest would repeat it
+                break  # same floor and wall sets as the last iteration: the rest would repeat it
             prev = (wall, floor)
             wgt = wall.astype(np.float32)
             wgt -= floor
@@ -226,8 +243,9 @@ def gravity_from_normals(n: np.ndarray, thresholds_deg=GRAVITY_THRESHOLDS_DEG, i
     return g
 
 
-def estimate_gravity(depth_m: np.ndarray, K: Intrinsics, raw_depth_m: np.ndarray | None = None,
-                     R: int = NORMAL_R_GRAVITY) -> np.ndarray:
+def estimate_gravity(
+    depth_m: np.ndarray, K: Intrinsics, raw_depth_m: np.ndarray | None = None, R: int = NORMAL_R_GRAVITY
+) -> np.ndarray:
     """Gravity (pointing down) in the camera frame estimated from the depth image alone (R = 10 normals)."""
     d = _as_depth(depth_m, K)
     sums = _WindowSums(d, K, _fit_mask(d, raw_depth_m)).sums(R)
@@ -242,7 +260,7 @@ def _rotation_y_to(g: np.ndarray) -> np.ndarray:
         return np.eye(3)
     ax = np.cross(y0, g)
     norm = np.linalg.norm(ax)
-    ax = np.array([1.0, 0.0, 0.0]) if norm < 1e-12 else ax / norm   # g = -y: any axis perpendicular to y
+    ax = np.array([1.0, 0.0, 0.0]) if norm < 1e-12 else ax / norm  # g = -y: any axis perpendicular to y
     s = np.array([[0.0, -ax[2], ax[1]], [ax[2], 0.0, -ax[0]], [-ax[1], ax[0], 0.0]])
     p = np.deg2rad(phi)
     return np.eye(3) + np.sin(p) * s + (1.0 - np.cos(p)) * (s @ s)
@@ -272,7 +290,7 @@ def height_cm(z_cm: np.ndarray, K: Intrinsics, gravity_cam: np.ndarray, valid: n
     Floor rule of the reference: when the lowest point lies less than 90 cm below the camera, the floor is
     assumed 130 cm below the camera instead.
     """
-    r = _rotation_y_to(gravity_cam)[:, 1]          # height = -(R^T p)_y = -p . R[:, 1]
+    r = _rotation_y_to(gravity_cam)[:, 1]  # height = -(R^T p)_y = -p . R[:, 1]
     a, b = _ray_slopes(K)
     h = a * (-r[0]) + (b * (-r[1]) - r[2])
     h *= z_cm
@@ -290,8 +308,9 @@ def _to_uint8(x: np.ndarray) -> np.ndarray:
     return x.astype(np.uint8)
 
 
-def hha(depth_m: np.ndarray, K: Intrinsics, gravity_cam: np.ndarray | None = None,
-        raw_depth_m: np.ndarray | None = None) -> np.ndarray:
+def hha(
+    depth_m: np.ndarray, K: Intrinsics, gravity_cam: np.ndarray | None = None, raw_depth_m: np.ndarray | None = None
+) -> np.ndarray:
     """HHA image (H, W, 3) uint8 of a z-depth image in metres: R = disparity, G = height, B = angle.
 
     gravity_cam: the down direction in the camera frame (`R_wc.T @ g_world`); None estimates it from the depth

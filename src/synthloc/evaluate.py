@@ -16,9 +16,9 @@ Everything is vectorised: scores are sorted once and counts at any threshold are
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -43,7 +43,7 @@ class Sorted:
     tp_cum: np.ndarray
 
     @classmethod
-    def of(cls, scores: np.ndarray, labels: np.ndarray) -> "Sorted":
+    def of(cls, scores: np.ndarray, labels: np.ndarray) -> Sorted:
         s = np.asarray(scores, dtype=np.float64).ravel()
         y = np.asarray(labels, dtype=bool).ravel()
         if s.shape != y.shape:
@@ -80,8 +80,9 @@ def pr_at(scores: np.ndarray, labels: np.ndarray, t: np.ndarray) -> pd.DataFrame
     precision = tp / npred
     recall = tp / P if P > 0 else np.full(len(tp), np.nan)
     f1 = 2 * tp / (npred + P) if P > 0 else np.full(len(tp), np.nan)
-    return pd.DataFrame({"threshold": t, "n_predicted": npred, "tp": tp, "precision": precision,
-                         "recall": recall, "f1": f1})
+    return pd.DataFrame(
+        {"threshold": t, "n_predicted": npred, "tp": tp, "precision": precision, "recall": recall, "f1": f1}
+    )
 
 
 def best_f1(curve: pd.DataFrame) -> pd.Series:
@@ -128,8 +129,15 @@ def recall_at_full_precision(scores: np.ndarray, labels: np.ndarray) -> float:
     return float(tp[ok].max() / srt.n_pos) if ok.any() else 0.0
 
 
-def bootstrap_best_f1(scores: np.ndarray, labels: np.ndarray, t: np.ndarray, n_bootstrap: int, seed: int,
-                      ci: float = 0.95, chunk_elems: int = 4_000_000) -> tuple[float, float, np.ndarray]:
+def bootstrap_best_f1(
+    scores: np.ndarray,
+    labels: np.ndarray,
+    t: np.ndarray,
+    n_bootstrap: int,
+    seed: int,
+    ci: float = 0.95,
+    chunk_elems: int = 4_000_000,
+) -> tuple[float, float, np.ndarray]:
     """Percentile interval of the best F1 (over the fixed thresholds `t`) when pairs are resampled.
 
     Each replicate draws n pairs with replacement (as multiplicities); counts at every threshold are weighted
@@ -155,7 +163,7 @@ def bootstrap_best_f1(scores: np.ndarray, labels: np.ndarray, t: np.ndarray, n_b
         with np.errstate(invalid="ignore", divide="ignore"):
             f1 = np.where(cum_all > 0, 2 * cum_tp / (cum_all + P), np.nan)
         f1[np.broadcast_to(P == 0, f1.shape)] = np.nan
-        out[b0:b0 + m] = np.nanmax(np.where(np.isnan(f1), -np.inf, f1), axis=1)
+        out[b0 : b0 + m] = np.nanmax(np.where(np.isnan(f1), -np.inf, f1), axis=1)
     out[~np.isfinite(out)] = np.nan
     lo, hi = np.nanquantile(out, [(1 - ci) / 2, 1 - (1 - ci) / 2])
     return float(lo), float(hi), out
@@ -214,13 +222,16 @@ def read_meta(path: str | Path | None) -> dict:
         raise SynthlocError(f"{path}: cannot read descriptor metadata ({e})") from None
 
 
-def load_sequence(key: str, role: str, depth: str, intensity: str, thumbnail: str, overlap: str,
-                  meta: str | None = None) -> SequenceData:
+def load_sequence(
+    key: str, role: str, depth: str, intensity: str, thumbnail: str, overlap: str, meta: str | None = None
+) -> SequenceData:
     """Read a sequence's descriptors and overlap, check they agree, and compute the distance matrices."""
     O = pairs.load_overlap(overlap)
     n = O.shape[0]
-    dist = {name: pairs.distance_matrix(pairs.load_descriptors(p, n))
-            for name, p in (("Depth", depth), ("Intensity", intensity), ("Thumbnail", thumbnail))}
+    dist = {
+        name: pairs.distance_matrix(pairs.load_descriptors(p, n))
+        for name, p in (("Depth", depth), ("Intensity", intensity), ("Thumbnail", thumbnail))
+    }
     network = str(read_meta(meta).get("intensity_network", "intensity network"))
     return SequenceData(key, role, dist, O, network)
 
@@ -250,8 +261,7 @@ def similarity(seq: SequenceData, method: Method, models: dict | None) -> np.nda
     """The N x N similarity of a method: minus the distance, or the joint model's predicted overlap."""
     if method.kind == "distance":
         return -seq.distances[method.base]
-    return joint.predict(models[method.model], method.estimator, seq.distances["Depth"],
-                         seq.distances["Intensity"])
+    return joint.predict(models[method.model], method.estimator, seq.distances["Depth"], seq.distances["Intensity"])
 
 
 def to_natural(method: Method, t: float) -> float:
@@ -285,8 +295,9 @@ def _pairs(seq: SequenceData) -> tuple[np.ndarray, np.ndarray]:
     return pairs.pair_index(seq.n_frames)
 
 
-def calibration_thresholds(seqs: Sequence[SequenceData], methods: Sequence[Method], models: dict | None,
-                           st: EvalSettings) -> dict:
+def calibration_thresholds(
+    seqs: Sequence[SequenceData], methods: Sequence[Method], models: dict | None, st: EvalSettings
+) -> dict:
     """method name -> the best-F1 similarity threshold on the pooled calibration pairs."""
     cal = [s for s in seqs if s.role == "calibration"]
     out = {}
@@ -306,8 +317,9 @@ def calibration_thresholds(seqs: Sequence[SequenceData], methods: Sequence[Metho
     return out
 
 
-def evaluate_sequence(seq: SequenceData, methods: Sequence[Method], models: dict | None, st: EvalSettings,
-                      cal_t: dict) -> tuple[list[dict], list[pd.DataFrame]]:
+def evaluate_sequence(
+    seq: SequenceData, methods: Sequence[Method], models: dict | None, st: EvalSettings, cal_t: dict
+) -> tuple[list[dict], list[pd.DataFrame]]:
     """Rows of fscores.csv and the PR curves of one sequence."""
     i, j = _pairs(seq)
     labels = seq.overlap[i, j] >= st.positive_overlap
@@ -322,21 +334,38 @@ def evaluate_sequence(seq: SequenceData, methods: Sequence[Method], models: dict
         curve = pr_at(sc, labels, thresholds(sc, st.thresholds)) if n_pairs else pr_at(sc, labels, [])
         best = best_f1(curve)
         seed = stable_seed(st.seed, "eval", "bootstrap", seq.key, m.name)
-        lo, hi, _ = bootstrap_best_f1(sc, labels, thresholds(sc, st.thresholds) if n_pairs else [],
-                                      st.n_bootstrap, seed, st.ci) if n_pairs else (np.nan, np.nan, None)
+        lo, hi, _ = (
+            bootstrap_best_f1(sc, labels, thresholds(sc, st.thresholds) if n_pairs else [], st.n_bootstrap, seed, st.ci)
+            if n_pairs
+            else (np.nan, np.nan, None)
+        )
         t_cal = cal_t.get(m.name)
-        row = {"dataset": seq.key.split("/")[0], "sequence": seq.key.split("/")[1], "key": seq.key,
-               "role": seq.role, "method": m.name, "label": label_of(m, seq.network), "kind": m.kind,
-               "network": seq.network, "n_frames": seq.n_frames, "n_pairs": n_pairs, "n_positive": n_pos,
-               "positive_rate": p, "floor_f1": 2 * p / (1 + p) if n_pairs else np.nan,
-               "best_f1": best["f1"], "best_precision": best["precision"], "best_recall": best["recall"],
-               "best_threshold": to_natural(m, best["threshold"]) if not np.isnan(best["threshold"]) else np.nan,
-               "f1_ci_low": lo, "f1_ci_high": hi, "ci": st.ci,
-               "average_precision": average_precision(sc, labels) if n_pairs else np.nan,
-               "recall_at_full_precision": recall_at_full_precision(sc, labels) if n_pairs else np.nan,
-               "calibration_threshold": to_natural(m, t_cal) if t_cal is not None else np.nan,
-               "f1_at_calibration_threshold": f1_at_threshold(sc, labels, t_cal) if t_cal is not None
-               else np.nan}
+        row = {
+            "dataset": seq.key.split("/")[0],
+            "sequence": seq.key.split("/")[1],
+            "key": seq.key,
+            "role": seq.role,
+            "method": m.name,
+            "label": label_of(m, seq.network),
+            "kind": m.kind,
+            "network": seq.network,
+            "n_frames": seq.n_frames,
+            "n_pairs": n_pairs,
+            "n_positive": n_pos,
+            "positive_rate": p,
+            "floor_f1": 2 * p / (1 + p) if n_pairs else np.nan,
+            "best_f1": best["f1"],
+            "best_precision": best["precision"],
+            "best_recall": best["recall"],
+            "best_threshold": to_natural(m, best["threshold"]) if not np.isnan(best["threshold"]) else np.nan,
+            "f1_ci_low": lo,
+            "f1_ci_high": hi,
+            "ci": st.ci,
+            "average_precision": average_precision(sc, labels) if n_pairs else np.nan,
+            "recall_at_full_precision": recall_at_full_precision(sc, labels) if n_pairs else np.nan,
+            "calibration_threshold": to_natural(m, t_cal) if t_cal is not None else np.nan,
+            "f1_at_calibration_threshold": f1_at_threshold(sc, labels, t_cal) if t_cal is not None else np.nan,
+        }
         row.update(recall_at_n(S, seq.overlap, st.recall_at, st.exclude_window, st.positive_overlap))
         rows.append(row)
         c = curve.assign(key=seq.key, role=seq.role, method=m.name)
@@ -345,8 +374,7 @@ def evaluate_sequence(seq: SequenceData, methods: Sequence[Method], models: dict
     return rows, curves
 
 
-def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings) -> tuple[pd.DataFrame,
-                                                                                            pd.DataFrame]:
+def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings) -> tuple[pd.DataFrame, pd.DataFrame]:
     """fscores (one row per sequence and method) and long-form PR curves."""
     methods = methods_for(models)
     cal_t = calibration_thresholds(seqs, methods, models, st)
@@ -356,8 +384,15 @@ def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings
         rows += r
         curves += c
         best = max(r, key=lambda x: -1 if np.isnan(x["best_f1"]) else x["best_f1"])
-        log.info("%s (%s): %d frames, positive rate %.3f, best method %s F1 %.3f", s.key, s.role, s.n_frames,
-                 r[0]["positive_rate"], best["method"], best["best_f1"])
+        log.info(
+            "%s (%s): %d frames, positive rate %.3f, best method %s F1 %.3f",
+            s.key,
+            s.role,
+            s.n_frames,
+            r[0]["positive_rate"],
+            best["method"],
+            best["best_f1"],
+        )
     return pd.DataFrame(rows), pd.concat(curves, ignore_index=True) if curves else pd.DataFrame()
 
 
@@ -384,8 +419,16 @@ def plot_fig2(fscores: pd.DataFrame, path: str | Path, title: str = "Best F-scor
         y = sub["best_f1"].to_numpy(dtype=float)
         err = np.vstack([y - sub["f1_ci_low"].to_numpy(float), sub["f1_ci_high"].to_numpy(float) - y])
         err = np.where(np.isfinite(err), np.maximum(err, 0), 0)
-        ax.bar(x - 0.4 + width * (k + 0.5), np.nan_to_num(y), width, yerr=err, capsize=2, color=cmap(k % 10),
-               label=labels[m], error_kw={"lw": 0.8})
+        ax.bar(
+            x - 0.4 + width * (k + 0.5),
+            np.nan_to_num(y),
+            width,
+            yerr=err,
+            capsize=2,
+            color=cmap(k % 10),
+            label=labels[m],
+            error_kw={"lw": 0.8},
+        )
     floors = df.drop_duplicates("key").set_index("key").reindex(keys)["floor_f1"].to_numpy(float)
     for xi, f in zip(x, floors):
         ax.hlines(f, xi - 0.45, xi + 0.45, colors="k", linestyles="--", lw=1.2)
@@ -432,7 +475,7 @@ def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path) -> No
         a.set_xlabel("recall", fontsize=7)
         a.set_ylabel("precision", fontsize=7)
         a.tick_params(labelsize=6)
-    for a in axes.ravel()[len(keys):]:
+    for a in axes.ravel()[len(keys) :]:
         a.axis("off")
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)))
@@ -443,14 +486,28 @@ def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path) -> No
 
 
 # -- entry point -------------------------------------------------------------------------------------------------
-def run_job(keys: Sequence[str], roles: Sequence[str], depth: Sequence[str], intensity: Sequence[str],
-            thumbnail: Sequence[str], overlap: Sequence[str], meta: Sequence[str], models_json: str | None,
-            fscores_csv: str, pr_csv: str, pr_png: str, fig2_png: str, st: EvalSettings) -> pd.DataFrame:
+def run_job(
+    keys: Sequence[str],
+    roles: Sequence[str],
+    depth: Sequence[str],
+    intensity: Sequence[str],
+    thumbnail: Sequence[str],
+    overlap: Sequence[str],
+    meta: Sequence[str],
+    models_json: str | None,
+    fscores_csv: str,
+    pr_csv: str,
+    pr_png: str,
+    fig2_png: str,
+    st: EvalSettings,
+) -> pd.DataFrame:
     """Rule evaluate_place_recognition: read every sequence, evaluate all methods, write tables and figures."""
     n = len(keys)
     if not n or not all(len(x) == n for x in (roles, depth, intensity, thumbnail, overlap, meta)):
-        raise SynthlocError("evaluate_place_recognition: need descriptors, overlap and metadata for every "
-                            "evaluated sequence (roles evaluation/calibration); none or mismatched lists given")
+        raise SynthlocError(
+            "evaluate_place_recognition: need descriptors, overlap and metadata for every "
+            "evaluated sequence (roles evaluation/calibration); none or mismatched lists given"
+        )
     models = joint.load_models(models_json)["models"] if models_json else None
     seqs = [load_sequence(*a) for a in zip(keys, roles, depth, intensity, thumbnail, overlap, meta)]
     fscores, curves = evaluate(seqs, models, st)

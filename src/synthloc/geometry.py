@@ -13,6 +13,9 @@ import numpy as np
 
 from .utils import SynthlocError
 
+UP = np.array([0.0, 0.0, 1.0])  # the synthetic world's up (z); never modified in place
+DOWN = np.array([0.0, 0.0, -1.0])  # gravity of the synthetic world
+
 
 @dataclass(frozen=True)
 class Intrinsics:
@@ -29,11 +32,12 @@ class Intrinsics:
     def K(self) -> np.ndarray:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
-    def scaled(self, width: int, height: int) -> "Intrinsics":
+    def scaled(self, width: int, height: int) -> Intrinsics:
         """The same camera for an image resized (aspect not kept) to width x height."""
         sx, sy = width / self.width, height / self.height
-        return Intrinsics(width, height, self.fx * sx, self.fy * sy,
-                          (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5)
+        return Intrinsics(
+            width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5
+        )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -41,10 +45,11 @@ class Intrinsics:
         return {k: (float(v) if k not in ("width", "height") else v) for k, v in d.items()}
 
     @classmethod
-    def from_dict(cls, d: dict, source: str = "camera") -> "Intrinsics":
+    def from_dict(cls, d: dict, source: str = "camera") -> Intrinsics:
         try:
-            return cls(int(d["width"]), int(d["height"]), float(d["fx"]), float(d["fy"]),
-                       float(d["cx"]), float(d["cy"]))
+            return cls(
+                int(d["width"]), int(d["height"]), float(d["fx"]), float(d["fy"]), float(d["cx"]), float(d["cy"])
+            )
         except (KeyError, TypeError, ValueError) as e:
             raise SynthlocError(f"{source}: needs width, height, fx, fy, cx, cy as numbers ({e})") from None
 
@@ -57,8 +62,12 @@ def camera_rays(K: Intrinsics) -> np.ndarray:
     return np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones_like(uu)], axis=-1)
 
 
-def backproject(depth: np.ndarray, K: Intrinsics, stride: int = 1, max_depth: float | None = None,
-                ) -> tuple[np.ndarray, np.ndarray]:
+def backproject(
+    depth: np.ndarray,
+    K: Intrinsics,
+    stride: int = 1,
+    max_depth: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame points of the valid pixels of a z-depth image (metres) sampled every `stride` pixels.
 
     Returns (points (M, 3) float64, flat pixel indices (M,) into the full image). Valid: finite, > 0 and, if
@@ -99,11 +108,20 @@ def quat_to_rot(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     x, y, z, w = np.moveaxis(q, -1, 0)
-    R = np.stack([
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    ], axis=-1)
+    R = np.stack(
+        [
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - z * w),
+            2 * (x * z + y * w),
+            2 * (x * y + z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - x * w),
+            2 * (x * z - y * w),
+            2 * (y * z + x * w),
+            1 - 2 * (x * x + y * y),
+        ],
+        axis=-1,
+    )
     return R.reshape(q.shape[:-1] + (3, 3))
 
 
@@ -123,20 +141,28 @@ def rot_to_quat(R: np.ndarray) -> np.ndarray:
         M = flat[m]
         if b == 3:
             s = np.sqrt(1.0 + tr[m]) * 2
-            q = np.stack([(M[:, 2, 1] - M[:, 1, 2]) / s, (M[:, 0, 2] - M[:, 2, 0]) / s,
-                          (M[:, 1, 0] - M[:, 0, 1]) / s, 0.25 * s], axis=1)
+            q = np.stack(
+                [(M[:, 2, 1] - M[:, 1, 2]) / s, (M[:, 0, 2] - M[:, 2, 0]) / s, (M[:, 1, 0] - M[:, 0, 1]) / s, 0.25 * s],
+                axis=1,
+            )
         elif b == 0:
             s = np.sqrt(1.0 + M[:, 0, 0] - M[:, 1, 1] - M[:, 2, 2]) * 2
-            q = np.stack([0.25 * s, (M[:, 0, 1] + M[:, 1, 0]) / s, (M[:, 0, 2] + M[:, 2, 0]) / s,
-                          (M[:, 2, 1] - M[:, 1, 2]) / s], axis=1)
+            q = np.stack(
+                [0.25 * s, (M[:, 0, 1] + M[:, 1, 0]) / s, (M[:, 0, 2] + M[:, 2, 0]) / s, (M[:, 2, 1] - M[:, 1, 2]) / s],
+                axis=1,
+            )
         elif b == 1:
             s = np.sqrt(1.0 + M[:, 1, 1] - M[:, 0, 0] - M[:, 2, 2]) * 2
-            q = np.stack([(M[:, 0, 1] + M[:, 1, 0]) / s, 0.25 * s, (M[:, 1, 2] + M[:, 2, 1]) / s,
-                          (M[:, 0, 2] - M[:, 2, 0]) / s], axis=1)
+            q = np.stack(
+                [(M[:, 0, 1] + M[:, 1, 0]) / s, 0.25 * s, (M[:, 1, 2] + M[:, 2, 1]) / s, (M[:, 0, 2] - M[:, 2, 0]) / s],
+                axis=1,
+            )
         else:
             s = np.sqrt(1.0 + M[:, 2, 2] - M[:, 0, 0] - M[:, 1, 1]) * 2
-            q = np.stack([(M[:, 0, 2] + M[:, 2, 0]) / s, (M[:, 1, 2] + M[:, 2, 1]) / s, 0.25 * s,
-                          (M[:, 1, 0] - M[:, 0, 1]) / s], axis=1)
+            q = np.stack(
+                [(M[:, 0, 2] + M[:, 2, 0]) / s, (M[:, 1, 2] + M[:, 2, 1]) / s, 0.25 * s, (M[:, 1, 0] - M[:, 0, 1]) / s],
+                axis=1,
+            )
         out[m] = q
     out = canonical_quat(out / np.linalg.norm(out, axis=1, keepdims=True))
     return out.reshape(R.shape[:-2] + (4,))
@@ -173,7 +199,7 @@ def poses_to_tum(T: np.ndarray) -> np.ndarray:
     return np.concatenate([T[:, :3, 3], rot_to_quat(T[:, :3, :3])], axis=1)
 
 
-def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = UP) -> np.ndarray:
     """Camera-to-world poses (N, 4, 4) at `position` (N, 3) looking at `target` (N, 3), image 'up' towards `up`.
 
     Camera z points to the target, x to the right, y down (OpenCV). Raises if a view direction is parallel to up.
@@ -196,7 +222,7 @@ def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.array(
     return T
 
 
-def gravity_in_camera(T_wc: np.ndarray, g_world: np.ndarray = np.array([0.0, 0.0, -1.0])) -> np.ndarray:
+def gravity_in_camera(T_wc: np.ndarray, g_world: np.ndarray = DOWN) -> np.ndarray:
     """The world's down direction expressed in the camera frame of pose(s) T_wc: R_wc^T g."""
     T_wc = np.asarray(T_wc)
     return np.einsum("...ji,j->...i", T_wc[..., :3, :3], np.asarray(g_world, dtype=np.float64))

@@ -17,9 +17,9 @@ from __future__ import annotations
 import json
 import logging
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -34,8 +34,14 @@ TERMS = ("D", "I", "D:I")
 PAPER_MODELS = ("D", "I", "D + I", "D + I + D:I", "I + D:I")
 ESTIMATORS = ("OLS", "MM")
 # The paper's mean adjusted R^2 (section 4): O ~ D, O ~ I (estimator not stated), O ~ I + D:I by OLS and by MM.
-PAPER_ADJ_R2 = {("D", "OLS"): 0.30, ("D", "MM"): 0.30, ("I", "OLS"): 0.68, ("I", "MM"): 0.68,
-                ("I + D:I", "OLS"): 0.69, ("I + D:I", "MM"): 0.70}
+PAPER_ADJ_R2 = {
+    ("D", "OLS"): 0.30,
+    ("D", "MM"): 0.30,
+    ("I", "OLS"): 0.68,
+    ("I", "MM"): 0.68,
+    ("I + D:I", "OLS"): 0.69,
+    ("I + D:I", "MM"): 0.70,
+}
 
 
 # -- formulas ---------------------------------------------------------------------------------------------------
@@ -82,8 +88,9 @@ def parse_formula(text: str, key: str = "joint.models") -> Formula:
         elif term in ("D", "I"):
             new = {term}
         else:
-            raise SynthlocError(f"config key {key}: model {text!r}: unknown term {raw.strip()!r} "
-                                f"(terms are D, I, D:I, or D*I)")
+            raise SynthlocError(
+                f"config key {key}: model {text!r}: unknown term {raw.strip()!r} (terms are D, I, D:I, or D*I)"
+            )
         if new & found and len(new) == 1:
             raise SynthlocError(f"config key {key}: model {text!r}: term {term!r} appears twice")
         found |= new
@@ -103,12 +110,15 @@ def model_set(models: Sequence[str], eval_models: Sequence[str]) -> dict[str, Fo
 
 
 # -- calibration pairs ------------------------------------------------------------------------------------------
-def calibration_pairs(depth: Sequence[str], intensity: Sequence[str], overlap: Sequence[str],
-                      names: Sequence[str] | None = None) -> pd.DataFrame:
+def calibration_pairs(
+    depth: Sequence[str], intensity: Sequence[str], overlap: Sequence[str], names: Sequence[str] | None = None
+) -> pd.DataFrame:
     """Pairs (|i - j| > 1) of the calibration sequences: columns sequence, i, j, D, I, O."""
     if not (len(depth) == len(intensity) == len(overlap)) or not depth:
-        raise SynthlocError("joint model: need depth, intensity and overlap files for at least one calibration "
-                            "sequence (config roles.calibration or a dataset with role calibration)")
+        raise SynthlocError(
+            "joint model: need depth, intensity and overlap files for at least one calibration "
+            "sequence (config roles.calibration or a dataset with role calibration)"
+        )
     names = list(names) if names is not None else [str(Path(p).parent) for p in overlap]
     frames = []
     for name, dp, ip, op in zip(names, depth, intensity, overlap):
@@ -117,8 +127,7 @@ def calibration_pairs(depth: Sequence[str], intensity: Sequence[str], overlap: S
         Dm = distance_matrix(load_descriptors(dp, n))
         Im = distance_matrix(load_descriptors(ip, n))
         i, j = pair_index(n)
-        frames.append(pd.DataFrame({"sequence": name, "i": i, "j": j, "D": Dm[i, j], "I": Im[i, j],
-                                    "O": O[i, j]}))
+        frames.append(pd.DataFrame({"sequence": name, "i": i, "j": j, "D": Dm[i, j], "I": Im[i, j], "O": O[i, j]}))
         log.info("calibration %s: %d frames, %d pairs", name, n, len(i))
     return pd.concat(frames, ignore_index=True)
 
@@ -134,8 +143,10 @@ def bootstrap_indices(O: np.ndarray, n_bootstrap: int, n_pairs: int, threshold: 
     pos = np.flatnonzero(O >= threshold)
     neg = np.flatnonzero(O < threshold)
     if len(pos) == 0 or len(neg) == 0:
-        raise SynthlocError(f"joint model: the calibration pairs have {len(pos)} overlapping (O >= {threshold}) "
-                            f"and {len(neg)} other pairs; the balanced bootstrap needs both")
+        raise SynthlocError(
+            f"joint model: the calibration pairs have {len(pos)} overlapping (O >= {threshold}) "
+            f"and {len(neg)} other pairs; the balanced bootstrap needs both"
+        )
     n_pos = n_pairs // 2
     out = np.empty((n_bootstrap, n_pairs), dtype=np.int64)
     for b in range(n_bootstrap):
@@ -146,8 +157,13 @@ def bootstrap_indices(O: np.ndarray, n_bootstrap: int, n_pairs: int, threshold: 
 
 
 # -- bootstrap fits ---------------------------------------------------------------------------------------------
-def fit_bootstrap(formula: Formula, pairs: pd.DataFrame, idx: np.ndarray, estimators: Sequence[str] = ESTIMATORS,
-                  settings: MMSettings = MMSettings()) -> pd.DataFrame:
+def fit_bootstrap(
+    formula: Formula,
+    pairs: pd.DataFrame,
+    idx: np.ndarray,
+    estimators: Sequence[str] = ESTIMATORS,
+    settings: MMSettings = MMSettings(),
+) -> pd.DataFrame:
     """Fit `formula` by each estimator on every bootstrap sample (rows of `idx`).
 
     Returns one row per (estimator, sample, term): model, estimator, b, term, coef, se, pvalue, r2, adj_r2,
@@ -168,10 +184,26 @@ def fit_bootstrap(formula: Formula, pairs: pd.DataFrame, idx: np.ndarray, estima
                 nan = np.full(k, np.nan)
                 f = Fit(nan, nan, nan, np.nan, np.nan, np.nan, False)
             for t, name in enumerate(formula.names):
-                rows.append((formula.text, est, b, name, f.params[t], f.bse[t], f.pvalues[t], f.r2, f.adj_r2,
-                             f.scale, len(y), f.converged))
-    return pd.DataFrame(rows, columns=["model", "estimator", "b", "term", "coef", "se", "pvalue", "r2", "adj_r2",
-                                       "scale", "n", "converged"])
+                rows.append(
+                    (
+                        formula.text,
+                        est,
+                        b,
+                        name,
+                        f.params[t],
+                        f.bse[t],
+                        f.pvalues[t],
+                        f.r2,
+                        f.adj_r2,
+                        f.scale,
+                        len(y),
+                        f.converged,
+                    )
+                )
+    return pd.DataFrame(
+        rows,
+        columns=["model", "estimator", "b", "term", "coef", "se", "pvalue", "r2", "adj_r2", "scale", "n", "converged"],
+    )
 
 
 # -- summaries ---------------------------------------------------------------------------------------------------
@@ -183,9 +215,15 @@ def summarise_coefficients(fits: pd.DataFrame, alpha: float = 0.05, ci: float = 
     """
     lo, hi = (1 - ci) / 2, 1 - (1 - ci) / 2
     g = fits.dropna(subset=["coef"]).groupby(["model", "estimator", "term"], sort=False)
-    out = g.agg(mean=("coef", "mean"), sd=("coef", "std"), ci_low=("coef", lambda s: s.quantile(lo)),
-                ci_high=("coef", lambda s: s.quantile(hi)), median_p=("pvalue", "median"),
-                share_p_below_alpha=("pvalue", lambda s: float((s < alpha).mean())), n_fits=("coef", "size"))
+    out = g.agg(
+        mean=("coef", "mean"),
+        sd=("coef", "std"),
+        ci_low=("coef", lambda s: s.quantile(lo)),
+        ci_high=("coef", lambda s: s.quantile(hi)),
+        median_p=("pvalue", "median"),
+        share_p_below_alpha=("pvalue", lambda s: float((s < alpha).mean())),
+        n_fits=("coef", "size"),
+    )
     out = out.reset_index()
     out["significant"] = (out["ci_low"] > 0) | (out["ci_high"] < 0)
     out["ci"] = ci
@@ -197,13 +235,16 @@ def compare_models(fits: pd.DataFrame, settings: MMSettings = MMSettings()) -> p
     """Mean adjusted R^2 per model and estimator, next to the paper's value where it gives one."""
     per_fit = fits.drop_duplicates(["model", "estimator", "b"])
     g = per_fit.groupby(["model", "estimator"], sort=False)
-    out = g.agg(adj_r2_mean=("adj_r2", "mean"), adj_r2_sd=("adj_r2", "std"), r2_mean=("r2", "mean"),
-                n_fits=("adj_r2", lambda s: int(s.notna().sum())),
-                n_failed=("adj_r2", lambda s: int(s.isna().sum())),
-                n_not_converged=("converged", lambda s: int((~s.astype(bool)).sum())),
-                pairs_per_fit=("n", "max")).reset_index()
-    out["r2_kind"] = np.where(out["estimator"] == "MM", "robust R2_w (Renaud & Victoria-Feser 2010, lmrob)",
-                              "OLS R2")
+    out = g.agg(
+        adj_r2_mean=("adj_r2", "mean"),
+        adj_r2_sd=("adj_r2", "std"),
+        r2_mean=("r2", "mean"),
+        n_fits=("adj_r2", lambda s: int(s.notna().sum())),
+        n_failed=("adj_r2", lambda s: int(s.isna().sum())),
+        n_not_converged=("converged", lambda s: int((~s.astype(bool)).sum())),
+        pairs_per_fit=("n", "max"),
+    ).reset_index()
+    out["r2_kind"] = np.where(out["estimator"] == "MM", "robust R2_w (Renaud & Victoria-Feser 2010, lmrob)", "OLS R2")
     out["paper_adj_r2"] = [PAPER_ADJ_R2.get((m, e), np.nan) for m, e in zip(out["model"], out["estimator"])]
     out["estimator_settings"] = np.where(out["estimator"] == "MM", settings.short(), "ordinary least squares")
     order = {m: k for k, m in enumerate(("D", "I", "I + D:I", "D + I", "D + I + D:I"))}
@@ -239,26 +280,56 @@ def predict(model: dict, estimator: str, D: np.ndarray, I: np.ndarray) -> np.nda
 
 
 # -- entry points (used by the workflow scripts) -------------------------------------------------------------------
-def fit_model_job(formula_text: str, depth: Sequence[str], intensity: Sequence[str], overlap: Sequence[str],
-                  names: Sequence[str], out_csv: str, *, n_bootstrap: int, bootstrap_pairs: int,
-                  positive_overlap: float, seed: int, efficiency: float = 0.95,
-                  breakdown_point: float = 0.5) -> pd.DataFrame:
+def fit_model_job(
+    formula_text: str,
+    depth: Sequence[str],
+    intensity: Sequence[str],
+    overlap: Sequence[str],
+    names: Sequence[str],
+    out_csv: str,
+    *,
+    n_bootstrap: int,
+    bootstrap_pairs: int,
+    positive_overlap: float,
+    seed: int,
+    efficiency: float = 0.95,
+    breakdown_point: float = 0.5,
+) -> pd.DataFrame:
     """Rule fit_joint_model: all bootstrap fits (OLS and MM) of one model, written as a long CSV."""
     formula = parse_formula(formula_text)
     pairs = calibration_pairs(depth, intensity, overlap, names)
     idx = bootstrap_indices(pairs["O"].to_numpy(), n_bootstrap, bootstrap_pairs, positive_overlap, seed)
-    log.info("model O ~ %s: %d bootstrap samples of %d pairs from %d calibration pairs (%d overlapping)",
-             formula.text, n_bootstrap, bootstrap_pairs, len(pairs), int((pairs["O"] >= positive_overlap).sum()))
+    log.info(
+        "model O ~ %s: %d bootstrap samples of %d pairs from %d calibration pairs (%d overlapping)",
+        formula.text,
+        n_bootstrap,
+        bootstrap_pairs,
+        len(pairs),
+        int((pairs["O"] >= positive_overlap).sum()),
+    )
     fits = fit_bootstrap(formula, pairs, idx, settings=MMSettings(efficiency, breakdown_point))
     with atomic_write(out_csv, "w") as fh:
         fits.to_csv(fh, index=False)
     return fits
 
 
-def summarise_job(fit_csvs: Sequence[str], coefficients_csv: str, comparison_csv: str, models_json: str, *,
-                  eval_models: Sequence[str], alpha: float, ci: float, efficiency: float, breakdown_point: float,
-                  n_bootstrap: int, bootstrap_pairs: int, positive_overlap: float, seed: int,
-                  calibration: Sequence[str]) -> None:
+def summarise_job(
+    fit_csvs: Sequence[str],
+    coefficients_csv: str,
+    comparison_csv: str,
+    models_json: str,
+    *,
+    eval_models: Sequence[str],
+    alpha: float,
+    ci: float,
+    efficiency: float,
+    breakdown_point: float,
+    n_bootstrap: int,
+    bootstrap_pairs: int,
+    positive_overlap: float,
+    seed: int,
+    calibration: Sequence[str],
+) -> None:
     """Rule summarise_joint: coefficients.csv, model_comparison.csv and models.json from the per-model fits."""
     frames = []
     for p in fit_csvs:
@@ -275,20 +346,47 @@ def summarise_job(fit_csvs: Sequence[str], coefficients_csv: str, comparison_csv
         coefs.to_csv(fh, index=False, float_format="%.6g")
     with atomic_write(comparison_csv, "w") as fh:
         comparison.to_csv(fh, index=False, float_format="%.6g")
-    doc = {"response": "O", "calibration": list(calibration), "n_bootstrap": n_bootstrap,
-           "bootstrap_pairs": bootstrap_pairs, "balance_overlap": positive_overlap, "seed": seed,
-           "bootstrap_seed": "stable_seed(seed, 'joint', 'bootstrap', b)", "mm": settings.describe(),
-           "ols": "ordinary least squares (statsmodels OLS)", "coefficients": "bootstrap means", "models": models}
+    doc = {
+        "response": "O",
+        "calibration": list(calibration),
+        "n_bootstrap": n_bootstrap,
+        "bootstrap_pairs": bootstrap_pairs,
+        "balance_overlap": positive_overlap,
+        "seed": seed,
+        "bootstrap_seed": "stable_seed(seed, 'joint', 'bootstrap', b)",
+        "mm": settings.describe(),
+        "ols": "ordinary least squares (statsmodels OLS)",
+        "coefficients": "bootstrap means",
+        "models": models,
+    }
     with atomic_write(models_json, "w") as fh:
         fh.write(json.dumps(doc, indent=2) + "\n")
     for _, r in comparison.iterrows():
-        log.info("O ~ %-12s %-3s adjusted R^2 %.3f (paper %s)", r["model"], r["estimator"], r["adj_r2_mean"],
-                 "-" if np.isnan(r["paper_adj_r2"]) else f"{r['paper_adj_r2']:.2f}")
+        log.info(
+            "O ~ %-12s %-3s adjusted R^2 %.3f (paper %s)",
+            r["model"],
+            r["estimator"],
+            r["adj_r2_mean"],
+            "-" if np.isnan(r["paper_adj_r2"]) else f"{r['paper_adj_r2']:.2f}",
+        )
 
 
-def per_sequence_job(key: str, role: str, depth: str, intensity: str, overlap: str, out_csv: str, *,
-                     models: Sequence[str], n_bootstrap: int, bootstrap_pairs: int, positive_overlap: float,
-                     seed: int, efficiency: float = 0.95, breakdown_point: float = 0.5) -> pd.DataFrame:
+def per_sequence_job(
+    key: str,
+    role: str,
+    depth: str,
+    intensity: str,
+    overlap: str,
+    out_csv: str,
+    *,
+    models: Sequence[str],
+    n_bootstrap: int,
+    bootstrap_pairs: int,
+    positive_overlap: float,
+    seed: int,
+    efficiency: float = 0.95,
+    breakdown_point: float = 0.5,
+) -> pd.DataFrame:
     """Rule fit_joint_per_sequence: the model comparison refitted on one evaluated sequence alone.
 
     A diagnostic, not used for scoring: the calibration fit summarises one sequence, and how much depth and
@@ -299,20 +397,40 @@ def per_sequence_job(key: str, role: str, depth: str, intensity: str, overlap: s
     formulas = list(model_set(models, []).values())
     pairs = calibration_pairs([depth], [intensity], [overlap], [key])
     O = pairs["O"].to_numpy()
-    meta = {"sequence": key, "role": role, "n_pairs": len(pairs),
-            "positive_rate": float((O >= positive_overlap).mean()) if len(O) else np.nan}
+    meta = {
+        "sequence": key,
+        "role": role,
+        "n_pairs": len(pairs),
+        "positive_rate": float((O >= positive_overlap).mean()) if len(O) else np.nan,
+    }
     try:
         idx = bootstrap_indices(O, n_bootstrap, bootstrap_pairs, positive_overlap, seed)
     except SynthlocError as e:
         log.warning("%s: %s", key, e)
-        out = pd.DataFrame([{**meta, "model": f.text, "estimator": est, "n_fits": 0, "note": str(e)}
-                            for f in formulas for est in ESTIMATORS])
+        out = pd.DataFrame(
+            [
+                {**meta, "model": f.text, "estimator": est, "n_fits": 0, "note": str(e)}
+                for f in formulas
+                for est in ESTIMATORS
+            ]
+        )
     else:
         settings = MMSettings(efficiency, breakdown_point)
         fits = pd.concat([fit_bootstrap(f, pairs, idx, settings=settings) for f in formulas], ignore_index=True)
         comp = compare_models(fits, settings)
-        out = comp[["model", "estimator", "adj_r2_mean", "adj_r2_sd", "n_fits", "n_failed", "pairs_per_fit",
-                    "r2_kind", "paper_adj_r2"]].assign(**meta, note="")
+        out = comp[
+            [
+                "model",
+                "estimator",
+                "adj_r2_mean",
+                "adj_r2_sd",
+                "n_fits",
+                "n_failed",
+                "pairs_per_fit",
+                "r2_kind",
+                "paper_adj_r2",
+            ]
+        ].assign(**meta, note="")
         out = out[list(meta) + [c for c in out.columns if c not in meta]]
         for _, r in out.iterrows():
             log.info("%s O ~ %-12s %-3s adjusted R^2 %.3f", key, r["model"], r["estimator"], r["adj_r2_mean"])

@@ -18,10 +18,11 @@ import fnmatch
 import hashlib
 import os
 import sys
+from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping, NamedTuple, Sequence
+from typing import NamedTuple
 
 from .utils import SynthlocError, atomic_write
 
@@ -63,8 +64,7 @@ def matches(path: str, patterns: Iterable[str]) -> bool:
 
 
 def _select(entries: Mapping[str, Entry], only: Sequence[str], exclude: Sequence[str]) -> dict[str, Entry]:
-    return {p: e for p, e in entries.items()
-            if (not only or matches(p, only)) and not matches(p, exclude)}
+    return {p: e for p, e in entries.items() if (not only or matches(p, only)) and not matches(p, exclude)}
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -120,8 +120,9 @@ def format_manifest(entries: Mapping[str, Entry]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_manifest(results_dir: str | os.PathLike, out_path: str | os.PathLike, exclude: Sequence[str] = (),
-                   threads: int = 1) -> dict[str, Entry]:
+def write_manifest(
+    results_dir: str | os.PathLike, out_path: str | os.PathLike, exclude: Sequence[str] = (), threads: int = 1
+) -> dict[str, Entry]:
     """Write the manifest of every file under `results_dir` to `out_path` atomically and return its entries.
 
     The output file itself is never listed (it may live inside `results_dir`), nor files matching `exclude`.
@@ -170,8 +171,12 @@ def _as_entries(m: str | os.PathLike | Mapping[str, Entry]) -> Mapping[str, Entr
     return m if isinstance(m, Mapping) else read_manifest(m)
 
 
-def compare_manifests(a: str | os.PathLike | Mapping[str, Entry], b: str | os.PathLike | Mapping[str, Entry],
-                      only: Sequence[str] = (), exclude: Sequence[str] = ()) -> list[Difference]:
+def compare_manifests(
+    a: str | os.PathLike | Mapping[str, Entry],
+    b: str | os.PathLike | Mapping[str, Entry],
+    only: Sequence[str] = (),
+    exclude: Sequence[str] = (),
+) -> list[Difference]:
     """Differences between manifests `a` and `b` (paths to TSVs or entry mappings), sorted by path.
 
     `only` restricts the comparison to paths matching any of its globs (e.g. the geometry stages), `exclude`

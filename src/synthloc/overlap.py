@@ -51,16 +51,18 @@ def frame_points(seq, stride: int = 4, max_depth: float = 8.0, threads: int = 1)
 # -- counts ----------------------------------------------------------------------------------------------------
 def _stack(points_list: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sizes = np.array([len(p) for p in points_list], dtype=np.int64)
-    P = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in points_list]) if sizes.sum() \
+    P = (
+        np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in points_list])
+        if sizes.sum()
         else np.zeros((0, 3))
+    )
     frame = np.repeat(np.arange(len(points_list)), sizes)
     if not np.all(np.isfinite(P)):
         raise SynthlocError("overlap: points contain NaN or infinite values")
     return P, frame, sizes
 
 
-def counts_exact(points_list: list[np.ndarray], eps: float, threads: int = 1,
-                 chunk: int = 2_000_000) -> np.ndarray:
+def counts_exact(points_list: list[np.ndarray], eps: float, threads: int = 1, chunk: int = 2_000_000) -> np.ndarray:
     """c[i, j] = #points of P_i with a point of P_j at distance < eps, by KD-tree queries (the reference)."""
     from scipy.spatial import cKDTree
 
@@ -72,9 +74,9 @@ def counts_exact(points_list: list[np.ndarray], eps: float, threads: int = 1,
             continue
         tree = cKDTree(np.asarray(points_list[j], dtype=np.float64))
         for s in range(0, len(P), chunk):
-            d, _ = tree.query(P[s:s + chunk], k=1, distance_upper_bound=eps, workers=max(1, int(threads)))
+            d, _ = tree.query(P[s : s + chunk], k=1, distance_upper_bound=eps, workers=max(1, int(threads)))
             hit = d < eps
-            c[:, j] += np.bincount(frame[s:s + chunk][hit], minlength=n)
+            c[:, j] += np.bincount(frame[s : s + chunk][hit], minlength=n)
     return c
 
 
@@ -152,7 +154,7 @@ def counts_fast(points_list: list[np.ndarray], eps: float, voxel_fraction: float
     keys, counts, strides = _frame_voxels(points_list, h, reach)
     U = np.unique(np.concatenate(keys))
     indptr = np.concatenate([[0], np.cumsum([len(k) for k in keys])])
-    cols = np.searchsorted(U, np.concatenate(keys))          # sorted within each row: canonical CSR
+    cols = np.searchsorted(U, np.concatenate(keys))  # sorted within each row: canonical CSR
     C = sp.csr_matrix((np.concatenate(counts), cols, indptr), shape=(n, len(U)))
     occ = sp.csr_matrix((np.ones(len(cols), dtype=np.int64), cols, indptr), shape=(n, len(U)))
     # one product for both neighbourhoods: inner neighbours weigh more than all boundary ones together
@@ -162,7 +164,7 @@ def counts_fast(points_list: list[np.ndarray], eps: float, voxel_fraction: float
         A = A + _adjacency(U, strides, boundary, 1)
     M = occ @ A
     if len(boundary):
-        M.data = 1 + (M.data >= big).astype(np.int64)          # 2: inner, 1: boundary only
+        M.data = 1 + (M.data >= big).astype(np.int64)  # 2: inner, 1: boundary only
         return np.asarray((C @ M.T).toarray(), dtype=np.float64) / 2.0
     M.data[:] = 1
     return np.asarray((C @ M.T).toarray(), dtype=np.float64)
@@ -180,8 +182,13 @@ def overlap_from_counts(c: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     return O.astype(np.float32)
 
 
-def overlap_from_points(points_list: list[np.ndarray], eps: float = 0.075, method: str = "fast",
-                        threads: int = 1, voxel_fraction: float = 0.5) -> np.ndarray:
+def overlap_from_points(
+    points_list: list[np.ndarray],
+    eps: float = 0.075,
+    method: str = "fast",
+    threads: int = 1,
+    voxel_fraction: float = 0.5,
+) -> np.ndarray:
     """The (N, N) float32 overlap matrix of N world point sets."""
     if method not in METHODS:
         raise SynthlocError(f"config key overlap.method: expected one of {METHODS}, got {method!r}")
@@ -195,8 +202,15 @@ def overlap_from_points(points_list: list[np.ndarray], eps: float = 0.075, metho
     return overlap_from_counts(c, sizes)
 
 
-def sequence_overlap(seq, stride: int = 4, max_depth: float = 8.0, eps: float = 0.075, method: str = "fast",
-                     threads: int = 1, voxel_fraction: float = 0.5) -> np.ndarray:
+def sequence_overlap(
+    seq,
+    stride: int = 4,
+    max_depth: float = 8.0,
+    eps: float = 0.075,
+    method: str = "fast",
+    threads: int = 1,
+    voxel_fraction: float = 0.5,
+) -> np.ndarray:
     """Overlap matrix of a Sequence in its frame order (pass a sequence read from depth_gt/ where it has one)."""
     if stride < 1:
         raise SynthlocError(f"config key overlap.stride: must be >= 1, got {stride}")
@@ -219,8 +233,13 @@ def write_pairs(path: str | Path, O: np.ndarray) -> None:
     import pyarrow.parquet as pq
 
     i, j = np.triu_indices(len(O), k=1)
-    table = pa.table({"i": pa.array(i.astype(np.int32)), "j": pa.array(j.astype(np.int32)),
-                      "O": pa.array(O[i, j].astype(np.float32))})
+    table = pa.table(
+        {
+            "i": pa.array(i.astype(np.int32)),
+            "j": pa.array(j.astype(np.int32)),
+            "O": pa.array(O[i, j].astype(np.float32)),
+        }
+    )
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp, compression="zstd")
 
@@ -244,9 +263,20 @@ def plot_overlap(path: str | Path, O: np.ndarray, title: str) -> None:
     plt.close(fig)
 
 
-def compute_overlap(seq_dir: str | Path, out_npy: str | Path, out_pairs: str | Path, out_png: str | Path, *,
-                    stride: int = 4, max_depth: float = 8.0, eps: float = 0.075, method: str = "fast",
-                    voxel_fraction: float = 0.5, threads: int = 1, title: str | None = None) -> np.ndarray:
+def compute_overlap(
+    seq_dir: str | Path,
+    out_npy: str | Path,
+    out_pairs: str | Path,
+    out_png: str | Path,
+    *,
+    stride: int = 4,
+    max_depth: float = 8.0,
+    eps: float = 0.075,
+    method: str = "fast",
+    voxel_fraction: float = 0.5,
+    threads: int = 1,
+    title: str | None = None,
+) -> np.ndarray:
     """Overlap of the TUM folder `seq_dir`: overlap.npy (N x N float32), pairs.parquet, overlap.png."""
     import time
 
@@ -256,11 +286,25 @@ def compute_overlap(seq_dir: str | Path, out_npy: str | Path, out_pairs: str | P
     t0 = time.perf_counter()
     pts = frame_points(seq, stride, max_depth, threads)
     sizes = np.array([len(p) for p in pts])
-    log.info("%s: %d frames (%d dropped), %s depth, %d-%d points a frame at stride %d", seq_dir, len(seq),
-             seq.dropped, seq.meta.get("depth_dir"), sizes.min(), sizes.max(), stride)
+    log.info(
+        "%s: %d frames (%d dropped), %s depth, %d-%d points a frame at stride %d",
+        seq_dir,
+        len(seq),
+        seq.dropped,
+        seq.meta.get("depth_dir"),
+        sizes.min(),
+        sizes.max(),
+        stride,
+    )
     O = overlap_from_points(pts, eps, method, threads, voxel_fraction)
-    log.info("overlap (%s, eps %.3f m): %.1f s; pairs with O >= 0.3: %d, O > 0.75: %d", method, eps,
-             time.perf_counter() - t0, int((np.triu(O, 1) >= 0.3).sum()), int((np.triu(O, 1) > 0.75).sum()))
+    log.info(
+        "overlap (%s, eps %.3f m): %.1f s; pairs with O >= 0.3: %d, O > 0.75: %d",
+        method,
+        eps,
+        time.perf_counter() - t0,
+        int((np.triu(O, 1) >= 0.3).sum()),
+        int((np.triu(O, 1) > 0.75).sum()),
+    )
     with atomic_path(out_npy) as tmp:
         np.save(tmp, O)
     write_pairs(out_pairs, O)

@@ -43,8 +43,7 @@ def symmetric_overlap(O: np.ndarray, path: str | Path = "overlap") -> np.ndarray
         raise SynthlocError(f"{path}: overlap values must be finite and in [0, 1]")
     asym = np.abs(O - O.T).max() if O.size else 0.0
     if asym > 1e-6:
-        log.warning("%s: overlap matrix is not symmetric (max |O - O^T| = %.3g); using O[i, j] for i < j",
-                    path, asym)
+        log.warning("%s: overlap matrix is not symmetric (max |O - O^T| = %.3g); using O[i, j] for i < j", path, asym)
     U = np.triu(O, 1)
     S = U + U.T
     np.fill_diagonal(S, np.diag(O))

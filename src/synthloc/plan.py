@@ -64,8 +64,9 @@ class Plan:
             if name in scenes:
                 raise SynthlocError(f"config key scenes[{k}].name: scene {name!r} is defined twice")
             if ("type" in s) == ("mesh" in s):
-                raise SynthlocError(f"config key scenes[{k}] ({name}): give exactly one of 'type' (procedural) "
-                                    f"or 'mesh' (a file)")
+                raise SynthlocError(
+                    f"config key scenes[{k}] ({name}): give exactly one of 'type' (procedural) or 'mesh' (a file)"
+                )
             s = dict(s)
             s.setdefault("seed", stable_seed(self.config["seed"], "scene", name) % (2**31))
             s.setdefault("trajectories", self.config["trajectory"]["per_scene"])
@@ -90,23 +91,32 @@ class Plan:
                 scene, traj = tid.split("/")
                 if (scene, traj) not in known:
                     n = self.scenes[scene]["trajectories"] if scene in self.scenes else 0
-                    why = f"scene {scene!r} is not defined" if scene not in self.scenes else \
-                        f"scene {scene!r} has {n} trajectories (t00..t{n - 1:02d})"
+                    why = (
+                        f"scene {scene!r} is not defined"
+                        if scene not in self.scenes
+                        else f"scene {scene!r} has {n} trajectories (t00..t{n - 1:02d})"
+                    )
                     raise SynthlocError(f"config key roles.{role}: trajectory {tid!r} does not exist ({why})")
                 if (scene, traj) in role_of:
-                    raise SynthlocError(f"config key roles.{role}: trajectory {tid!r} already has the role "
-                                        f"{role_of[(scene, traj)]!r}; each trajectory plays exactly one role")
+                    raise SynthlocError(
+                        f"config key roles.{role}: trajectory {tid!r} already has the role "
+                        f"{role_of[(scene, traj)]!r}; each trajectory plays exactly one role"
+                    )
                 role_of[(scene, traj)] = role
         missing = [f"{s}/{t}" for s, t in self.trajectories if (s, t) not in role_of]
         if missing:
-            raise SynthlocError(f"config key roles: trajectories without a role: {', '.join(missing[:10])}"
-                                f"{' ...' if len(missing) > 10 else ''}")
+            raise SynthlocError(
+                f"config key roles: trajectories without a role: {', '.join(missing[:10])}"
+                f"{' ...' if len(missing) > 10 else ''}"
+            )
         if not self.config["allow_seen_rooms"]:
             train_rooms = {s for (s, t), r in role_of.items() if r in ("siamese_train",)}
             for (s, t), r in role_of.items():
                 if r in ("evaluation", "calibration") and s in train_rooms:
-                    raise SynthlocError(f"config key roles.{r}: {s}/{t} is in room {s!r}, which Siamese training "
-                                        f"uses; evaluation rooms must be unseen (or set allow_seen_rooms: true)")
+                    raise SynthlocError(
+                        f"config key roles.{r}: {s}/{t} is in room {s!r}, which Siamese training "
+                        f"uses; evaluation rooms must be unseen (or set allow_seen_rooms: true)"
+                    )
         for tid in self.config["trajectory"]["files"] or {}:
             if tuple(tid.split("/")) not in known:
                 raise SynthlocError(f"config key trajectory.files: {tid!r} is not a trajectory of the config")
@@ -138,12 +148,15 @@ class Plan:
                 raise SynthlocError(f"config key posenet.scene: {scene!r} is not a scene of the config")
             for s, t in pn_trajs:
                 if s != scene:
-                    raise SynthlocError(f"config key roles.{self.role_of[(s, t)]}: {s}/{t} is not in the PoseNet "
-                                        f"room {scene!r} (posenet.scene); PoseNet is scene-specific")
+                    raise SynthlocError(
+                        f"config key roles.{self.role_of[(s, t)]}: {s}/{t} is not in the PoseNet "
+                        f"room {scene!r} (posenet.scene); PoseNet is scene-specific"
+                    )
             has = {self.role_of[t] for t in pn_trajs}
             if has != {"posenet_train", "posenet_test"}:
-                raise SynthlocError("config key roles: PoseNet needs both posenet_train and posenet_test "
-                                    "trajectories (or neither)")
+                raise SynthlocError(
+                    "config key roles: PoseNet needs both posenet_train and posenet_test trajectories (or neither)"
+                )
         return scene
 
     def posenet_enabled(self) -> bool:
@@ -155,8 +168,10 @@ class Plan:
         for k, d in enumerate(self.config["datasets"] or []):
             key = (d["dataset"], d["name"])
             if d["dataset"] in self.scenes:
-                raise SynthlocError(f"config key datasets[{k}].dataset: {d['dataset']!r} is also a scene name; "
-                                    f"sequence keys dataset/sequence must be unique")
+                raise SynthlocError(
+                    f"config key datasets[{k}].dataset: {d['dataset']!r} is also a scene name; "
+                    f"sequence keys dataset/sequence must be unique"
+                )
             if key in out:
                 raise SynthlocError(f"config key datasets[{k}]: {key[0]}/{key[1]} is defined twice")
             out[key] = dict(d)
@@ -204,7 +219,7 @@ class Plan:
         return ",".join(self.dataset(k.dataset, k.sequence)["roles"])
 
     def other_roles(self) -> dict[str, str]:
-        """"scene/traj" -> role for the trajectories outside the place-recognition branch (PoseNet's)."""
+        """ "scene/traj" -> role for the trajectories outside the place-recognition branch (PoseNet's)."""
         return {f"{s}/{t}": self.role_of[(s, t)] for s, t in self.with_role(*POSENET_ROLES)}
 
     # -- user files (rule inputs, so that a changed file reruns what uses it) ---------------------------------
@@ -213,7 +228,7 @@ class Plan:
         return {name: str(self.path(s["mesh"])) for name, s in self.scenes.items() if "mesh" in s}
 
     def user_poses(self) -> dict[str, str]:
-        """"scene/traj" -> a user's TUM pose file used instead of planning."""
+        """ "scene/traj" -> a user's TUM pose file used instead of planning."""
         files = self.config["trajectory"]["files"] or {}
         return {k: str(self.path(v)) for k, v in files.items()}
 
@@ -271,7 +286,7 @@ class Plan:
         return self.eval_sequences() if self.config["joint"]["per_sequence_bootstrap"] > 0 else []
 
     def eval_role(self, key: str) -> str:
-        """"calibration" for a calibration sequence ("dataset/sequence"), else "evaluation"."""
+        """ "calibration" for a calibration sequence ("dataset/sequence"), else "evaluation"."""
         return "calibration" if key in {k.id for k in self.calibration()} else "evaluation"
 
     def joint_runtime_min(self, n_fits: int) -> int:
@@ -312,6 +327,8 @@ class Plan:
         for room, splits in out.items():
             for split in ("train", "test"):
                 if not splits[split]:
-                    raise SynthlocError(f"config key datasets: PoseNet room {room!r} has no posenet_{split} sequence "
-                                        f"(a real dataset feeds PoseNet only with both posenet_train and posenet_test)")
+                    raise SynthlocError(
+                        f"config key datasets: PoseNet room {room!r} has no posenet_{split} sequence "
+                        f"(a real dataset feeds PoseNet only with both posenet_train and posenet_test)"
+                    )
         return out

@@ -17,7 +17,6 @@ frames are rendered in a thread pool (Embree releases the GIL while it traces).
 from __future__ import annotations
 
 import logging
-import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -92,15 +91,15 @@ LIGHTINGS = ("on", "dim")
 class Shading:
     """Room lights (`render.lights`), the camera's sensor (`render.sensor`) and the background colour."""
 
-    light_spacing: float            # one ceiling light per this many metres of room (x and y)
-    below_ceiling: float            # lights hang this far below the top of the scene bounds
-    power: float                    # irradiance of one light at normal incidence, close by
-    falloff: float                  # E ~ power cos / (1 + (d / falloff)^2)
-    shadows: bool                   # cast shadows (shadow rays from face corners, once per scene)
-    max_edge: float                 # irradiance grid spacing on large faces (m; 0 = corners only)
-    full_well: float                # electrons at saturation (shot noise ~ sqrt(electrons))
-    read_noise: float               # electrons
-    background: tuple               # sRGB colour seen through openings, times the level's `sky`
+    light_spacing: float  # one ceiling light per this many metres of room (x and y)
+    below_ceiling: float  # lights hang this far below the top of the scene bounds
+    power: float  # irradiance of one light at normal incidence, close by
+    falloff: float  # E ~ power cos / (1 + (d / falloff)^2)
+    shadows: bool  # cast shadows (shadow rays from face corners, once per scene)
+    max_edge: float  # irradiance grid spacing on large faces (m; 0 = corners only)
+    full_well: float  # electrons at saturation (shot noise ~ sqrt(electrons))
+    read_noise: float  # electrons
+    background: tuple  # sRGB colour seen through openings, times the level's `sky`
     gamma: float
 
 
@@ -116,7 +115,7 @@ class RenderConfig:
     levels: dict
 
     @classmethod
-    def from_dict(cls, d: dict | None) -> "RenderConfig":
+    def from_dict(cls, d: dict | None) -> RenderConfig:
         """From a (possibly partial) `render` block; what it leaves out takes the schema's default."""
         d = slconfig.complete(d, "render")
         levels = {name: LightLevel(**d[f"lighting_{name}"]) for name in LIGHTINGS}
@@ -176,8 +175,7 @@ def _embree_scene(vertices: np.ndarray, faces: np.ndarray):
     from embreex.mesh_construction import TriangleMesh
 
     scene = rtcore_scene.EmbreeScene()
-    TriangleMesh(scene, np.ascontiguousarray(vertices, dtype=np.float32),
-                 np.ascontiguousarray(faces, dtype=np.int32))
+    TriangleMesh(scene, np.ascontiguousarray(vertices, dtype=np.float32), np.ascontiguousarray(faces, dtype=np.int32))
     return scene
 
 
@@ -216,8 +214,16 @@ class Renderer:
         colour: False for a depth-only renderer (no irradiance grid).
     """
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray, K: Intrinsics, face_colors=None, lights=None,
-                 shading: Shading | None = None, colour: bool = True):
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        K: Intrinsics,
+        face_colors=None,
+        lights=None,
+        shading: Shading | None = None,
+        colour: bool = True,
+    ):
         shading = shading if shading is not None else defaults().lights
         self.shading = shading
         self.vertices = np.asarray(vertices, dtype=np.float64)
@@ -228,9 +234,10 @@ class Renderer:
         self.scene = _embree_scene(self.vertices, self.faces)
         self.rays = camera_rays(K).reshape(-1, 3).astype(np.float32)
         self.normals = _unit_normals(self.vertices, self.faces).astype(np.float32)
-        self._plane = np.einsum("ij,ij->i", self.normals, self.vertices[self.faces[:, 0]])   # n . x on each face
-        self.albedo = np.ascontiguousarray(srgb_to_linear(np.asarray(face_colors)[:, :3], shading.gamma).T,
-                                           dtype=np.float32)                       # planar (3, F)
+        self._plane = np.einsum("ij,ij->i", self.normals, self.vertices[self.faces[:, 0]])  # n . x on each face
+        self.albedo = np.ascontiguousarray(
+            srgb_to_linear(np.asarray(face_colors)[:, :3], shading.gamma).T, dtype=np.float32
+        )  # planar (3, F)
         self.lights = np.zeros((0, 3)) if lights is None else np.asarray(lights, dtype=np.float64).reshape(-1, 3)
         # commit the scene now: embreex commits lazily on the first run, which threads must not race for
         self.scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
@@ -252,8 +259,12 @@ class Renderer:
         else:
             cuts = np.linspace(0, n, threads + 1).astype(int)
             with ThreadPoolExecutor(threads) as ex:
-                out = list(ex.map(lambda k: self.scene.run(orig[cuts[k]:cuts[k + 1]], dirs[cuts[k]:cuts[k + 1]],
-                                                           output=1), range(threads)))
+                out = list(
+                    ex.map(
+                        lambda k: self.scene.run(orig[cuts[k] : cuts[k + 1]], dirs[cuts[k] : cuts[k + 1]], output=1),
+                        range(threads),
+                    )
+                )
 
         def cat(key):
             return out[0][key] if len(out) == 1 else np.concatenate([o[key] for o in out])
@@ -280,7 +291,7 @@ class Renderer:
         """Linear RGB radiance, planar (3, H*W) float32, under lighting `level` (before the sensor)."""
         nf = len(self.faces)
         hit = hits.prim >= 0
-        f = np.where(hit, hits.prim, nf)                          # face nf: "no hit", albedo = background
+        f = np.where(hit, hits.prim, nf)  # face nf: "no hit", albedo = background
         # the side of a face a ray hits is the side the camera is on: decided per face, once per frame
         back = np.append(self.normals @ hits.centre.astype(np.float32) < self._plane, False)
         E = self.grid.interpolate(f, hits.u, hits.v, back)
@@ -328,7 +339,7 @@ class IrradianceGrid:
 
     MAX_N = 64
 
-    def __init__(self, r: "Renderer", shading: Shading):
+    def __init__(self, r: Renderer, shading: Shading):
         V, F = r.vertices, r.faces
         tri = V[F]
         longest = np.linalg.norm(tri[:, [1, 2, 0]] - tri, axis=2).max(axis=1)
@@ -339,8 +350,9 @@ class IrradianceGrid:
         self.offset = (np.cumsum(counts) - counts).astype(np.int64)
         self.total = int(counts.sum())
         if 2 * self.total >= 2**31:
-            raise SynthlocError(f"mesh too large for the shading grid ({self.total} nodes); raise "
-                                f"render.lights.max_edge")
+            raise SynthlocError(
+                f"mesh too large for the shading grid ({self.total} nodes); raise render.lights.max_edge"
+            )
         # one extra entry for the "no hit" face index len(F) (its values are never used)
         self.n = np.append(n, 1).astype(np.int32)
         self.offset32 = np.append(self.offset, 0).astype(np.int32)
@@ -351,11 +363,14 @@ class IrradianceGrid:
             faces = np.flatnonzero(n == m)
             i, j = (x.ravel() for x in np.meshgrid(np.arange(m + 1), np.arange(m + 1), indexing="ij"))
             keep = i + j <= m
-            i, j = i[keep], j[keep]                       # row-major: node (i, j) at i (m + 1) - i (i - 1) / 2 + j
+            i, j = i[keep], j[keep]  # row-major: node (i, j) at i (m + 1) - i (i - 1) / 2 + j
             a, b = i / m, j / m
             t = tri[faces]
-            p = t[:, None, 0] * (1 - a - b)[None, :, None] + t[:, None, 1] * a[None, :, None] \
+            p = (
+                t[:, None, 0] * (1 - a - b)[None, :, None]
+                + t[:, None, 1] * a[None, :, None]
                 + t[:, None, 2] * b[None, :, None]
+            )
             idx = (self.offset[faces][:, None] + np.arange(len(i))[None, :]).ravel()
             pos[idx] = p.reshape(-1, 3)
             nrm[idx] = np.repeat(r.normals[faces].astype(np.float64), len(i), axis=0)
@@ -363,7 +378,7 @@ class IrradianceGrid:
         # shadow rays start 1 mm inside the face (a corner node lies on the neighbouring face's plane too)
         norm = np.linalg.norm(inward, axis=1, keepdims=True)
         inward = np.where(norm > 1e-9, inward / np.maximum(norm, 1e-9), 0.0)
-        self.values = _node_irradiance(r.scene, pos, nrm, inward, r.lights, shading)   # (2, total) float32
+        self.values = _node_irradiance(r.scene, pos, nrm, inward, r.lights, shading)  # (2, total) float32
 
     def interpolate(self, f: np.ndarray, u: np.ndarray, v: np.ndarray, back: np.ndarray) -> np.ndarray:
         """Irradiance at barycentrics (u, v) of faces f (per pixel), on the back side where back[f].
@@ -389,13 +404,14 @@ class IrradianceGrid:
         e01 = np.take(vals, i00 + 1)
         e10 = np.take(vals, i10)
         e11 = np.take(vals, np.minimum(i10 + 1, len(vals) - 1))
-        w = fs + ft - 1                                           # > 0 exactly in the upper triangle
+        w = fs + ft - 1  # > 0 exactly in the upper triangle
         out = np.where(upper, w * e11 + (1 - ft) * e10 + (1 - fs) * e01, (-w) * e00 + fs * e10 + ft * e01)
         return np.maximum(out, 0.0)
 
 
-def _node_irradiance(scene, pos: np.ndarray, nrm: np.ndarray, inward: np.ndarray, lights: np.ndarray,
-                     s: Shading) -> np.ndarray:
+def _node_irradiance(
+    scene, pos: np.ndarray, nrm: np.ndarray, inward: np.ndarray, lights: np.ndarray, s: Shading
+) -> np.ndarray:
     """Irradiance (2 sides, nodes) float32 at points with normals, from point lights, with shadow rays that
     start 1 mm along `inward` (unit, into the face) and 1 mm off the surface."""
     out = np.zeros((2, len(pos)), dtype=np.float32)
@@ -410,15 +426,22 @@ def _node_irradiance(scene, pos: np.ndarray, nrm: np.ndarray, inward: np.ndarray
         d = np.linalg.norm(to, axis=1)
         cos = np.einsum("ij,ij->i", to, n) / np.maximum(d, 1e-9)
         e = s.power * np.abs(cos) / (1.0 + (d / s.falloff) ** 2)
-        side = (cos < 0).astype(np.int64)                         # 0: the light is on the normal's side
+        side = (cos < 0).astype(np.int64)  # 0: the light is on the normal's side
         lit = e > 0
         if s.shadows and lit.any():
             sign = np.where(side[lit] == 0, 1.0, -1.0)[:, None]
             o = p[lit] + (sign * n[lit] + w[lit]) * 1e-3
             vec = L - o
             dist = np.linalg.norm(vec, axis=1)
-            occluded = scene.run(o.astype(np.float32), (vec / dist[:, None]).astype(np.float32),
-                                 dists=np.maximum(dist - 1e-3, 0.0).astype(np.float32), query="OCCLUDED") >= 0
+            occluded = (
+                scene.run(
+                    o.astype(np.float32),
+                    (vec / dist[:, None]).astype(np.float32),
+                    dists=np.maximum(dist - 1e-3, 0.0).astype(np.float32),
+                    query="OCCLUDED",
+                )
+                >= 0
+            )
             lit[np.flatnonzero(lit)[occluded]] = False
         np.add.at(E, (side[lit], np.flatnonzero(lit)), e[lit])
     out[:] = E[:, inverse]
@@ -448,8 +471,9 @@ def _rotate(rays: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 
 # -- depth noise -----------------------------------------------------------------------------------------------
-def kinect_noise(depth: np.ndarray, theta: np.ndarray, K: Intrinsics, noise: DepthNoise,
-                 rng: np.random.Generator) -> np.ndarray:
+def kinect_noise(
+    depth: np.ndarray, theta: np.ndarray, K: Intrinsics, noise: DepthNoise, rng: np.random.Generator
+) -> np.ndarray:
     """Noisy copy of a clean z-depth image (H, W) given per-pixel incidence angles (radians)."""
     z = np.asarray(depth, dtype=np.float64)
     valid = z > 0
@@ -476,7 +500,7 @@ def _depth_edges(z: np.ndarray, jump: float) -> np.ndarray:
     c = zp[1:-1, 1:-1]
     e = np.zeros(z.shape, dtype=bool)
     for dy, dx in ((0, 1), (2, 1), (1, 0), (1, 2)):
-        nb = zp[dy:dy + z.shape[0], dx:dx + z.shape[1]]
+        nb = zp[dy : dy + z.shape[0], dx : dx + z.shape[1]]
         e |= (np.abs(nb - c) > jump * np.maximum(np.minimum(nb, c), 1e-6)) | ((nb > 0) != (c > 0))
     ep = np.pad(e, 1)
     return ep[1:-1, 1:-1] | ep[:-2, 1:-1] | ep[2:, 1:-1] | ep[1:-1, :-2] | ep[1:-1, 2:]
@@ -514,17 +538,27 @@ def frame_seed(seed: int, what: str, scene: str, traj: str, i: int, lighting: st
     return np.random.default_rng(stable_seed(seed, "render", what, scene, traj, lighting, i))
 
 
-def render_sequence(mesh_path: str | Path, poses_path: str | Path, out_dir: str | Path, *,
-                    scene_yaml: str | Path | None = None, lighting: str = "on", camera: dict | Intrinsics,
-                    config: dict | RenderConfig | None = None, seed: int = 0, scene: str = "scene",
-                    traj: str = "traj", threads: int = 1) -> Path:
+def render_sequence(
+    mesh_path: str | Path,
+    poses_path: str | Path,
+    out_dir: str | Path,
+    *,
+    scene_yaml: str | Path | None = None,
+    lighting: str = "on",
+    camera: dict | Intrinsics,
+    config: dict | RenderConfig | None = None,
+    seed: int = 0,
+    scene: str = "scene",
+    traj: str = "traj",
+    threads: int = 1,
+) -> Path:
     """Render the trajectory `poses_path` (TUM, camera-to-world) in `mesh_path` into a TUM RGB-D folder.
 
     Writes, atomically, `out_dir/` with depth/ (uint16 PNG, 5000 = 1 m), rgb/, depth_gt/ (when depth noise is
     on), rgb.txt, depth.txt, groundtruth.txt, associations.txt, camera.yaml and gravity.txt.
     """
-    from .io.poses import read_tum_poses
     from .io.images import write_depth_png, write_rgb_png
+    from .io.poses import read_tum_poses
     from .io.tum_folder import frame_name, write_gravity, write_sequence_lists
 
     cfg = config if isinstance(config, RenderConfig) else RenderConfig.from_dict(config)
@@ -539,9 +573,20 @@ def render_sequence(mesh_path: str | Path, poses_path: str | Path, out_dir: str 
     V, F, colors, bounds = load_scene_mesh(mesh_path)
     lights = scene_lights(_read_scene_info(scene_yaml), bounds, cfg.lights)
     r = Renderer(V, F, K, colors, lights, cfg.lights)
-    log.info("render %s/%s/%s: %d frames %dx%d, %d faces (%d shading nodes), %d lights, noise %s, "
-             "%d threads", scene, traj, lighting, len(T), K.width, K.height, len(F), r.grid.total, len(lights),
-             "on" if cfg.noise.enabled else "off", threads)
+    log.info(
+        "render %s/%s/%s: %d frames %dx%d, %d faces (%d shading nodes), %d lights, noise %s, %d threads",
+        scene,
+        traj,
+        lighting,
+        len(T),
+        K.width,
+        K.height,
+        len(F),
+        r.grid.total,
+        len(lights),
+        "on" if cfg.noise.enabled else "off",
+        threads,
+    )
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
         for sub in ("depth", "rgb") + (("depth_gt",) if cfg.noise.enabled else ()):
@@ -552,8 +597,7 @@ def render_sequence(mesh_path: str | Path, poses_path: str | Path, out_dir: str 
             depth = hits.depth.reshape(K.height, K.width)
             if cfg.noise.enabled:
                 write_depth_png(tmp / "depth_gt" / names[i], depth, DEPTH_SCALE)
-                noisy = kinect_noise(depth, r.incidence(hits), K, cfg.noise,
-                                     frame_seed(seed, "depth", scene, traj, i))
+                noisy = kinect_noise(depth, r.incidence(hits), K, cfg.noise, frame_seed(seed, "depth", scene, traj, i))
                 write_depth_png(tmp / "depth" / names[i], noisy, DEPTH_SCALE)
             else:
                 write_depth_png(tmp / "depth" / names[i], depth, DEPTH_SCALE)
@@ -563,8 +607,14 @@ def render_sequence(mesh_path: str | Path, poses_path: str | Path, out_dir: str 
         with ThreadPoolExecutor(max(1, int(threads))) as ex:
             for _ in progress(ex.map(one, range(len(T))), total=len(T), desc=f"render {scene}/{traj}/{lighting}"):
                 pass
-        write_sequence_lists(tmp, stamps, [f"depth/{n}" for n in names], [f"rgb/{n}" for n in names], T,
-                             source=f"synthloc render {scene}/{traj}/{lighting}")
+        write_sequence_lists(
+            tmp,
+            stamps,
+            [f"depth/{n}" for n in names],
+            [f"rgb/{n}" for n in names],
+            T,
+            source=f"synthloc render {scene}/{traj}/{lighting}",
+        )
         write_camera_yaml(tmp / "camera.yaml", K, DEPTH_SCALE)
         write_gravity(tmp / "gravity.txt", (0.0, 0.0, -1.0))
     return out_dir

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -46,12 +46,19 @@ def fit_ols(y: np.ndarray, X: np.ndarray) -> Fit:
     import statsmodels.api as sm
 
     r = sm.OLS(y, X).fit()
-    return Fit(np.asarray(r.params), np.asarray(r.bse), np.asarray(r.pvalues), float(r.rsquared),
-               float(r.rsquared_adj), float(np.sqrt(r.scale)), True)
+    return Fit(
+        np.asarray(r.params),
+        np.asarray(r.bse),
+        np.asarray(r.pvalues),
+        float(r.rsquared),
+        float(r.rsquared_adj),
+        float(np.sqrt(r.scale)),
+        True,
+    )
 
 
 # -- robust R^2_w -------------------------------------------------------------------------------------------------
-@lru_cache(maxsize=None)
+@cache
 def lmrob_correction(c: float) -> float:
     """E[w(r)] / E[psi'(r)] for Tukey's bisquare with tuning c, r ~ N(0, 1): the factor of R's summary.lmrob.
 
@@ -72,8 +79,9 @@ def lmrob_correction(c: float) -> float:
     return ew / ed
 
 
-def robust_r2(y: np.ndarray, fitted: np.ndarray, weights: np.ndarray, correction: float, n_params: int,
-              intercept: bool = True) -> tuple[float, float]:
+def robust_r2(
+    y: np.ndarray, fitted: np.ndarray, weights: np.ndarray, correction: float, n_params: int, intercept: bool = True
+) -> tuple[float, float]:
     """Robust R^2_w of Renaud and Victoria-Feser (2010) and its adjusted form, as R's summary.lmrob computes them.
 
     With robustness weights w_i = psi(r_i/s)/(r_i/s), weighted mean ybar_w = sum w y / sum w,
@@ -85,7 +93,7 @@ def robust_r2(y: np.ndarray, fitted: np.ndarray, weights: np.ndarray, correction
     resid = y - np.asarray(fitted, dtype=np.float64)
     ybar = (w * y).sum() / w.sum() if intercept else 0.0
     yMy = (w * (y - ybar) ** 2).sum()
-    rMr = (w * resid ** 2).sum()
+    rMr = (w * resid**2).sum()
     r2 = (yMy - rMr) / (yMy + rMr * (correction - 1))
     n = len(y)
     adj = 1 - (1 - r2) * ((n - int(intercept)) / (n - n_params))
@@ -111,7 +119,7 @@ class MMSettings:
             "estimator": "MM: S-estimate, then statsmodels RLMDetSMM M-step with the S-scale fixed",
             "norm": "Tukey bisquare",
             "s_start": "S-estimator from statsmodels' deterministic starts (Hubert et al. 2012), best 2 refined "
-                       "to convergence; scale equation sum rho(r/s)/(n-p) = b as robustbase",
+            "to convergence; scale equation sum rho(r/s)/(n-p) = b as robustbase",
             "breakdown_point": self.breakdown_point,
             "c_s": round(c_s, 6),
             "efficiency": self.efficiency,
@@ -124,8 +132,10 @@ class MMSettings:
 
     def short(self) -> str:
         d = self.describe()
-        return (f"MM: Tukey bisquare, deterministic S start (breakdown {d['breakdown_point']}, c={d['c_s']:.4g}), "
-                f"{d['efficiency']:.0%} efficiency (c={d['c_mm']:.4g}), S-scale fixed")
+        return (
+            f"MM: Tukey bisquare, deterministic S start (breakdown {d['breakdown_point']}, c={d['c_s']:.4g}), "
+            f"{d['efficiency']:.0%} efficiency (c={d['c_mm']:.4g}), S-scale fixed"
+        )
 
 
 def _tukey_rho(z: np.ndarray, c: float) -> np.ndarray:
@@ -157,8 +167,9 @@ def _mscale(r: np.ndarray, c: float, b: float, n_params: int, s0: float | None =
     return float(s)
 
 
-def _s_steps(y: np.ndarray, X: np.ndarray, beta: np.ndarray, c: float, b: float, steps: int,
-             tol: float = 1e-7) -> tuple[float, np.ndarray]:
+def _s_steps(
+    y: np.ndarray, X: np.ndarray, beta: np.ndarray, c: float, b: float, steps: int, tol: float = 1e-7
+) -> tuple[float, np.ndarray]:
     """Up to `steps` IRWLS steps of the S-estimator from `beta` (scale re-solved each step); (scale, beta)."""
     p = X.shape[1]
     s = None
@@ -215,8 +226,7 @@ def fit_mm(y: np.ndarray, X: np.ndarray, settings: MMSettings = MMSettings()) ->
         model = RLMDetSMM(y, X, efficiency=settings.efficiency, breakdown_point=settings.breakdown_point)
         r = model.fit(scale_binding=True, start=(beta_s, scale))
     # RLMDetSMM's M-step runs statsmodels' RLM IRLS with its default limit of 50 iterations
-    converged = (int(r.fit_history["iteration"]) < 50
-                 and not any("converge" in str(w.message).lower() for w in caught))
+    converged = int(r.fit_history["iteration"]) < 50 and not any("converge" in str(w.message).lower() for w in caught)
     params = np.asarray(r.params)
     fitted = X @ params
     norm = model.norm_mean

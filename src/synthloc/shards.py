@@ -76,8 +76,15 @@ def _encode_into(arr: np.ndarray, seq, modality: str, size: int, threads: int) -
             pass
 
 
-def encode_sequence(seq, out_path: str | Path, modality: str, size: int, threads: int = 1,
-                    info_path: str | Path | None = None, source: str | None = None) -> dict:
+def encode_sequence(
+    seq,
+    out_path: str | Path,
+    modality: str,
+    size: int,
+    threads: int = 1,
+    info_path: str | Path | None = None,
+    source: str | None = None,
+) -> dict:
     """Encode every frame of `seq` into `out_path` (uint8 N x S x S x 3 .npy, written atomically).
 
     Frames are processed by `threads` worker threads (OpenCV and the vectorised numpy of HHA release the GIL) and
@@ -93,8 +100,10 @@ def encode_sequence(seq, out_path: str | Path, modality: str, size: int, threads
     if modality == "rgb":
         missing = [k for k, p in enumerate(seq.rgb_paths) if p is None]
         if missing:
-            raise SynthlocError(f"{seq.name}: {len(missing)} frames have no colour image (first: frame {missing[0]})"
-                                f"; the rgb modality needs colour")
+            raise SynthlocError(
+                f"{seq.name}: {len(missing)} frames have no colour image (first: frame {missing[0]})"
+                f"; the rgb modality needs colour"
+            )
     out_path = Path(out_path)
     with atomic_path(out_path) as tmp:
         arr = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
@@ -114,18 +123,24 @@ def encode_sequence(seq, out_path: str | Path, modality: str, size: int, threads
     if info_path is not None:
         with atomic_write(info_path, "w") as fh:
             json.dump(info, fh, indent=1)
-    log.info("%s: %d %s frames at %d px (gravity: %s) -> %s", seq.name, n, modality, size, info["gravity"],
-             out_path)
+    log.info("%s: %d %s frames at %d px (gravity: %s) -> %s", seq.name, n, modality, size, info["gravity"], out_path)
     return info
 
 
-def encode_frames(seq_dir: str | Path, out_path: str | Path, modality: str, size: int, threads: int = 1,
-                  info_path: str | Path | None = None) -> dict:
+def encode_frames(
+    seq_dir: str | Path,
+    out_path: str | Path,
+    modality: str,
+    size: int,
+    threads: int = 1,
+    info_path: str | Path | None = None,
+) -> dict:
     """Read the TUM folder `seq_dir` (`io.tum_folder.read_sequence`) and encode its frames (see `encode_sequence`)."""
     from .io.tum_folder import read_sequence
 
-    return encode_sequence(read_sequence(seq_dir), out_path, modality, size, threads=threads, info_path=info_path,
-                           source=str(seq_dir))
+    return encode_sequence(
+        read_sequence(seq_dir), out_path, modality, size, threads=threads, info_path=info_path, source=str(seq_dir)
+    )
 
 
 def open_frames(path: str | Path, size: int | None = None) -> np.ndarray:
@@ -140,8 +155,10 @@ def open_frames(path: str | Path, size: int | None = None) -> np.ndarray:
     if arr.dtype != np.uint8 or arr.ndim != 4 or arr.shape[3] != 3 or arr.shape[1] != arr.shape[2]:
         raise SynthlocError(f"{path}: frames must be uint8 N x S x S x 3, found {arr.dtype} {arr.shape}")
     if size is not None and arr.shape[1] != size:
-        raise SynthlocError(f"{path}: frames are {arr.shape[1]} px, the network expects {size} px "
-                            f"(siamese.input_size changed? rerun encode_frames)")
+        raise SynthlocError(
+            f"{path}: frames are {arr.shape[1]} px, the network expects {size} px "
+            f"(siamese.input_size changed? rerun encode_frames)"
+        )
     return arr
 
 
@@ -201,28 +218,50 @@ class TrajectoryPairs:
     def table(self):
         import pandas as pd
 
-        return pd.DataFrame({"trajectory": pd.Series([self.trajectory] * len(self.i), dtype="string"),
-                             "i": self.i, "j": self.j, "O": self.O, "label": self.label})
+        return pd.DataFrame(
+            {
+                "trajectory": pd.Series([self.trajectory] * len(self.i), dtype="string"),
+                "i": self.i,
+                "j": self.j,
+                "O": self.O,
+                "label": self.label,
+            }
+        )
 
     def summary_row(self) -> dict:
         pos = int(self.label.sum())
-        return {"trajectory": self.trajectory, "split": self.split, "frames": self.frames,
-                "all_pairs": self.all_pairs, "all_positives": self.all_positives,
-                "all_negatives": self.all_pairs - self.all_positives,
-                "pairs": int(len(self.label)), "positives": pos, "negatives": int(len(self.label)) - pos}
+        return {
+            "trajectory": self.trajectory,
+            "split": self.split,
+            "frames": self.frames,
+            "all_pairs": self.all_pairs,
+            "all_positives": self.all_positives,
+            "all_negatives": self.all_pairs - self.all_positives,
+            "pairs": int(len(self.label)),
+            "positives": pos,
+            "negatives": int(len(self.label)) - pos,
+        }
 
 
-def trajectory_pairs(trajectory: str, split: str, overlap_path: str | Path, threshold: float, seed: int,
-                     max_pairs: int | None = None) -> tuple[TrajectoryPairs, np.ndarray]:
+def trajectory_pairs(
+    trajectory: str, split: str, overlap_path: str | Path, threshold: float, seed: int, max_pairs: int | None = None
+) -> tuple[TrajectoryPairs, np.ndarray]:
     """Label and balance all pairs of one trajectory; also return all its O values (for the histogram)."""
     O = read_overlap(overlap_path)
     i, j, o, y = all_pairs(O, threshold)
     keep = balanced_indices(y, rng(seed, "shards", trajectory), max_pairs)
     if len(keep) == 0:
-        log.warning("%s: no balanced pairs (%d positives, %d negatives of %d pairs at T = %.2f)", trajectory,
-                    int(y.sum()), int(len(y) - y.sum()), len(y), threshold)
-    tp = TrajectoryPairs(trajectory, split, int(O.shape[0]), i[keep], j[keep], o[keep], y[keep], int(len(y)),
-                         int(y.sum()))
+        log.warning(
+            "%s: no balanced pairs (%d positives, %d negatives of %d pairs at T = %.2f)",
+            trajectory,
+            int(y.sum()),
+            int(len(y) - y.sum()),
+            len(y),
+            threshold,
+        )
+    tp = TrajectoryPairs(
+        trajectory, split, int(O.shape[0]), i[keep], j[keep], o[keep], y[keep], int(len(y)), int(y.sum())
+    )
     return tp, o
 
 
@@ -232,21 +271,38 @@ def write_split(tables: list, out_dir: str | Path, pairs_per_shard: int, split: 
 
     from .utils import atomic_dir
 
-    df = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
-        {"trajectory": pd.Series([], dtype="string"), "i": np.array([], np.int32), "j": np.array([], np.int32),
-         "O": np.array([], np.float32), "label": np.array([], np.int8)})
+    df = (
+        pd.concat(tables, ignore_index=True)
+        if tables
+        else pd.DataFrame(
+            {
+                "trajectory": pd.Series([], dtype="string"),
+                "i": np.array([], np.int32),
+                "j": np.array([], np.int32),
+                "O": np.array([], np.float32),
+                "label": np.array([], np.int8),
+            }
+        )
+    )
     if len(df) == 0:
-        raise SynthlocError(f"shards: the {split} split has no balanced pairs (every trajectory is all positive or "
-                            f"all negative at siamese.positive_overlap); check the overlap matrices")
+        raise SynthlocError(
+            f"shards: the {split} split has no balanced pairs (every trajectory is all positive or "
+            f"all negative at siamese.positive_overlap); check the overlap matrices"
+        )
     names = []
     with atomic_dir(out_dir) as tmp:
         for k, start in enumerate(range(0, len(df), pairs_per_shard)):
             name = f"part-{k:05d}.parquet"
-            df.iloc[start:start + pairs_per_shard].to_parquet(tmp / name, index=False)
+            df.iloc[start : start + pairs_per_shard].to_parquet(tmp / name, index=False)
             names.append(name)
-        index = {"split": split, "pairs": int(len(df)), "positives": int(df["label"].sum()),
-                 "trajectories": sorted(df["trajectory"].unique().tolist()), "shards": names,
-                 "columns": list(PAIR_COLUMNS)}
+        index = {
+            "split": split,
+            "pairs": int(len(df)),
+            "positives": int(df["label"].sum()),
+            "trajectories": sorted(df["trajectory"].unique().tolist()),
+            "shards": names,
+            "columns": list(PAIR_COLUMNS),
+        }
         (tmp / "index.json").write_text(json.dumps(index, indent=1))
     return names
 
@@ -275,9 +331,16 @@ def plot_overlap_hist(values: dict, threshold: float, path: str | Path) -> None:
     plt.close(fig)
 
 
-def build_shards(overlaps: dict[str, dict[str, str | Path]], out_dirs: dict[str, str | Path],
-                 summary_csv: str | Path, hist_png: str | Path, threshold: float = 0.75, seed: int = 0,
-                 pairs_per_shard: int = 50000, max_pairs: int | None = None) -> "object":
+def build_shards(
+    overlaps: dict[str, dict[str, str | Path]],
+    out_dirs: dict[str, str | Path],
+    summary_csv: str | Path,
+    hist_png: str | Path,
+    threshold: float = 0.75,
+    seed: int = 0,
+    pairs_per_shard: int = 50000,
+    max_pairs: int | None = None,
+) -> object:
     """Balanced pair shards for each split.
 
     Args:
@@ -310,8 +373,14 @@ def build_shards(overlaps: dict[str, dict[str, str | Path]], out_dirs: dict[str,
     plot_overlap_hist(hist, threshold, hist_png)
     for split in overlaps:
         s = summary[summary["split"] == split]
-        log.info("%s: %d trajectories, %d pairs (%d positive) of %d", split, len(s), s["pairs"].sum(),
-                 s["positives"].sum(), s["all_pairs"].sum())
+        log.info(
+            "%s: %d trajectories, %d pairs (%d positive) of %d",
+            split,
+            len(s),
+            s["pairs"].sum(),
+            s["positives"].sum(),
+            s["all_pairs"].sum(),
+        )
     return summary
 
 
@@ -363,8 +432,10 @@ class PairSet:
         self.paths: dict[str, Path] = {}
         for t in self.trajectories:
             if t not in frames:
-                raise SynthlocError(f"{self.split_dir}: shards name trajectory {t!r}, which has no frames file "
-                                    f"among the inputs ({len(frames)} given)")
+                raise SynthlocError(
+                    f"{self.split_dir}: shards name trajectory {t!r}, which has no frames file "
+                    f"among the inputs ({len(frames)} given)"
+                )
             self.paths[t] = Path(frames[t])
         self.size = size
         self._frames: list | None = None
@@ -383,9 +454,11 @@ class PairSet:
             lo = int(min(self.i[sel].min(), self.j[sel].min()))
             if lo < 0 or hi >= arr.shape[0]:
                 bad = hi if hi >= arr.shape[0] else lo
-                raise SynthlocError(f"{self.split_dir}: trajectory {t} pairs name frame {bad}, but {self.paths[t]} "
-                                    f"holds frames 0..{arr.shape[0] - 1} (shards and frames come from different "
-                                    f"runs? rerun build_shards / encode_frames)")
+                raise SynthlocError(
+                    f"{self.split_dir}: trajectory {t} pairs name frame {bad}, but {self.paths[t]} "
+                    f"holds frames 0..{arr.shape[0] - 1} (shards and frames come from different "
+                    f"runs? rerun build_shards / encode_frames)"
+                )
             if self.size is None:
                 self.size = int(arr.shape[1])
 

@@ -36,8 +36,8 @@ from .utils import SynthlocError
 
 log = logging.getLogger(__name__)
 
-MARGIN = 0.03          # control points are drawn this much deeper than the clearance asks
-MIN_LOOK_DIST = 0.6    # minimum horizontal distance camera -> look-at point (m)
+MARGIN = 0.03  # control points are drawn this much deeper than the clearance asks
+MIN_LOOK_DIST = 0.6  # minimum horizontal distance camera -> look-at point (m)
 MAX_PITCH_DEG = 60.0
 ATTEMPTS = 12
 REPAIR_ITERS = 150
@@ -60,17 +60,30 @@ class Settings:
     volume: tuple | None = None  # not a config key: the PoseNet volume, given for PoseNet trajectories only
 
     @classmethod
-    def from_config(cls, traj: dict | None, volume=None) -> "Settings":
+    def from_config(cls, traj: dict | None, volume=None) -> Settings:
         t = slconfig.complete(traj, "trajectory")
-        s = cls(int(t["n_poses"]), float(t["rate_hz"]), int(t["keep_every"]), tuple(t["loops"]), tuple(t["height"]),
-                float(t["clearance"]), tuple(t["look_height"]), float(t["speed_variation"]),
-                tuple(t["control_points"]), None if volume is None else tuple(float(v) for v in volume))
+        s = cls(
+            int(t["n_poses"]),
+            float(t["rate_hz"]),
+            int(t["keep_every"]),
+            tuple(t["loops"]),
+            tuple(t["height"]),
+            float(t["clearance"]),
+            tuple(t["look_height"]),
+            float(t["speed_variation"]),
+            tuple(t["control_points"]),
+            None if volume is None else tuple(float(v) for v in volume),
+        )
         s.check()
         return s
 
     def check(self) -> None:
-        for key, (lo, hi) in (("height", self.height), ("look_height", self.look_height), ("loops", self.loops),
-                              ("control_points", self.control_points)):
+        for key, (lo, hi) in (
+            ("height", self.height),
+            ("look_height", self.look_height),
+            ("loops", self.loops),
+            ("control_points", self.control_points),
+        ):
             if not lo <= hi:
                 raise SynthlocError(f"config key trajectory.{key}: range [{lo}, {hi}] is empty (need low <= high)")
         if self.height[0] <= 0:
@@ -85,6 +98,7 @@ class Settings:
 
 # ----------------------------------------------------------------------------------------------------------
 # closed C2 piecewise cubic Bezier curves
+
 
 def bspline_to_bezier(P: np.ndarray) -> np.ndarray:
     """Bezier control points (N, 4, D) of the closed uniform cubic B-spline with control points P (N, D).
@@ -104,8 +118,7 @@ def eval_bezier(B: np.ndarray, u: np.ndarray) -> np.ndarray:
     seg = np.minimum(np.floor(x).astype(np.int64), n - 1)
     s = (x - seg)[:, None]
     b = B[seg]
-    return ((1 - s) ** 3 * b[:, 0] + 3 * (1 - s) ** 2 * s * b[:, 1] + 3 * (1 - s) * s ** 2 * b[:, 2]
-            + s ** 3 * b[:, 3])
+    return (1 - s) ** 3 * b[:, 0] + 3 * (1 - s) ** 2 * s * b[:, 1] + 3 * (1 - s) * s**2 * b[:, 2] + s**3 * b[:, 3]
 
 
 def _basis(u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -113,12 +126,13 @@ def _basis(u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     x = (np.asarray(u, dtype=np.float64) % 1.0) * n
     seg = np.minimum(np.floor(x).astype(np.int64), n - 1)
     s = x - seg
-    w = np.stack([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3], 1) / 6
+    w = np.stack([(1 - s) ** 3, 3 * s**3 - 6 * s**2 + 4, -3 * s**3 + 3 * s**2 + 3 * s + 1, s**3], 1) / 6
     return (seg[:, None] + np.arange(4)[None, :]) % n, w
 
 
 # ----------------------------------------------------------------------------------------------------------
 # the room as the planner sees it
+
 
 class Field:
     """Signed clearance over the free-space grid, the region control points are drawn from, the volume box."""
@@ -142,8 +156,10 @@ class Field:
         if n == 0:
             best = float(self.sdf.max())
             where = " inside the PoseNet volume" if self.box is not None else ""
-            raise SynthlocError(f"no place{where} keeps trajectory.clearance = {st.clearance} m from walls and "
-                                f"furniture (the most this room allows is {max(best, 0):.2f} m)")
+            raise SynthlocError(
+                f"no place{where} keeps trajectory.clearance = {st.clearance} m from walls and "
+                f"furniture (the most this room allows is {max(best, 0):.2f} m)"
+            )
         sizes = np.bincount(lab.ravel())[1:]
         self.region = lab == 1 + int(np.argmax(sizes))
         ii, jj = np.nonzero(self.region)
@@ -171,8 +187,10 @@ class Field:
         if self.box is not None:
             lo, hi = max(lo, self.box[0, 2]), min(hi, self.box[1, 2])
             if lo > hi:
-                raise SynthlocError(f"config key posenet.volume: its z extent {self.st.volume[2]} m leaves no "
-                                    f"height within trajectory.height {list(self.st.height)}")
+                raise SynthlocError(
+                    f"config key posenet.volume: its z extent {self.st.volume[2]} m leaves no "
+                    f"height within trajectory.height {list(self.st.height)}"
+                )
         return lo, hi
 
     def _cells(self, xy):
@@ -186,7 +204,7 @@ class Field:
     def gradient(self, xy: np.ndarray) -> np.ndarray:
         i, j, ok = self._cells(xy)
         g = self.grad[i, j]
-        g[~ok] = (self.centre - np.atleast_2d(xy)[~ok])
+        g[~ok] = self.centre - np.atleast_2d(xy)[~ok]
         n = np.linalg.norm(g, axis=1, keepdims=True)
         return np.where(n > 1e-12, g / np.maximum(n, 1e-12), 0.0)
 
@@ -206,6 +224,7 @@ class Field:
 
 # ----------------------------------------------------------------------------------------------------------
 # planning
+
 
 def _ray_radii(field: Field, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For rays from the region's centre: sample radii (R,), per ray the in-region mask (N, R), the outer radius."""
@@ -277,18 +296,25 @@ def _look_controls(field: Field, rng: np.random.Generator, P: np.ndarray) -> np.
     d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     # distance from the centre to the room's bounding box along d
     with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(d[:, 0] > 0, (field.room_hi[0] - field.centre[0]) / d[:, 0],
-                      np.where(d[:, 0] < 0, (field.room_lo[0] - field.centre[0]) / d[:, 0], np.inf))
-        ty = np.where(d[:, 1] > 0, (field.room_hi[1] - field.centre[1]) / d[:, 1],
-                      np.where(d[:, 1] < 0, (field.room_lo[1] - field.centre[1]) / d[:, 1], np.inf))
+        tx = np.where(
+            d[:, 0] > 0,
+            (field.room_hi[0] - field.centre[0]) / d[:, 0],
+            np.where(d[:, 0] < 0, (field.room_lo[0] - field.centre[0]) / d[:, 0], np.inf),
+        )
+        ty = np.where(
+            d[:, 1] > 0,
+            (field.room_hi[1] - field.centre[1]) / d[:, 1],
+            np.where(d[:, 1] < 0, (field.room_lo[1] - field.centre[1]) / d[:, 1], np.inf),
+        )
     ext = np.minimum(tx, ty)
     xy = field.centre + (rng.uniform(0.2, 0.8, n) * ext)[:, None] * d
     z = field.fs.floor_z + rng.uniform(*field.st.look_height, n)
     return np.column_stack([xy, z])
 
 
-def _time_warp(rng: np.random.Generator, pos: np.ndarray, u: np.ndarray, n_poses: int, variation: float,
-               n_loops: int) -> np.ndarray:
+def _time_warp(
+    rng: np.random.Generator, pos: np.ndarray, u: np.ndarray, n_poses: int, variation: float, n_loops: int
+) -> np.ndarray:
     """Curve parameters of n_poses frames equally spaced in time, the speed varying smoothly along the path.
 
     The time spent per metre is exp(a g(s)) for a random periodic g in [-1, 1] of the arc-length fraction s,
@@ -330,7 +356,7 @@ def plan(fs: FreeSpace, st: Settings, seed: int, name: str = "trajectory") -> tu
         dense = eval_bezier(B, u_dense)
         u = _time_warp(rng, dense, u_dense, st.n_poses, st.speed_variation, n_loops)
         pos = eval_bezier(B, u)
-        if field.violations(pos[:, :2]).max() > 0:   # frames between dense samples
+        if field.violations(pos[:, :2]).max() > 0:  # frames between dense samples
             continue
         for _ in range(20):
             Q = _look_controls(field, rng, P)
@@ -344,20 +370,33 @@ def plan(fs: FreeSpace, st: Settings, seed: int, name: str = "trajectory") -> tu
         T = look_at(pos, tgt)
         ts = np.arange(st.n_poses) / st.rate_hz
         length = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
-        info = {"loops": n_loops, "control_points": len(P), "attempts": attempt + 1, "length_m": length,
-                "mean_speed_mps": length / (st.n_poses / st.rate_hz)}
+        info = {
+            "loops": n_loops,
+            "control_points": len(P),
+            "attempts": attempt + 1,
+            "length_m": length,
+            "mean_speed_mps": length / (st.n_poses / st.rate_hz),
+        }
         validate(fs, st, ts, T, name, field)
         if info["mean_speed_mps"] > 1.5:
-            log.warning("%s: the camera moves at %.1f m/s on average (%.0f m in %.0f s); raise trajectory.n_poses "
-                        "or lower trajectory.loops for a walking pace", name, info["mean_speed_mps"], length,
-                        st.n_poses / st.rate_hz)
+            log.warning(
+                "%s: the camera moves at %.1f m/s on average (%.0f m in %.0f s); raise trajectory.n_poses "
+                "or lower trajectory.loops for a walking pace",
+                name,
+                info["mean_speed_mps"],
+                length,
+                st.n_poses / st.rate_hz,
+            )
         return ts, T, info
-    raise SynthlocError(f"{name}: could not plan a path keeping trajectory.clearance = {st.clearance} m in "
-                        f"{ATTEMPTS} attempts (the room's free space is too tight; lower the clearance)")
+    raise SynthlocError(
+        f"{name}: could not plan a path keeping trajectory.clearance = {st.clearance} m in "
+        f"{ATTEMPTS} attempts (the room's free space is too tight; lower the clearance)"
+    )
 
 
-def validate(fs: FreeSpace, st: Settings | None, ts: np.ndarray, T: np.ndarray, name: str,
-             field: Field | None = None) -> None:
+def validate(
+    fs: FreeSpace, st: Settings | None, ts: np.ndarray, T: np.ndarray, name: str, field: Field | None = None
+) -> None:
     """Finite poses, unit quaternions, increasing time; with settings: clearance, heights, PoseNet volume."""
     if not (np.isfinite(T).all() and np.isfinite(ts).all()):
         raise SynthlocError(f"{name}: NaN or infinite poses")
@@ -375,8 +414,10 @@ def validate(fs: FreeSpace, st: Settings | None, ts: np.ndarray, T: np.ndarray, 
     c = fs.clearance(p[:, :2])
     if (c < st.clearance).any():
         k = int(np.argmin(c))
-        raise SynthlocError(f"{name}: pose {k} at {p[k].round(3).tolist()} is {c[k]:.3f} m from walls or furniture "
-                            f"(trajectory.clearance = {st.clearance})")
+        raise SynthlocError(
+            f"{name}: pose {k} at {p[k].round(3).tolist()} is {c[k]:.3f} m from walls or furniture "
+            f"(trajectory.clearance = {st.clearance})"
+        )
     z_lo, z_hi = fs.floor_z + st.height[0], fs.floor_z + st.height[1]
     if (p[:, 2] < z_lo - 1e-9).any() or (p[:, 2] > z_hi + 1e-9).any():
         raise SynthlocError(f"{name}: camera heights leave trajectory.height {list(st.height)}")
@@ -389,8 +430,10 @@ def validate(fs: FreeSpace, st: Settings | None, ts: np.ndarray, T: np.ndarray, 
 # ----------------------------------------------------------------------------------------------------------
 # the rule's entry point
 
-def plan_trajectory(scene_yaml, out_groundtruth, out_full, *, name: str, seed: int, settings: dict,
-                    volume=None, user_file=None) -> dict:
+
+def plan_trajectory(
+    scene_yaml, out_groundtruth, out_full, *, name: str, seed: int, settings: dict, volume=None, user_file=None
+) -> dict:
     """Plan (or import) one trajectory of a scene and write groundtruth.txt (kept poses) and trajectory_full.txt.
 
     `settings` is the `trajectory` config block; `volume` the PoseNet volume (x, y, z extents, m) for PoseNet
@@ -402,8 +445,10 @@ def plan_trajectory(scene_yaml, out_groundtruth, out_full, *, name: str, seed: i
         return _import_user_file(Path(user_file), meta, fs, name, out_groundtruth, out_full)
     ts, T, info = plan(fs, st, seed, name)
     keep = np.arange(0, st.n_poses, st.keep_every)
-    head = (f"synthloc trajectory {name} (seed {seed}): {st.n_poses} poses at {st.rate_hz:g} Hz, "
-            f"{info['loops']} loops, {info['length_m']:.1f} m")
+    head = (
+        f"synthloc trajectory {name} (seed {seed}): {st.n_poses} poses at {st.rate_hz:g} Hz, "
+        f"{info['loops']} loops, {info['length_m']:.1f} m"
+    )
     write_tum_poses(out_full, ts, T, head + "; full curve")
     write_tum_poses(out_groundtruth, ts[keep], T[keep], head + f"; every {st.keep_every}th pose kept")
     info.update(n_poses=int(st.n_poses), n_kept=int(len(keep)))
@@ -424,8 +469,10 @@ def _import_user_file(path: Path, meta: dict, fs: FreeSpace, name: str, out_gt, 
     inside = fs.is_free(T2[:, :2, 3])
     frac = float(inside.mean())
     if frac < 0.5:
-        raise SynthlocError(f"{path}: only {100 * frac:.0f} % of the poses lie in the free space of scene "
-                            f"{meta.get('name')}; are they in the mesh's frame (scale, up axis)?")
+        raise SynthlocError(
+            f"{path}: only {100 * frac:.0f} % of the poses lie in the free space of scene "
+            f"{meta.get('name')}; are they in the mesh's frame (scale, up axis)?"
+        )
     if frac < 1:
         log.warning("%s: %d of %d poses lie outside the scene's free space", path, int((~inside).sum()), len(ts))
     head = f"synthloc trajectory {name}: imported from {path.name} ({len(ts)} poses)"

@@ -15,8 +15,8 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 log = logging.getLogger("synthloc")
 
@@ -147,8 +147,9 @@ def progress(iterable=None, total=None, desc: str = "", **kw):
     """A tqdm progress bar written to stderr (which the entry scripts send to the rule's log)."""
     from tqdm import tqdm
 
-    return tqdm(iterable, total=total, desc=desc, file=sys.stderr, mininterval=2.0, dynamic_ncols=False,
-                ncols=100, **kw)
+    return tqdm(
+        iterable, total=total, desc=desc, file=sys.stderr, mininterval=2.0, dynamic_ncols=False, ncols=100, **kw
+    )
 
 
 def resolve_device(name: str = "auto"):

@@ -1,10 +1,16 @@
-from synthloc.smk import run
 from synthloc import shards
+from synthloc.smk import run
 
 
 def main(smk):
-    shards.encode_frames(smk.input.seq, smk.output.frames, smk.wildcards.modality, int(smk.params.size),
-                         threads=smk.threads, info_path=smk.output.info)
+    shards.encode_frames(
+        smk.input.seq,
+        smk.output.frames,
+        smk.wildcards.modality,
+        int(smk.params.size),
+        threads=smk.threads,
+        info_path=smk.output.info,
+    )
 
 
 run(snakemake, main)

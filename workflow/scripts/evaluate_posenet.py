@@ -1,10 +1,18 @@
-from synthloc.smk import run
 from synthloc import posenet
+from synthloc.smk import run
 
 
 def main(smk):
-    posenet.evaluate(smk.wildcards.input, smk.input.model, smk.input.frames, smk.input.table,
-                     smk.output.predictions, smk.output.metrics, device=smk.params.device, threads=smk.threads)
+    posenet.evaluate(
+        smk.wildcards.input,
+        smk.input.model,
+        smk.input.frames,
+        smk.input.table,
+        smk.output.predictions,
+        smk.output.metrics,
+        device=smk.params.device,
+        threads=smk.threads,
+    )
 
 
 run(snakemake, main)

@@ -1,18 +1,28 @@
-from synthloc.smk import run
 from synthloc import descriptors
+from synthloc.smk import run
 
 
 def main(smk):
     inp = smk.input
     places = inp.places if "places" in inp.keys() else None
     descriptors.extract(
-        f"{smk.wildcards.dataset}/{smk.wildcards.sequence}", inp.seq, inp.hha, inp.depth_model,
+        f"{smk.wildcards.dataset}/{smk.wildcards.sequence}",
+        inp.seq,
+        inp.hha,
+        inp.depth_model,
         {"depth": smk.output.depth, "intensity": smk.output.intensity, "thumbnail": smk.output.thumbnail},
-        smk.output.frames, smk.output.meta, layer=smk.params.layer, l2=bool(smk.params.l2),
-        batch_size=int(smk.params.batch_size), device=smk.params.device, intensity_weights=places,
-        rgb_frames=None if places else inp.rgb, rgb_model=None if places else inp.rgb_model,
+        smk.output.frames,
+        smk.output.meta,
+        layer=smk.params.layer,
+        l2=bool(smk.params.l2),
+        batch_size=int(smk.params.batch_size),
+        device=smk.params.device,
+        intensity_weights=places,
+        rgb_frames=None if places else inp.rgb,
+        rgb_model=None if places else inp.rgb_model,
         intensity_layout=smk.params.layout,
-        intensity_mean=inp.places_mean if "places_mean" in inp.keys() else None)
+        intensity_mean=inp.places_mean if "places_mean" in inp.keys() else None,
+    )
 
 
 run(snakemake, main)

@@ -1,13 +1,24 @@
-from synthloc.smk import run
 from synthloc import joint
+from synthloc.smk import run
 
 
 def main(smk):
     p, i, w = smk.params, smk.input, smk.wildcards
-    joint.per_sequence_job(f"{w.dataset}/{w.sequence}", p.role, i.depth, i.intensity, i.overlap, smk.output.table,
-                           models=list(p.models), n_bootstrap=int(p.n_bootstrap),
-                           bootstrap_pairs=int(p.bootstrap_pairs), positive_overlap=float(p.positive_overlap),
-                           seed=int(p.seed), efficiency=float(p.efficiency), breakdown_point=float(p.breakdown_point))
+    joint.per_sequence_job(
+        f"{w.dataset}/{w.sequence}",
+        p.role,
+        i.depth,
+        i.intensity,
+        i.overlap,
+        smk.output.table,
+        models=list(p.models),
+        n_bootstrap=int(p.n_bootstrap),
+        bootstrap_pairs=int(p.bootstrap_pairs),
+        positive_overlap=float(p.positive_overlap),
+        seed=int(p.seed),
+        efficiency=float(p.efficiency),
+        breakdown_point=float(p.breakdown_point),
+    )
 
 
 run(snakemake, main)

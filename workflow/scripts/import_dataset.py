@@ -1,5 +1,5 @@
-from synthloc.smk import run
 from synthloc.io import datasets
+from synthloc.smk import run
 
 
 def main(smk):

@@ -1,12 +1,21 @@
-from synthloc.smk import run
 from synthloc import render
+from synthloc.smk import run
 
 
 def main(smk):
-    render.render_sequence(smk.input.mesh, smk.input.poses, smk.output[0], scene_yaml=smk.input.scene,
-                           lighting=smk.wildcards.lighting, camera=dict(smk.params.camera),
-                           config=dict(smk.params.render), seed=int(smk.params.seed), scene=smk.wildcards.scene,
-                           traj=smk.wildcards.traj, threads=smk.threads)
+    render.render_sequence(
+        smk.input.mesh,
+        smk.input.poses,
+        smk.output[0],
+        scene_yaml=smk.input.scene,
+        lighting=smk.wildcards.lighting,
+        camera=dict(smk.params.camera),
+        config=dict(smk.params.render),
+        seed=int(smk.params.seed),
+        scene=smk.wildcards.scene,
+        traj=smk.wildcards.traj,
+        threads=smk.threads,
+    )
 
 
 run(snakemake, main)

@@ -1,14 +1,25 @@
-from synthloc.smk import run
 from synthloc import joint
+from synthloc.smk import run
 
 
 def main(smk):
     p = smk.params
-    joint.summarise_job(smk.input.fits, smk.output.coefficients, smk.output.comparison, smk.output.models,
-                        eval_models=list(p.eval_models), alpha=float(p.alpha), ci=float(p.ci),
-                        efficiency=float(p.efficiency), breakdown_point=float(p.breakdown_point),
-                        n_bootstrap=int(p.n_bootstrap), bootstrap_pairs=int(p.bootstrap_pairs),
-                        positive_overlap=float(p.positive_overlap), seed=int(p.seed), calibration=list(p.sequences))
+    joint.summarise_job(
+        smk.input.fits,
+        smk.output.coefficients,
+        smk.output.comparison,
+        smk.output.models,
+        eval_models=list(p.eval_models),
+        alpha=float(p.alpha),
+        ci=float(p.ci),
+        efficiency=float(p.efficiency),
+        breakdown_point=float(p.breakdown_point),
+        n_bootstrap=int(p.n_bootstrap),
+        bootstrap_pairs=int(p.bootstrap_pairs),
+        positive_overlap=float(p.positive_overlap),
+        seed=int(p.seed),
+        calibration=list(p.sequences),
+    )
 
 
 run(snakemake, main)

@@ -1,7 +1,7 @@
 from pathlib import Path
 
-from synthloc.smk import run
 from synthloc import report
+from synthloc.smk import run
 
 
 def main(smk):
@@ -11,16 +11,41 @@ def main(smk):
         return i[name] if name in i.keys() else None
 
     inp = report.Inputs(
-        fscores=one("fscores"), fig2=one("fig2"), pr_png=one("pr_png"), coefficients=one("coefficients"),
-        comparison=one("comparison"), models=one("models"), shards_summary=one("shards_summary"),
-        overlap_hist=one("overlap_hist"), overlap_keys=list(p.overlap_keys), overlap_roles=list(p.overlap_roles),
-        overlap_npy=list(i.overlap_npy), overlap_png=list(i.overlap_png), nets=list(p.nets),
-        train_logs=list(i.train_logs), loss_pngs=list(i.loss_pngs), import_keys=list(p.import_keys),
-        imports=[f"{d}/import.yaml" for d in i.imports], meta=list(i.meta), posenet_rooms=list(p.posenet_rooms),
-        posenet_tables=list(i.posenet_tables), posenet_cdfs=list(i.posenet_cdfs), posenet_fig5s=list(i.posenet_fig5s),
-        other_roles=dict(p.other_roles), per_sequence=list(i.per_sequence))
-    report.write_report(inp, dict(p.config), smk.output.report, smk.output.manifest, results_dir=str(Path(smk.output.report).parent),
-                        digest=p.digest, root=p.root, bench_dir=p.bench_dir)
+        fscores=one("fscores"),
+        fig2=one("fig2"),
+        pr_png=one("pr_png"),
+        coefficients=one("coefficients"),
+        comparison=one("comparison"),
+        models=one("models"),
+        shards_summary=one("shards_summary"),
+        overlap_hist=one("overlap_hist"),
+        overlap_keys=list(p.overlap_keys),
+        overlap_roles=list(p.overlap_roles),
+        overlap_npy=list(i.overlap_npy),
+        overlap_png=list(i.overlap_png),
+        nets=list(p.nets),
+        train_logs=list(i.train_logs),
+        loss_pngs=list(i.loss_pngs),
+        import_keys=list(p.import_keys),
+        imports=[f"{d}/import.yaml" for d in i.imports],
+        meta=list(i.meta),
+        posenet_rooms=list(p.posenet_rooms),
+        posenet_tables=list(i.posenet_tables),
+        posenet_cdfs=list(i.posenet_cdfs),
+        posenet_fig5s=list(i.posenet_fig5s),
+        other_roles=dict(p.other_roles),
+        per_sequence=list(i.per_sequence),
+    )
+    report.write_report(
+        inp,
+        dict(p.config),
+        smk.output.report,
+        smk.output.manifest,
+        results_dir=str(Path(smk.output.report).parent),
+        digest=p.digest,
+        root=p.root,
+        bench_dir=p.bench_dir,
+    )
 
 
 run(snakemake, main)

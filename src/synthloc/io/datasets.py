@@ -73,8 +73,9 @@ def read_dataset(format: str, path: str | Path, **options) -> Sequence:
     options = {k: v for k, v in options.items() if v is not None}
     unknown = sorted(set(options) - set(known))
     if unknown:
-        raise SynthlocError(f"dataset format {format!r} takes no option {', '.join(unknown)} "
-                            f"(it takes: {', '.join(known) or 'none'})")
+        raise SynthlocError(
+            f"dataset format {format!r} takes no option {', '.join(unknown)} (it takes: {', '.join(known) or 'none'})"
+        )
     path = Path(path)
     if not path.exists():
         raise SynthlocError(f"{path}: dataset folder not found")
@@ -99,8 +100,15 @@ def _frame_names(timestamps: np.ndarray) -> list[str]:
     return names
 
 
-def import_sequence(seq: Sequence, out_dir: str | Path, stride: int = 1, source: str | None = None,
-                    format: str | None = None, notes: list[str] | None = None, threads: int = 1) -> dict:
+def import_sequence(
+    seq: Sequence,
+    out_dir: str | Path,
+    stride: int = 1,
+    source: str | None = None,
+    format: str | None = None,
+    notes: list[str] | None = None,
+    threads: int = 1,
+) -> dict:
     """Write every `stride`-th frame of `seq` as a TUM RGB-D folder `out_dir` (atomically); return import.yaml.
 
     Depth is written as uint16 PNG at 5000 = 1 m (values beyond 13.1 m become 0, i.e. missing); colour files are
@@ -141,11 +149,15 @@ def import_sequence(seq: Sequence, out_dir: str | Path, stride: int = 1, source:
 
         with ThreadPoolExecutor(max(1, int(threads))) as ex:
             list(progress(ex.map(one, range(n)), total=n, desc=f"import {seq.name}"))
-        write_sequence_lists(tmp, sub.timestamps, [f"depth/{s}.png" for s in names],
-                             [f"rgb/{s}{e}" for s, e in zip(names, rgb_ext)] if has_rgb else None,
-                             poses=sub.poses, source=source or seq.name)
-        write_camera_yaml(tmp / "camera.yaml", sub.intrinsics, OUT_DEPTH_SCALE,
-                          rgb_registered=bool(sub.rgb_registered))
+        write_sequence_lists(
+            tmp,
+            sub.timestamps,
+            [f"depth/{s}.png" for s in names],
+            [f"rgb/{s}{e}" for s, e in zip(names, rgb_ext)] if has_rgb else None,
+            poses=sub.poses,
+            source=source or seq.name,
+        )
+        write_camera_yaml(tmp / "camera.yaml", sub.intrinsics, OUT_DEPTH_SCALE, rgb_registered=bool(sub.rgb_registered))
         if sub.gravity is not None:
             write_gravity(tmp / "gravity.txt", sub.gravity)
         info = _import_info(seq, sub, stride, source, format, notes, clipped, depth_range)
@@ -177,7 +189,8 @@ def _import_info(seq, sub, stride, source, format, notes, clipped, depth_range) 
         "depth_scale_source": float(seq.depth_scale),
         "depth_scale_written": OUT_DEPTH_SCALE,
         "depth_range_m": [round(float(valid[:, 0].min()), 4), round(float(valid[:, 1].max()), 4)]
-        if len(valid) else [0.0, 0.0],
+        if len(valid)
+        else [0.0, 0.0],
         "depth_pixels_beyond_13m": int(clipped.sum()),
         "notes": list(meta.pop("notes", [])) + list(notes or []),
     }
@@ -222,8 +235,10 @@ def check_entries(entries: list) -> None:
         known = set(reader_options(e["format"]))
         extra = sorted(set(entry_options(e)) - known)
         if extra:
-            raise SynthlocError(f"config key datasets[{k}] ({e['dataset']}/{e['name']}): format {e['format']!r} "
-                                f"takes no option {', '.join(extra)} (it takes: {', '.join(sorted(known))})")
+            raise SynthlocError(
+                f"config key datasets[{k}] ({e['dataset']}/{e['name']}): format {e['format']!r} "
+                f"takes no option {', '.join(extra)} (it takes: {', '.join(sorted(known))})"
+            )
 
 
 def source_folder(plan, dataset: str, sequence: str) -> str:
@@ -234,7 +249,8 @@ def source_folder(plan, dataset: str, sequence: str) -> str:
         raise SynthlocError(
             f"datasets entry {dataset}/{sequence}: source folder {p} not found. Its path {entry['path']!r} is "
             f"relative to the config key data_root ({plan.config.get('data_root')!r}, resolved to "
-            f"{plan.data_path('.')}); point data_root at the folder holding the datasets, or remove the entry")
+            f"{plan.data_path('.')}); point data_root at the folder holding the datasets, or remove the entry"
+        )
     return str(p)
 
 
@@ -243,11 +259,14 @@ def import_dataset(entry: dict, source: str | Path, out_dir: str | Path, threads
     where = f"datasets entry {entry.get('dataset')}/{entry.get('name')}"
     source = Path(os.path.abspath(source))
     if not source.exists():
-        raise SynthlocError(f"{where}: source folder {source} not found (entry path {entry.get('path')!r} is "
-                            f"relative to the config key data_root unless absolute)")
+        raise SynthlocError(
+            f"{where}: source folder {source} not found (entry path {entry.get('path')!r} is "
+            f"relative to the config key data_root unless absolute)"
+        )
     try:
         seq = read_dataset(entry["format"], source, **entry_options(entry))
     except SynthlocError as e:
         raise SynthlocError(f"{where}: {e}") from None
-    return import_sequence(seq, out_dir, int(entry.get("stride", 1)), source=str(source), format=entry["format"],
-                           threads=threads)
+    return import_sequence(
+        seq, out_dir, int(entry.get("stride", 1)), source=str(source), format=entry["format"], threads=threads
+    )

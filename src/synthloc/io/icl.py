@@ -75,15 +75,18 @@ def read_icl_poses(path: Path) -> tuple[np.ndarray | None, np.ndarray]:
     """ICL pose rows (7 or 8 columns) -> (ids or None, T_icl (N, 4, 4) in ICL's own convention)."""
     M = read_matrix(path)
     if M.shape[1] not in (7, 8):
-        raise SynthlocError(f"{path}: expected rows 'tx ty tz qx qy qz qw' (or with a leading id), got "
-                            f"{M.shape[1]} columns")
+        raise SynthlocError(
+            f"{path}: expected rows 'tx ty tz qx qy qz qw' (or with a leading id), got {M.shape[1]} columns"
+        )
     ids = M[:, 0] if M.shape[1] == 8 else None
     q = M[:, -4:]
     qn = np.linalg.norm(q, axis=1)
     bad = np.abs(qn - 1) > 1e-3
     if bad.any():
-        raise SynthlocError(f"{path}: pose row {int(np.argmax(bad)) + 1} has a quaternion of norm "
-                            f"{qn[int(np.argmax(bad))]:.5f}, not 1 (columns must be tx ty tz qx qy qz qw)")
+        raise SynthlocError(
+            f"{path}: pose row {int(np.argmax(bad)) + 1} has a quaternion of norm "
+            f"{qn[int(np.argmax(bad))]:.5f}, not 1 (columns must be tx ty tz qx qy qz qw)"
+        )
     return ids, poses_from_tum(M[:, -7:])
 
 
@@ -107,21 +110,36 @@ def read_icl_nuim(path: str | Path, camera=None, depth_scale: float = 5000.0, gr
     if not depth:
         raise SynthlocError(f"{ddir}: no numbered depth PNGs")
     if len(T) != len(depth) or (rgb and len(rgb) != len(depth)):
-        raise SynthlocError(f"{path}: {len(depth)} depth images, {len(rgb)} colour images and {len(T)} poses in "
-                            f"{pose_file.name}; ICL frames pair by order, so the counts must match")
+        raise SynthlocError(
+            f"{path}: {len(depth)} depth images, {len(rgb)} colour images and {len(T)} poses in "
+            f"{pose_file.name}; ICL frames pair by order, so the counts must match"
+        )
     w, h = image_size(depth[0])
     K = _camera(camera, w, h, path)
     g, g_src, g_kind = _gravity(gravity, path)
     n = len(depth)
     return Sequence(
-        name=path.name, timestamps=np.arange(n) / RATE_HZ, rgb_paths=[str(p) for p in rgb] or [None] * n,
-        depth_paths=[str(p) for p in depth], poses=icl_to_opencv(T), intrinsics=K, depth_scale=float(depth_scale),
-        gravity=g, gravity_source=g_kind, dropped=0,
-        meta={"format": "icl_nuim", "pose_file": str(pose_file), "gravity_file": g_src,
-              "frames": [p.stem for p in depth],
-              "notes": ["ICL-NUIM poses converted from ICL's convention (fy < 0, y-up camera, left-handed world) "
-                        "to OpenCV with positive fy: T' = F T F, F = diag(1,-1,1,1) (the world mirrored in y)",
-                        f"timestamps = frame index / {RATE_HZ:g} Hz"]},
+        name=path.name,
+        timestamps=np.arange(n) / RATE_HZ,
+        rgb_paths=[str(p) for p in rgb] or [None] * n,
+        depth_paths=[str(p) for p in depth],
+        poses=icl_to_opencv(T),
+        intrinsics=K,
+        depth_scale=float(depth_scale),
+        gravity=g,
+        gravity_source=g_kind,
+        dropped=0,
+        meta={
+            "format": "icl_nuim",
+            "pose_file": str(pose_file),
+            "gravity_file": g_src,
+            "frames": [p.stem for p in depth],
+            "notes": [
+                "ICL-NUIM poses converted from ICL's convention (fy < 0, y-up camera, left-handed world) "
+                "to OpenCV with positive fy: T' = F T F, F = diag(1,-1,1,1) (the world mirrored in y)",
+                f"timestamps = frame index / {RATE_HZ:g} Hz",
+            ],
+        },
     )
 
 
@@ -158,22 +176,27 @@ def read_povray_camera(path: str | Path) -> dict:
         try:
             v = np.array([float(x) for x in m.group(2).replace(",", " ").split()])
         except ValueError:
-            raise SynthlocError(f"{path}:{k}: {m.group(1)} is not a vector of numbers: {line.strip()[:80]!r}") \
-                from None
+            raise SynthlocError(f"{path}:{k}: {m.group(1)} is not a vector of numbers: {line.strip()[:80]!r}") from None
         if v.shape != (3,) or not np.all(np.isfinite(v)):
             raise SynthlocError(f"{path}:{k}: {m.group(1)} must be three finite numbers, got {line.strip()!r}")
         out[m.group(1)] = v
     missing = [k for k in POVRAY_KEYS if k not in out]
     if missing:
-        raise SynthlocError(f"{path}: camera file lacks {', '.join(missing)} (lines like \"cam_pos = [x, y, z]';\")")
+        raise SynthlocError(f'{path}: camera file lacks {", ".join(missing)} (lines like "cam_pos = [x, y, z]\';")')
     return out
 
 
 def povray_intrinsics(cam: dict, width: int, height: int) -> Intrinsics:
     """getcamK.m: fx = W |dir| / |right|, fy = H |dir| / |up| (positive: OpenCV y down), centre of the image."""
     f = np.linalg.norm(cam["cam_dir"])
-    return Intrinsics(width, height, float(width * f / np.linalg.norm(cam["cam_right"])),
-                      float(height * f / np.linalg.norm(cam["cam_up"])), (width - 1) / 2.0, (height - 1) / 2.0)
+    return Intrinsics(
+        width,
+        height,
+        float(width * f / np.linalg.norm(cam["cam_right"])),
+        float(height * f / np.linalg.norm(cam["cam_up"])),
+        (width - 1) / 2.0,
+        (height - 1) / 2.0,
+    )
 
 
 def povray_pose_icl(cam: dict, source: str = "camera") -> np.ndarray:
@@ -186,8 +209,10 @@ def povray_pose_icl(cam: dict, source: str = "camera") -> np.ndarray:
     y = np.cross(z, x)
     r = cam["cam_right"] / np.linalg.norm(cam["cam_right"])
     if r @ x < 0.999:
-        raise SynthlocError(f"{source}: cam_right {cam['cam_right'].tolist()} is not along cam_up x cam_dir "
-                            f"{x.tolist()} (a mirrored or skewed POV-Ray camera is not supported)")
+        raise SynthlocError(
+            f"{source}: cam_right {cam['cam_right'].tolist()} is not along cam_up x cam_dir "
+            f"{x.tolist()} (a mirrored or skewed POV-Ray camera is not supported)"
+        )
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, cam["cam_pos"]
     return T
@@ -203,8 +228,9 @@ class PovraySequence(Sequence):
         except (OSError, ValueError) as e:
             raise SynthlocError(f"{path}: cannot read POV-Ray depth as numbers ({e})") from None
         if d.size != K.width * K.height:
-            raise SynthlocError(f"{path}: {d.size} depth values, expected {K.width} x {K.height} = "
-                                f"{K.width * K.height}")
+            raise SynthlocError(
+                f"{path}: {d.size} depth values, expected {K.width} x {K.height} = {K.width * K.height}"
+            )
         rays = getattr(self, "_ray_norm", None)
         if rays is None:
             rays = self._ray_norm = np.linalg.norm(camera_rays(K), axis=-1)
@@ -244,21 +270,36 @@ def read_icl_povray(path: str | Path, depth_scale: float = 1.0, gravity=None) ->
     for p, c in zip(keep, cams):
         Kc = povray_intrinsics(c, w, h)
         if max(abs(Kc.fx - K.fx), abs(Kc.fy - K.fy)) > 1e-3 * K.fx:
-            raise SynthlocError(f"{p.with_suffix('.txt')}: focal length {Kc.fx:.2f}/{Kc.fy:.2f} differs from the "
-                                f"first frame's {K.fx:.2f}/{K.fy:.2f}; one camera per sequence is supported")
+            raise SynthlocError(
+                f"{p.with_suffix('.txt')}: focal length {Kc.fx:.2f}/{Kc.fy:.2f} differs from the "
+                f"first frame's {K.fx:.2f}/{K.fy:.2f}; one camera per sequence is supported"
+            )
     T = np.stack([povray_pose_icl(c, str(p.with_suffix(".txt"))) for p, c in zip(keep, cams)])
     T[:, :3, 3] /= float(depth_scale)
     check_rotations(T[:, :3, :3], [str(p.with_suffix(".txt")) for p in keep])
     g, g_src, g_kind = _gravity(gravity, path)
     n = len(keep)
     return PovraySequence(
-        name=path.name, timestamps=np.arange(n) / RATE_HZ, rgb_paths=rgb, depth_paths=[str(p) for p in keep],
-        poses=icl_to_opencv(T), intrinsics=K, depth_scale=float(depth_scale), gravity=g, gravity_source=g_kind,
+        name=path.name,
+        timestamps=np.arange(n) / RATE_HZ,
+        rgb_paths=rgb,
+        depth_paths=[str(p) for p in keep],
+        poses=icl_to_opencv(T),
+        intrinsics=K,
+        depth_scale=float(depth_scale),
+        gravity=g,
+        gravity_source=g_kind,
         dropped=int(sum(dropped.values())),
-        meta={"format": "icl_nuim_povray", "dropped_by": dropped, "gravity_file": g_src,
-              "frames": [p.stem for p in keep],
-              "notes": ["POV-Ray depth (distance along the ray) converted to z-depth",
-                        "poses from cam_dir/cam_up/cam_pos, converted from ICL's y-up camera and left-handed world "
-                        "to OpenCV: T' = F T F, F = diag(1,-1,1,1)",
-                        f"timestamps = frame index / {RATE_HZ:g} Hz"]},
+        meta={
+            "format": "icl_nuim_povray",
+            "dropped_by": dropped,
+            "gravity_file": g_src,
+            "frames": [p.stem for p in keep],
+            "notes": [
+                "POV-Ray depth (distance along the ray) converted to z-depth",
+                "poses from cam_dir/cam_up/cam_pos, converted from ICL's y-up camera and left-handed world "
+                "to OpenCV: T' = F T F, F = diag(1,-1,1,1)",
+                f"timestamps = frame index / {RATE_HZ:g} Hz",
+            ],
+        },
     )

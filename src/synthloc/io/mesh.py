@@ -24,11 +24,11 @@ UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
 # Proper rotations taking each possible up axis onto +z (det +1, so handedness is kept).
 _UP_ROTATIONS = {
     "z": np.eye(3),
-    "-z": np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]),   # 180 deg about x
-    "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),     # +90 deg about x: y -> z, z -> -y
-    "-y": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),    # -90 deg about x: -y -> z
-    "x": np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]]),     # -90 deg about y: x -> z
-    "-x": np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]),    # +90 deg about y: -x -> z
+    "-z": np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]),  # 180 deg about x
+    "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),  # +90 deg about x: y -> z, z -> -y
+    "-y": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),  # -90 deg about x: -y -> z
+    "x": np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]]),  # -90 deg about y: x -> z
+    "-x": np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]),  # +90 deg about y: -x -> z
 }
 
 
@@ -188,8 +188,13 @@ def make_trimesh(verts: np.ndarray, faces: np.ndarray, face_colours: np.ndarray)
     fc = np.asarray(face_colours, dtype=np.uint8)
     if fc.shape[1] == 3:
         fc = np.concatenate([fc, np.full((len(fc), 1), 255, np.uint8)], axis=1)
-    return trimesh.Trimesh(vertices=np.asarray(verts, dtype=np.float64), faces=np.asarray(faces, dtype=np.int64),
-                           face_colors=fc, process=False, validate=False)
+    return trimesh.Trimesh(
+        vertices=np.asarray(verts, dtype=np.float64),
+        faces=np.asarray(faces, dtype=np.int64),
+        face_colors=fc,
+        process=False,
+        validate=False,
+    )
 
 
 def ply_bytes(verts: np.ndarray, faces: np.ndarray, face_colours: np.ndarray) -> bytes:
@@ -197,10 +202,12 @@ def ply_bytes(verts: np.ndarray, faces: np.ndarray, face_colours: np.ndarray) ->
     verts = np.asarray(verts, dtype="<f4")
     faces = np.asarray(faces)
     fc = np.asarray(face_colours, dtype=np.uint8)[:, :3]
-    header = ("ply\nformat binary_little_endian 1.0\ncomment synthloc scene mesh (metres, z up)\n"
-              f"element vertex {len(verts)}\nproperty float x\nproperty float y\nproperty float z\n"
-              f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
-              "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment synthloc scene mesh (metres, z up)\n"
+        f"element vertex {len(verts)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+    )
     rec = np.zeros(len(faces), dtype=[("n", "u1"), ("v", "<i4", (3,)), ("r", "u1"), ("g", "u1"), ("b", "u1")])
     rec["n"] = 3
     rec["v"] = faces

@@ -50,8 +50,9 @@ def _parse_rows(path: Path, text: str) -> tuple[list[list[float]], list[int]]:
             continue
         parts = s.replace(",", " ").split()
         if len(parts) != 8:
-            raise SynthlocError(f"{path}:{k}: expected 8 columns 'timestamp tx ty tz qx qy qz qw', got "
-                                f"{len(parts)}: {s[:80]!r}")
+            raise SynthlocError(
+                f"{path}:{k}: expected 8 columns 'timestamp tx ty tz qx qy qz qw', got {len(parts)}: {s[:80]!r}"
+            )
         try:
             rows.append([float(p) for p in parts])
         except ValueError:
@@ -70,14 +71,18 @@ def _check_values(path: Path, data: np.ndarray, line_no: np.ndarray) -> None:
     bad = np.abs(qn - 1.0) > QUAT_TOL
     if bad.any():
         k = int(np.argmax(bad))
-        raise SynthlocError(f"{path}:{line_no[k]}: quaternion (qx qy qz qw) has norm {qn[k]:.6f}, not 1 "
-                            f"(tolerance {QUAT_TOL}); is the column order 'timestamp tx ty tz qx qy qz qw'?")
+        raise SynthlocError(
+            f"{path}:{line_no[k]}: quaternion (qx qy qz qw) has norm {qn[k]:.6f}, not 1 "
+            f"(tolerance {QUAT_TOL}); is the column order 'timestamp tx ty tz qx qy qz qw'?"
+        )
     dt = np.diff(data[:, 0])
     bad = dt <= 0
     if bad.any():
         k = int(np.argmax(bad)) + 1
-        raise SynthlocError(f"{path}:{line_no[k]}: timestamp {data[k, 0]:.6f} is not larger than the previous "
-                            f"one ({data[k - 1, 0]:.6f}); timestamps must increase")
+        raise SynthlocError(
+            f"{path}:{line_no[k]}: timestamp {data[k, 0]:.6f} is not larger than the previous "
+            f"one ({data[k - 1, 0]:.6f}); timestamps must increase"
+        )
 
 
 def format_tum_poses(timestamps: np.ndarray, T_wc: np.ndarray, comment: str | None = None) -> str:
@@ -85,8 +90,7 @@ def format_tum_poses(timestamps: np.ndarray, T_wc: np.ndarray, comment: str | No
     ts = np.asarray(timestamps, dtype=np.float64).reshape(-1)
     T_wc = np.asarray(T_wc, dtype=np.float64)
     if T_wc.ndim != 3 or T_wc.shape[1:] != (4, 4) or T_wc.shape[0] != ts.shape[0]:
-        raise ValueError(f"write_tum_poses: need N timestamps and (N, 4, 4) poses, got {ts.shape} and "
-                         f"{T_wc.shape}")
+        raise ValueError(f"write_tum_poses: need N timestamps and (N, 4, 4) poses, got {ts.shape} and {T_wc.shape}")
     if not (np.isfinite(ts).all() and np.isfinite(T_wc).all()):
         raise ValueError("write_tum_poses: NaN or infinite pose values")
     if ts.size > 1 and np.any(np.diff(ts) <= 0):

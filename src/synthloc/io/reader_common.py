@@ -20,8 +20,9 @@ from ..utils import SynthlocError
 ORTHO_TOL = 1e-2  # |R R^T - I| allowed in a dataset's rotations (7-Scenes' KinectFusion poses reach 4e-4)
 
 
-def read_matrix(path: str | Path, rows: int | None = None, cols: int | None = None,
-                allow_nonfinite: bool = False) -> np.ndarray:
+def read_matrix(
+    path: str | Path, rows: int | None = None, cols: int | None = None, allow_nonfinite: bool = False
+) -> np.ndarray:
     """A whitespace/comma separated matrix of numbers from a text file ('#' comments and blank lines skipped).
 
     `rows`/`cols` (when given) are required exactly; `rows=None` accepts any number of rows of `cols` values.
@@ -66,8 +67,9 @@ def check_rotations(R: np.ndarray, where: list[str]) -> None:
     bad = (err > ORTHO_TOL) | (np.abs(det - 1) > ORTHO_TOL)
     if bad.any():
         k = int(np.argmax(bad))
-        raise SynthlocError(f"{where[k]}: rotation part is not a rotation matrix (|R R^T - I| = {err[k]:.2g}, "
-                            f"det = {det[k]:.4f})")
+        raise SynthlocError(
+            f"{where[k]}: rotation part is not a rotation matrix (|R R^T - I| = {err[k]:.2g}, det = {det[k]:.4f})"
+        )
 
 
 def orthonormalize(T: np.ndarray) -> tuple[np.ndarray, float]:
@@ -89,13 +91,16 @@ def intrinsics_from_K(K: np.ndarray, width: int, height: int, source: str) -> In
     """A 3x3 camera matrix (fx 0 cx; 0 fy cy; 0 0 1, 0-based pixel centres) -> Intrinsics."""
     K = np.asarray(K, dtype=np.float64)
     if K.shape != (3, 3) or abs(K[2, 2] - 1) > 1e-6 or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise SynthlocError(f"{source}: expected a 3x3 camera matrix [fx 0 cx; 0 fy cy; 0 0 1] with positive "
-                            f"focal lengths, got {K.tolist()}")
+        raise SynthlocError(
+            f"{source}: expected a 3x3 camera matrix [fx 0 cx; 0 fy cy; 0 0 1] with positive "
+            f"focal lengths, got {K.tolist()}"
+        )
     return Intrinsics(int(width), int(height), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
 
 
-def camera_option(camera, width: int, height: int, presets: dict | None = None,
-                  source: str = "camera") -> Intrinsics | None:
+def camera_option(
+    camera, width: int, height: int, presets: dict | None = None, source: str = "camera"
+) -> Intrinsics | None:
     """The `camera` option of a dataset entry: None, a preset name, or a mapping fx, fy, cx, cy [, width, height].
 
     Missing width/height default to the image size the reader found.
@@ -106,8 +111,9 @@ def camera_option(camera, width: int, height: int, presets: dict | None = None,
         return camera
     if isinstance(camera, str):
         if not presets or camera not in presets:
-            raise SynthlocError(f"{source}: unknown camera preset {camera!r}"
-                                f"{' (known: ' + ', '.join(presets) + ')' if presets else ''}")
+            raise SynthlocError(
+                f"{source}: unknown camera preset {camera!r}{' (known: ' + ', '.join(presets) + ')' if presets else ''}"
+            )
         d = dict(presets[camera])
     elif isinstance(camera, dict):
         d = dict(camera)

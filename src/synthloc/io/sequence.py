@@ -51,7 +51,8 @@ class Sequence:
         if not (len(self.timestamps) == len(self.rgb_paths) == n == len(self.poses)):
             raise SynthlocError(
                 f"{self.name}: inconsistent sequence ({len(self.timestamps)} timestamps, {len(self.rgb_paths)} "
-                f"rgb, {n} depth, {len(self.poses)} poses)")
+                f"rgb, {n} depth, {len(self.poses)} poses)"
+            )
         self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
         self.poses = np.asarray(self.poses, dtype=np.float64).reshape(n, 4, 4)
         if self.gravity is not None:
@@ -80,8 +81,10 @@ class Sequence:
         d = raw.astype(np.float32) / np.float32(self.depth_scale)
         d[~np.isfinite(d)] = 0
         if d.shape != (self.intrinsics.height, self.intrinsics.width):
-            raise SynthlocError(f"{self.depth_paths[i]}: depth is {d.shape[1]}x{d.shape[0]}, camera is "
-                                f"{self.intrinsics.width}x{self.intrinsics.height}")
+            raise SynthlocError(
+                f"{self.depth_paths[i]}: depth is {d.shape[1]}x{d.shape[0]}, camera is "
+                f"{self.intrinsics.width}x{self.intrinsics.height}"
+            )
         return d
 
     def rgb(self, i: int) -> np.ndarray:
@@ -97,7 +100,7 @@ class Sequence:
             return None
         return self.poses[i, :3, :3].T @ self.gravity
 
-    def subsample(self, stride: int) -> "Sequence":
+    def subsample(self, stride: int) -> Sequence:
         """Every `stride`-th frame (the paper keeps every 10th of full sequences)."""
         if stride < 1:
             raise SynthlocError(f"{self.name}: stride must be >= 1, got {stride}")

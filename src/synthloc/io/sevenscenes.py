@@ -24,8 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from ..utils import SynthlocError
-from .reader_common import (camera_option, check_rotations, gravity_option, image_size, intrinsics_from_K,
-                            orthonormalize, read_matrix)
+from .reader_common import (
+    camera_option,
+    check_rotations,
+    gravity_option,
+    image_size,
+    intrinsics_from_K,
+    orthonormalize,
+    read_matrix,
+)
 from .sequence import Sequence
 
 INVALID_DEPTH = 65535
@@ -53,15 +60,18 @@ def _scene_and_folders(path: Path, sequence) -> tuple[Path, list[Path]]:
         for s in names:
             p = path / s
             if not p.is_dir():
-                raise SynthlocError(f"{path}: no sequence folder {s!r} (found: "
-                                    f"{', '.join(q.name for q in seqs) or 'none'})")
+                raise SynthlocError(
+                    f"{path}: no sequence folder {s!r} (found: {', '.join(q.name for q in seqs) or 'none'})"
+                )
             folders.append(p)
         return path, folders
     if not seqs:
         raise SynthlocError(f"{path}: not a 7-Scenes folder (no frame-XXXXXX.depth.png, no seq-XX/ folders)")
     if len(seqs) > 1:
-        raise SynthlocError(f"{path}: holds several sequences ({', '.join(p.name for p in seqs)}); choose with "
-                            f"the option 'sequence' (a name or a list)")
+        raise SynthlocError(
+            f"{path}: holds several sequences ({', '.join(p.name for p in seqs)}); choose with "
+            f"the option 'sequence' (a name or a list)"
+        )
     return path, seqs
 
 
@@ -82,8 +92,11 @@ def read_pose_files(paths: list[Path]) -> tuple[np.ndarray, np.ndarray]:
     A file that is not 4 rows of 4 numbers is an error naming it and the line; a pose with inf/NaN (7-Scenes
     style tracking failures) is returned with finite = False for the caller to drop.
     """
-    T = np.stack([read_matrix(p, rows=4, cols=4, allow_nonfinite=True) for p in paths]) if paths \
+    T = (
+        np.stack([read_matrix(p, rows=4, cols=4, allow_nonfinite=True) for p in paths])
+        if paths
         else np.zeros((0, 4, 4))
+    )
     finite = np.isfinite(T).all(axis=(1, 2))
     last = np.abs(T[:, 3] - [0, 0, 0, 1]).max(axis=1) > 1e-6
     if np.any(last & finite):
@@ -94,8 +107,14 @@ def read_pose_files(paths: list[Path]) -> tuple[np.ndarray, np.ndarray]:
     return T, finite
 
 
-def read_sevenscenes(path: str | Path, sequence: str | list | None = None, camera=None,
-                     depth_scale: float = 1000.0, gravity=None, gravity_frame: str = "world") -> Sequence:
+def read_sevenscenes(
+    path: str | Path,
+    sequence: str | list | None = None,
+    camera=None,
+    depth_scale: float = 1000.0,
+    gravity=None,
+    gravity_frame: str = "world",
+) -> Sequence:
     """Read a 7-Scenes sequence (a scene folder with one `seq-XX`, a chosen `sequence`, or a `seq-XX` folder).
 
     Args:
@@ -146,17 +165,31 @@ def read_sevenscenes(path: str | Path, sequence: str | list | None = None, camer
         g_src += " (first camera frame, rotated to world)"
     return SevenScenesSequence(
         name=f"{scene.name}/{'+'.join(f.name for f in folders)}",
-        timestamps=np.concatenate(ts), rgb_paths=rgb, depth_paths=depth, poses=T, intrinsics=K,
-        depth_scale=float(depth_scale), gravity=g, gravity_source="dataset file" if g is not None else "none",
-        dropped=int(sum(dropped.values())), rgb_registered=False,
-        meta={"format": "7scenes", "frames": ids, "dropped_by": dropped, "gravity_file": g_src,
-              "max_rotation_error": rot_err,
-              "sequences": [f.name for f in folders],
-              "notes": ["7-Scenes colour is not registered to depth (separate Kinect cameras, no calibration "
-                        "shipped): colour kept unchanged, rgb_registered false; depth intrinsics in camera.yaml",
-                        "depth 65535 (invalid) read as missing",
-                        f"rotations orthonormalised (largest |R R^T - I| in the files: {rot_err:.1e})",
-                        f"timestamps = frame id / {RATE_HZ:g} Hz (7-Scenes has none)"]},
+        timestamps=np.concatenate(ts),
+        rgb_paths=rgb,
+        depth_paths=depth,
+        poses=T,
+        intrinsics=K,
+        depth_scale=float(depth_scale),
+        gravity=g,
+        gravity_source="dataset file" if g is not None else "none",
+        dropped=int(sum(dropped.values())),
+        rgb_registered=False,
+        meta={
+            "format": "7scenes",
+            "frames": ids,
+            "dropped_by": dropped,
+            "gravity_file": g_src,
+            "max_rotation_error": rot_err,
+            "sequences": [f.name for f in folders],
+            "notes": [
+                "7-Scenes colour is not registered to depth (separate Kinect cameras, no calibration "
+                "shipped): colour kept unchanged, rgb_registered false; depth intrinsics in camera.yaml",
+                "depth 65535 (invalid) read as missing",
+                f"rotations orthonormalised (largest |R R^T - I| in the files: {rot_err:.1e})",
+                f"timestamps = frame id / {RATE_HZ:g} Hz (7-Scenes has none)",
+            ],
+        },
     )
 
 

@@ -20,8 +20,15 @@ from pathlib import Path
 import numpy as np
 
 from ..utils import SynthlocError
-from .reader_common import (camera_option, check_rotations, gravity_option, image_size, intrinsics_from_K,
-                            orthonormalize, read_matrix)
+from .reader_common import (
+    camera_option,
+    check_rotations,
+    gravity_option,
+    image_size,
+    intrinsics_from_K,
+    orthonormalize,
+    read_matrix,
+)
 from .sequence import Sequence
 
 RATE_HZ = 30.0
@@ -78,8 +85,9 @@ def read_extrinsics(path: Path, n: int) -> np.ndarray:
     return T
 
 
-def read_sun3d(path: str | Path, camera=None, depth_scale: float = 1000.0, gravity=None,
-               max_dt: float = 0.05) -> Sequence:
+def read_sun3d(
+    path: str | Path, camera=None, depth_scale: float = 1000.0, gravity=None, max_dt: float = 0.05
+) -> Sequence:
     """Read a SUN3D sequence folder.
 
     Args:
@@ -105,8 +113,10 @@ def read_sun3d(path: str | Path, camera=None, depth_scale: float = 1000.0, gravi
     else:
         t_dep = _stamps(deps)
         if t_img is None or t_dep is None:
-            raise SynthlocError(f"{path}: {len(imgs)} colour and {len(deps)} depth images whose names carry no "
-                                f"'<frame>-<timestamp>' to pair them by")
+            raise SynthlocError(
+                f"{path}: {len(imgs)} colour and {len(deps)} depth images whose names carry no "
+                f"'<frame>-<timestamp>' to pair them by"
+            )
         j = np.clip(np.searchsorted(t_dep, t_img), 1, len(t_dep) - 1)
         j = np.where(np.abs(t_dep[j - 1] - t_img) <= np.abs(t_dep[j] - t_img), j - 1, j)
         ok = np.abs(t_dep[j] - t_img) <= max_dt
@@ -122,11 +132,25 @@ def read_sun3d(path: str | Path, camera=None, depth_scale: float = 1000.0, gravi
     ts = t_img[keep] if t_img is not None and np.all(np.diff(t_img[keep]) > 0) else keep / RATE_HZ
     g, g_src = gravity_option(gravity, path)
     return Sun3dSequence(
-        name=path.name, timestamps=ts, rgb_paths=[str(imgs[k]) for k in keep],
-        depth_paths=[str(deps[k]) for k in depth_of], poses=T[keep], intrinsics=K, depth_scale=float(depth_scale),
-        gravity=g, gravity_source="dataset file" if g is not None else "none", dropped=int(sum(dropped.values())),
-        meta={"format": "sun3d", "extrinsics": str(ext[-1]), "dropped_by": dropped, "gravity_file": g_src,
-              "max_rotation_error": rot_err,
-              "notes": ["SUN3D depth decoded: bits rotated right by 3, millimetres",
-                        f"poses from {ext[-1].name} ({len(ext)} extrinsics file(s); the last in sorted order)"]},
+        name=path.name,
+        timestamps=ts,
+        rgb_paths=[str(imgs[k]) for k in keep],
+        depth_paths=[str(deps[k]) for k in depth_of],
+        poses=T[keep],
+        intrinsics=K,
+        depth_scale=float(depth_scale),
+        gravity=g,
+        gravity_source="dataset file" if g is not None else "none",
+        dropped=int(sum(dropped.values())),
+        meta={
+            "format": "sun3d",
+            "extrinsics": str(ext[-1]),
+            "dropped_by": dropped,
+            "gravity_file": g_src,
+            "max_rotation_error": rot_err,
+            "notes": [
+                "SUN3D depth decoded: bits rotated right by 3, millimetres",
+                f"poses from {ext[-1].name} ({len(ext)} extrinsics file(s); the last in sorted order)",
+            ],
+        },
     )

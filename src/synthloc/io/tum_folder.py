@@ -78,8 +78,12 @@ def read_associations(path: str | Path) -> tuple[np.ndarray, list[str], np.ndarr
         except ValueError:
             raise SynthlocError(f"{path}:{k}: timestamps must be numbers, got {s!r}") from None
     rows.sort(key=lambda r: r[2])
-    return (np.array([r[0] for r in rows], dtype=np.float64), [r[1] for r in rows],
-            np.array([r[2] for r in rows], dtype=np.float64), [r[3] for r in rows])
+    return (
+        np.array([r[0] for r in rows], dtype=np.float64),
+        [r[1] for r in rows],
+        np.array([r[2] for r in rows], dtype=np.float64),
+        [r[3] for r in rows],
+    )
 
 
 def associate(t_a: np.ndarray, t_b: np.ndarray, tolerance: float = TOLERANCE) -> tuple[np.ndarray, np.ndarray]:
@@ -179,9 +183,14 @@ def _path(folder: Path, name: str, subdir: str | None = None) -> Path:
     return folder / subdir / Path(name).name
 
 
-def read_sequence(path: str | Path, depth_dir: str = "depth", camera: Intrinsics | dict | None = None,
-                  depth_scale: float | None = None, tolerance: float = TOLERANCE,
-                  require_rgb: bool = True) -> Sequence:
+def read_sequence(
+    path: str | Path,
+    depth_dir: str = "depth",
+    camera: Intrinsics | dict | None = None,
+    depth_scale: float | None = None,
+    tolerance: float = TOLERANCE,
+    require_rgb: bool = True,
+) -> Sequence:
     """Read a TUM-format RGB-D folder into a `Sequence`.
 
     Args:
@@ -245,8 +254,14 @@ def read_sequence(path: str | Path, depth_dir: str = "depth", camera: Intrinsics
         import yaml
 
         registered = bool((yaml.safe_load((folder / "camera.yaml").read_text()) or {}).get("rgb_registered", True))
-    meta = {"format": "tum", "lists": src, "camera": cam_src, "listed": n_listed,
-            "dropped_by": dropped, "depth_dir": depth_dir}
+    meta = {
+        "format": "tum",
+        "lists": src,
+        "camera": cam_src,
+        "listed": n_listed,
+        "dropped_by": dropped,
+        "depth_dir": depth_dir,
+    }
     return Sequence(
         name=folder.name,
         timestamps=td[idx],
@@ -288,8 +303,15 @@ def frame_name(t: float, ext: str = ".png") -> str:
     return f"{_stamp(t)}{ext}"
 
 
-def write_sequence_lists(folder: str | Path, timestamps, depth_names, rgb_names=None, poses=None,
-                         rgb_timestamps=None, source: str = "synthloc") -> None:
+def write_sequence_lists(
+    folder: str | Path,
+    timestamps,
+    depth_names,
+    rgb_names=None,
+    poses=None,
+    rgb_timestamps=None,
+    source: str = "synthloc",
+) -> None:
     """Write `depth.txt`, `rgb.txt`, `associations.txt` and (given poses) `groundtruth.txt` into `folder`.
 
     Names are relative to `folder` (e.g. `depth/1.000000.png`). `rgb_timestamps` default to the depth

@@ -68,8 +68,8 @@ class UndistortedSequence(Sequence):
 
             K = self.intrinsics
             self._map_cache = cv2.initUndistortRectifyMap(
-                K.K, np.asarray(self.distortion, dtype=np.float64), None, K.K, (K.width, K.height),
-                cv2.CV_32FC1)
+                K.K, np.asarray(self.distortion, dtype=np.float64), None, K.K, (K.width, K.height), cv2.CV_32FC1
+            )
         return self._map_cache
 
     def _decode_depth(self, path: Path) -> np.ndarray:
@@ -85,8 +85,14 @@ class UndistortedSequence(Sequence):
         return cv2.remap(super()._decode_rgb(path), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
-def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = None, undistort: bool = True,
-                     gravity=None, tolerance: float = TOLERANCE) -> Sequence:
+def read_tum_dataset(
+    path: str | Path,
+    camera=None,
+    depth_scale: float | None = None,
+    undistort: bool = True,
+    gravity=None,
+    tolerance: float = TOLERANCE,
+) -> Sequence:
     """Read a TUM RGB-D benchmark folder (rgb.txt, depth.txt, groundtruth.txt) with its Kinect's camera.
 
     Args:
@@ -106,16 +112,17 @@ def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = 
     if camera is None and not (path / "camera.yaml").exists():
         preset = detect_camera(path)
         if preset is None:
-            raise SynthlocError(f"{path}: no camera.yaml and the folder name names no TUM camera (freiburg1/2/3, "
-                                f"fr1/2/3); set the dataset option camera: fr1|fr2|fr3|ros_default or "
-                                f"{{fx, fy, cx, cy}}")
+            raise SynthlocError(
+                f"{path}: no camera.yaml and the folder name names no TUM camera (freiburg1/2/3, "
+                f"fr1/2/3); set the dataset option camera: fr1|fr2|fr3|ros_default or "
+                f"{{fx, fy, cx, cy}}"
+            )
     K = None
     if camera is not None or preset is not None:
         first = _first_depth(path)
         w, h = image_size(first) if first is not None else (640, 480)
         K = camera_option(camera if camera is not None else preset, w, h, CAMERAS, f"{path} (camera)")
-    seq = read_sequence(path, camera=K, depth_scale=depth_scale,
-                        tolerance=float(tolerance))
+    seq = read_sequence(path, camera=K, depth_scale=depth_scale, tolerance=float(tolerance))
     if camera is not None and (path / "camera.yaml").exists():
         seq.intrinsics = K  # the option wins over the folder's file
         if depth_scale is not None:
@@ -126,14 +133,16 @@ def read_tum_dataset(path: str | Path, camera=None, depth_scale: float | None = 
         raise SynthlocError(f"{path} (camera): distortion needs 5 coefficients k1 k2 p1 p2 k3, got {list(dist)}")
     g, g_src = gravity_option(gravity, path, "gravity.txt")
     seq.gravity, seq.gravity_source = g, ("dataset file" if g is not None else "none")
-    seq.meta.update({"format": "tum", "camera_preset": preset, "distortion": [float(x) for x in dist],
-                     "gravity_file": g_src})
+    seq.meta.update(
+        {"format": "tum", "camera_preset": preset, "distortion": [float(x) for x in dist], "gravity_file": g_src}
+    )
     notes = seq.meta.setdefault("notes", [])
     if preset:
         notes.append(f"camera: TUM {preset} intrinsics")
     if any(dist) and undistort:
-        notes.append(f"frames undistorted to the pinhole camera (k1 k2 p1 p2 k3 = {list(dist)}; depth "
-                     f"nearest-neighbour)")
+        notes.append(
+            f"frames undistorted to the pinhole camera (k1 k2 p1 p2 k3 = {list(dist)}; depth nearest-neighbour)"
+        )
         fields = {f: getattr(seq, f) for f in Sequence.__dataclass_fields__}
         return UndistortedSequence(**fields, distortion=tuple(float(x) for x in dist))
     if any(dist):

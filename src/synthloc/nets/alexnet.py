@@ -82,7 +82,7 @@ class _LRNFunction(torch.autograd.Function):
         size, alpha, beta = ctx.params
         q = (g * y).div_(scale)
         t = q.clone()
-        _add_shifted(t, q, (size - 1) // 2, size // 2, 1.0)   # the mirrored window
+        _add_shifted(t, q, (size - 1) // 2, size // 2, 1.0)  # the mirrored window
         gx = g * p
         gx.addcmul_(x, t, value=-2.0 * alpha * beta / size)
         return gx, None, None, None, None
@@ -135,9 +135,18 @@ class AlexNet(nn.Module):
 
     layout = "caffe"
 
-    def __init__(self, in_channels: int = 3, width: float = 1.0, embedding_dim: int | None = 128,
-                 num_classes: int | None = None, lrn: bool = True, dropout: float = 0.5, input_size: int = 227,
-                 channels: tuple[int, int, int, int, int] | None = None, fc_width: int | None = None):
+    def __init__(
+        self,
+        in_channels: int = 3,
+        width: float = 1.0,
+        embedding_dim: int | None = 128,
+        num_classes: int | None = None,
+        lrn: bool = True,
+        dropout: float = 0.5,
+        input_size: int = 227,
+        channels: tuple[int, int, int, int, int] | None = None,
+        fc_width: int | None = None,
+    ):
         super().__init__()
         if width <= 0:
             raise ValueError(f"AlexNet width must be positive, got {width}")
@@ -234,24 +243,45 @@ class TorchvisionAlexNet(nn.Module):
 
     layout = "torchvision"
 
-    def __init__(self, num_classes: int | None = 365, in_channels: int = 3, dropout: float = 0.5,
-                 input_size: int = 224, channels: tuple[int, int, int, int, int] | None = None,
-                 fc_width: int | None = None):
+    def __init__(
+        self,
+        num_classes: int | None = 365,
+        in_channels: int = 3,
+        dropout: float = 0.5,
+        input_size: int = 224,
+        channels: tuple[int, int, int, int, int] | None = None,
+        fc_width: int | None = None,
+    ):
         super().__init__()
         self.input_size, self.num_classes = int(input_size), num_classes
         c1, c2, c3, c4, c5 = channels if channels is not None else TORCHVISION_CHANNELS
         fc = int(fc_width) if fc_width is not None else 4096
         self.widths = {"conv1": c1, "conv2": c2, "conv3": c3, "conv4": c4, "conv5": c5, "fc": fc}
         self.features = _FeatureStack(
-            nn.Conv2d(in_channels, c1, 11, stride=4, padding=2), nn.ReLU(inplace=True), nn.MaxPool2d(3, 2),
-            nn.Conv2d(c1, c2, 5, padding=2), nn.ReLU(inplace=True), nn.MaxPool2d(3, 2),
-            nn.Conv2d(c2, c3, 3, padding=1), nn.ReLU(inplace=True),
-            nn.Conv2d(c3, c4, 3, padding=1), nn.ReLU(inplace=True),
-            nn.Conv2d(c4, c5, 3, padding=1), nn.ReLU(inplace=True), nn.MaxPool2d(3, 2))
+            nn.Conv2d(in_channels, c1, 11, stride=4, padding=2),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(3, 2),
+            nn.Conv2d(c1, c2, 5, padding=2),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(3, 2),
+            nn.Conv2d(c2, c3, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(c3, c4, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(c4, c5, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(3, 2),
+        )
         object.__setattr__(self.features, "_owner", self)
         self.avgpool = nn.AdaptiveAvgPool2d((6, 6))
-        head = [nn.Dropout(dropout), nn.Linear(c5 * 36, fc), nn.ReLU(inplace=True),
-                nn.Dropout(dropout), nn.Linear(fc, fc), nn.ReLU(inplace=True)]
+        head = [
+            nn.Dropout(dropout),
+            nn.Linear(c5 * 36, fc),
+            nn.ReLU(inplace=True),
+            nn.Dropout(dropout),
+            nn.Linear(fc, fc),
+            nn.ReLU(inplace=True),
+        ]
         if num_classes is not None:
             head.append(nn.Linear(fc, num_classes))
         self.classifier = nn.Sequential(*head)

@@ -131,16 +131,29 @@ class PoseNet(nn.Module):
     The quaternion is returned unnormalised, as the loss uses it.
     """
 
-    def __init__(self, in_channels: int = 3, input_size: int = 224, width: float = 1.0, lrn: bool = True,
-                 dropout_aux: float = 0.7, dropout_final: float = 0.5):
+    def __init__(
+        self,
+        in_channels: int = 3,
+        input_size: int = 224,
+        width: float = 1.0,
+        lrn: bool = True,
+        dropout_aux: float = 0.7,
+        dropout_final: float = 0.5,
+    ):
         super().__init__()
         if in_channels not in (1, 3):
             raise SynthlocError(f"PoseNet: in_channels must be 1 or 3, got {in_channels}")
         if feature_size(input_size)["5a"] < 1:
             smallest = next(n for n in range(8, 512) if feature_size(n)["5a"] >= 1)
             raise SynthlocError(f"PoseNet: input size {input_size} px is too small (needs at least {smallest} px)")
-        self.config = dict(in_channels=in_channels, input_size=input_size, width=width, lrn=lrn,
-                           dropout_aux=dropout_aux, dropout_final=dropout_final)
+        self.config = dict(
+            in_channels=in_channels,
+            input_size=input_size,
+            width=width,
+            lrn=lrn,
+            dropout_aux=dropout_aux,
+            dropout_final=dropout_final,
+        )
         w = width
         self.conv1 = nn.Conv2d(in_channels, scaled(64, w), 7, stride=2, padding=3)
         self.conv2_reduce = nn.Conv2d(scaled(64, w), scaled(64, w), 1)
@@ -199,10 +212,18 @@ class PoseNet(nn.Module):
 
 # -- loading GoogLeNet weights -------------------------------------------------------------------------------------
 
+
 def layer_names() -> dict[str, str]:
     """This module's layer name -> Caffe bvlc_googlenet's layer name, for every layer that can take weights."""
-    names = {"conv1": "conv1/7x7_s2", "conv2_reduce": "conv2/3x3_reduce", "conv2": "conv2/3x3",
-             "aux1.conv": "loss1/conv", "aux1.fc": "loss1/fc", "aux2.conv": "loss2/conv", "aux2.fc": "loss2/fc"}
+    names = {
+        "conv1": "conv1/7x7_s2",
+        "conv2_reduce": "conv2/3x3_reduce",
+        "conv2": "conv2/3x3",
+        "aux1.conv": "loss1/conv",
+        "aux1.fc": "loss1/fc",
+        "aux2.conv": "loss2/conv",
+        "aux2.fc": "loss2/fc",
+    }
     for name, *_ in INCEPTION:
         for ours, caffe in zip(BRANCHES, CAFFE_BRANCHES):
             names[f"inception_{name}.{ours}"] = f"inception_{name}/{caffe}"
@@ -218,8 +239,9 @@ def _flatten(obj, prefix: str = "") -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     if isinstance(obj, dict):
         for k, v in obj.items():
-            out.update(_flatten(v, f"{prefix}{k}/" if not isinstance(v, (np.ndarray, torch.Tensor)) else
-                                f"{prefix}{k}"))
+            out.update(
+                _flatten(v, f"{prefix}{k}/" if not isinstance(v, (np.ndarray, torch.Tensor)) else f"{prefix}{k}")
+            )
     elif isinstance(obj, (list, tuple)) and obj and all(isinstance(v, (np.ndarray, torch.Tensor)) for v in obj):
         for i, v in enumerate(obj):
             out[f"{prefix}{i}"] = v
@@ -261,14 +283,18 @@ def read_weights_file(path: str | Path) -> dict[str, np.ndarray]:
     flat = _flatten(obj)
     if not flat:
         raise SynthlocError(f"config key posenet.init_weights: {path} holds no arrays")
-    return {re.sub(r"^(module\.)+", "", k): np.asarray(v.detach().cpu().numpy() if isinstance(v, torch.Tensor)
-                                                       else v, dtype=np.float32) for k, v in flat.items()}
+    return {
+        re.sub(r"^(module\.)+", "", k): np.asarray(
+            v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else v, dtype=np.float32
+        )
+        for k, v in flat.items()
+    }
 
 
 def _match(key: str, names: list[str]) -> tuple[str, str] | None:
     """(layer, 'weight'|'bias') for a file key, by the longest layer name it starts with and a known suffix."""
     for n in sorted((n for n in names if key.startswith(n)), key=len, reverse=True):
-        rest = key[len(n):]
+        rest = key[len(n) :]
         if rest in _WEIGHT_SUFFIXES:
             return n, "weight"
         if rest in _BIAS_SUFFIXES:
@@ -300,8 +326,10 @@ def load_googlenet_weights(model: PoseNet, path: str | Path) -> dict:
     trunk = [n for n in ours if not n.startswith("aux")]
     missing = [ours[n] for n in trunk if "weight" not in found.get(n, {})]
     if missing:
-        raise SynthlocError(f"config key posenet.init_weights: {path} is not a GoogLeNet weights file: no weights "
-                            f"for {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
+        raise SynthlocError(
+            f"config key posenet.init_weights: {path} is not a GoogLeNet weights file: no weights "
+            f"for {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}"
+        )
     modules = dict(model.named_modules())
     loaded, skipped = [], []
     with torch.no_grad():
@@ -314,17 +342,20 @@ def load_googlenet_weights(model: PoseNet, path: str | Path) -> dict:
                 if name.endswith(".fc"):
                     skipped.append(f"{name} (file {tuple(w.shape)}, model {tuple(mod.weight.shape)})")
                     continue
-                raise SynthlocError(f"config key posenet.init_weights: {path}: layer {ours[name]} has shape "
-                                    f"{tuple(w.shape)}, the network needs {tuple(mod.weight.shape)} (width "
-                                    f"{model.config['width']}, {model.config['in_channels']} input channels)")
+                raise SynthlocError(
+                    f"config key posenet.init_weights: {path}: layer {ours[name]} has shape "
+                    f"{tuple(w.shape)}, the network needs {tuple(mod.weight.shape)} (width "
+                    f"{model.config['width']}, {model.config['in_channels']} input channels)"
+                )
             mod.weight.copy_(torch.from_numpy(np.ascontiguousarray(w)))
             if "bias" in params:
                 if tuple(params["bias"].shape) != tuple(mod.bias.shape):
-                    raise SynthlocError(f"config key posenet.init_weights: {path}: bias of {ours[name]} has shape "
-                                        f"{tuple(params['bias'].shape)}, needs {tuple(mod.bias.shape)}")
+                    raise SynthlocError(
+                        f"config key posenet.init_weights: {path}: bias of {ours[name]} has shape "
+                        f"{tuple(params['bias'].shape)}, needs {tuple(mod.bias.shape)}"
+                    )
                 mod.bias.copy_(torch.from_numpy(params["bias"]))
             loaded.append(name)
     layout = "+".join(sorted(layouts))
-    log.info("init weights %s (%s layout): loaded %d layers, skipped %s", path, layout, len(loaded),
-             skipped or "none")
+    log.info("init weights %s (%s layout): loaded %d layers, skipped %s", path, layout, len(loaded), skipped or "none")
     return {"layout": layout, "loaded": sorted(loaded), "skipped": skipped}

@@ -39,8 +39,16 @@ from .alexnet import CAFFE_CHANNELS, TORCHVISION_CHANNELS, AlexNet, TorchvisionA
 log = logging.getLogger("synthloc.places")
 
 CAFFE_LAYERS = ("conv1", "conv2", "conv3", "conv4", "conv5", "fc6", "fc7", "fc8")
-TORCHVISION_MODULES = ("features.0", "features.3", "features.6", "features.8", "features.10",  # conv1..conv5
-                       "classifier.1", "classifier.4", "classifier.6")                          # fc6, fc7, fc8
+TORCHVISION_MODULES = (
+    "features.0",
+    "features.3",
+    "features.6",
+    "features.8",
+    "features.10",  # conv1..conv5
+    "classifier.1",
+    "classifier.4",
+    "classifier.6",
+)  # fc6, fc7, fc8
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 RESIZE = 256
@@ -52,6 +60,7 @@ _FLAT = re.compile(r"^(conv[1-5]|fc[678])[_./:](weights?|bias(?:es)?|w|b|W|0|1)$
 
 # ----------------------------------------------------------------------------------------------- containers
 
+
 def _torch_load(path: Path):
     """torch.load with latin-1 decoding (Python 2 pickles): safe (weights-only) mode first, then full unpickling."""
     try:
@@ -59,8 +68,12 @@ def _torch_load(path: Path):
             warnings.filterwarnings("ignore", message="pickle_load_args only works")
             return torch.load(path, map_location="cpu", encoding="latin1", weights_only=True)
     except pickle.UnpicklingError as e:
-        log.warning("%s: holds objects outside torch's weights-only allow-list (%s); unpickling it fully, as the "
-                    "file the config names is trusted", path, str(e).strip().splitlines()[0][:200])
+        log.warning(
+            "%s: holds objects outside torch's weights-only allow-list (%s); unpickling it fully, as the "
+            "file the config names is trusted",
+            path,
+            str(e).strip().splitlines()[0][:200],
+        )
     return torch.load(path, map_location="cpu", encoding="latin1", weights_only=False)
 
 
@@ -94,7 +107,7 @@ def read_container(path: str | Path) -> tuple[object, str]:
 def _to_numpy(x, path: Path, key: str) -> np.ndarray:
     if isinstance(x, torch.Tensor):
         x = x.detach().cpu()
-        return (x.float() if x.is_floating_point() else x).numpy()   # bfloat16 has no numpy type
+        return (x.float() if x.is_floating_point() else x).numpy()  # bfloat16 has no numpy type
     try:
         a = np.asarray(x)
     except Exception:  # noqa: BLE001
@@ -106,6 +119,7 @@ def _to_numpy(x, path: Path, key: str) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------------------- layouts
 
+
 def _unwrap(obj, path: Path) -> tuple[dict, dict]:
     """The parameter dict inside a checkpoint and the checkpoint's other fields (epoch, arch, ...)."""
     meta = {}
@@ -113,8 +127,9 @@ def _unwrap(obj, path: Path) -> tuple[dict, dict]:
         meta = {k: obj[k] for k in ("epoch", "arch", "best_prec1") if k in obj}
         obj = obj["state_dict"]
     if not isinstance(obj, dict):
-        raise SynthlocError(f"{path}: expected a dict of weights (or a checkpoint with 'state_dict'), "
-                            f"found {type(obj).__name__}")
+        raise SynthlocError(
+            f"{path}: expected a dict of weights (or a checkpoint with 'state_dict'), found {type(obj).__name__}"
+        )
     return dict(obj), meta
 
 
@@ -124,9 +139,9 @@ def _torchvision_params(sd: dict, path: Path) -> tuple[dict, str] | None:
     for k, v in sd.items():
         k2 = k
         if k2.startswith("module."):
-            k2, naming = k2[len("module."):], "torchvision (module.)"
+            k2, naming = k2[len("module.") :], "torchvision (module.)"
         if k2.startswith("features.module."):
-            k2, naming = "features." + k2[len("features.module."):], "torchvision (features.module.)"
+            k2, naming = "features." + k2[len("features.module.") :], "torchvision (features.module.)"
         out[k2] = v
     if not any(k.startswith(("features.", "classifier.")) for k in out):
         return None
@@ -134,8 +149,10 @@ def _torchvision_params(sd: dict, path: Path) -> tuple[dict, str] | None:
     for k, v in out.items():
         mod, _, kind = k.rpartition(".")
         if mod not in TORCHVISION_MODULES or kind not in ("weight", "bias"):
-            raise SynthlocError(f"{path}: unexpected key {k!r} for a torchvision AlexNet (expected "
-                                f"features.{{0,3,6,8,10}} and classifier.{{1,4,6}} weights and biases)")
+            raise SynthlocError(
+                f"{path}: unexpected key {k!r} for a torchvision AlexNet (expected "
+                f"features.{{0,3,6,8,10}} and classifier.{{1,4,6}} weights and biases)"
+            )
         params[k] = _to_numpy(v, path, k)
     return params, naming
 
@@ -147,12 +164,16 @@ def _split_layer(name: str, v, path: Path) -> dict:
         extra = set(parts) - set(_WEIGHT_NAMES) - set(_BIAS_NAMES)
         if extra:
             raise SynthlocError(f"{path}: layer {name!r} has unexpected entries {sorted(extra)}")
-        return {"w": next((parts[n] for n in _WEIGHT_NAMES if n in parts), None),
-                "b": next((parts[n] for n in _BIAS_NAMES if n in parts), None)}
+        return {
+            "w": next((parts[n] for n in _WEIGHT_NAMES if n in parts), None),
+            "b": next((parts[n] for n in _BIAS_NAMES if n in parts), None),
+        }
     if isinstance(v, (list, tuple)) and len(v) == 2:
         return {"w": v[0], "b": v[1]}
-    raise SynthlocError(f"{path}: layer {name!r} should be {{'weights': .., 'biases': ..}} or [weights, biases], "
-                        f"found {type(v).__name__}")
+    raise SynthlocError(
+        f"{path}: layer {name!r} should be {{'weights': .., 'biases': ..}} or [weights, biases], "
+        f"found {type(v).__name__}"
+    )
 
 
 def _is_empty(v) -> bool:
@@ -183,8 +204,10 @@ def _caffe_params(sd: dict, path: Path) -> tuple[dict, str, list[str]] | None:
     if not layers:
         return None
     if unknown:
-        raise SynthlocError(f"{path}: unexpected key {unknown[0]!r} among Caffe layers (expected "
-                            f"{', '.join(CAFFE_LAYERS)} with weights and biases)")
+        raise SynthlocError(
+            f"{path}: unexpected key {unknown[0]!r} among Caffe layers (expected "
+            f"{', '.join(CAFFE_LAYERS)} with weights and biases)"
+        )
     if nested and flat:
         raise SynthlocError(f"{path}: mixes nested layer entries ({nested[0]!r}) and flat names ({flat[0]!r})")
     naming = "caffe (layer: weights/biases)" if nested else f"caffe (flat names, e.g. {flat[0]})"
@@ -205,8 +228,9 @@ def _fit(arr: np.ndarray, shape: tuple, path: Path, key: str) -> np.ndarray:
     while a.ndim > len(shape) and a.shape[0] == 1:
         a = a[0]
     if tuple(a.shape) != tuple(shape):
-        raise SynthlocError(f"{path}: {key} has shape {list(arr.shape)}, expected {list(shape)} for this "
-                            f"AlexNet layout")
+        raise SynthlocError(
+            f"{path}: {key} has shape {list(arr.shape)}, expected {list(shape)} for this AlexNet layout"
+        )
     a = np.ascontiguousarray(a, dtype=np.float32)
     if not np.isfinite(a).all():
         raise SynthlocError(f"{path}: {key} holds non-finite values (a corrupt or wrongly converted file)")
@@ -234,8 +258,12 @@ def _widths(params: dict, conv_keys: list[str], fc6_key: str, fc8_key: str, path
     convs = [_shape_of(params, k, 4, path) for k in conv_keys]
     fc6 = _shape_of(params, fc6_key, 2, path)
     fc8 = _shape_of(params, fc8_key, 2, path) if fc8_key in params else None
-    return {"channels": tuple(int(c[0]) for c in convs), "in_channels": int(convs[0][1]), "fc_width": int(fc6[0]),
-            "num_classes": None if fc8 is None else int(fc8[0])}
+    return {
+        "channels": tuple(int(c[0]) for c in convs),
+        "in_channels": int(convs[0][1]),
+        "fc_width": int(fc6[0]),
+        "num_classes": None if fc8 is None else int(fc8[0]),
+    }
 
 
 def _build_torchvision(params: dict, path: Path) -> TorchvisionAlexNet:
@@ -256,8 +284,10 @@ def _build_caffe(params: dict, path: Path) -> AlexNet:
     w = _widths(flat, [f"conv{i}.weight" for i in range(1, 6)], "fc6.weight", "fc8.weight", path)
     odd = [i for i, c in enumerate(w["channels"], 1) if c % 2]
     if odd:
-        raise SynthlocError(f"{path}: conv{odd[0]} has {w['channels'][odd[0] - 1]} output channels; the CaffeNet "
-                            f"layout (conv2/4/5 in two groups) needs an even count")
+        raise SynthlocError(
+            f"{path}: conv{odd[0]} has {w['channels'][odd[0] - 1]} output channels; the CaffeNet "
+            f"layout (conv2/4/5 in two groups) needs an even count"
+        )
     model = AlexNet(embedding_dim=None, lrn=True, input_size=227, **w)
     _load(model, flat, path)
     return model
@@ -269,16 +299,18 @@ def _load(model: torch.nn.Module, params: dict, path: Path) -> None:
     missing = [k for k in expected if k not in params]
     extra = [k for k in params if k not in expected]
     if extra:
-        raise SynthlocError(f"{path}: key {extra[0]!r} has no place in this AlexNet layout "
-                            f"(expected {', '.join(expected)})")
+        raise SynthlocError(
+            f"{path}: key {extra[0]!r} has no place in this AlexNet layout (expected {', '.join(expected)})"
+        )
     if missing:
         raise SynthlocError(f"{path}: missing key {missing[0]!r} for this AlexNet layout")
     sd = {k: torch.from_numpy(_fit(params[k], tuple(expected[k].shape), path, k)) for k in expected}
     model.load_state_dict(sd)
 
 
-def from_state(obj, source: str | Path = "<memory>", layout: str = "auto",
-               container: str = "memory") -> tuple[torch.nn.Module, dict]:
+def from_state(
+    obj, source: str | Path = "<memory>", layout: str = "auto", container: str = "memory"
+) -> tuple[torch.nn.Module, dict]:
     """The network (eval mode, CPU) and info for a loaded checkpoint object; see `load_places_alexnet`."""
     if layout not in ("auto", "caffe", "torchvision"):
         raise SynthlocError(f"config key intensity.layout: expected auto, caffe or torchvision, got {layout!r}")
@@ -301,16 +333,25 @@ def from_state(obj, source: str | Path = "<memory>", layout: str = "auto",
     reference = TORCHVISION_CHANNELS if found == "torchvision" else CAFFE_CHANNELS
     widths = dict(model.widths)
     standard = tuple(widths[f"conv{i}"] for i in range(1, 6)) == reference and widths["fc"] == 4096
-    info = {"path": str(path), "container": container, "layout": found, "naming": naming,
-            "num_classes": model.num_classes, "input_size": CROP[found], "widths": widths,
-            "standard_widths": standard,
-            "arch": str(meta.get("arch")) if "arch" in meta else None,
-            "epoch": int(meta["epoch"]) if "epoch" in meta else None, "ignored_keys": ignored}
+    info = {
+        "path": str(path),
+        "container": container,
+        "layout": found,
+        "naming": naming,
+        "num_classes": model.num_classes,
+        "input_size": CROP[found],
+        "widths": widths,
+        "standard_widths": standard,
+        "arch": str(meta.get("arch")) if "arch" in meta else None,
+        "epoch": int(meta["epoch"]) if "epoch" in meta else None,
+        "ignored_keys": ignored,
+    }
     return model, info
 
 
-def load_places_alexnet(path: str | Path, device: str | torch.device = "cpu",
-                        layout: str = "auto") -> tuple[torch.nn.Module, dict]:
+def load_places_alexnet(
+    path: str | Path, device: str | torch.device = "cpu", layout: str = "auto"
+) -> tuple[torch.nn.Module, dict]:
     """Load Places AlexNet weights from `path` into the matching network, in eval mode on `device`.
 
     layout: "auto" (detect), "caffe" or "torchvision" (refuse a file of the other layout). The network's
@@ -323,13 +364,21 @@ def load_places_alexnet(path: str | Path, device: str | torch.device = "cpu",
     obj, container = read_container(path)
     model, info = from_state(obj, path, layout, container)
     model.to(device)
-    log.info("Places weights %s: %s layout (%s), %s container, %s classes, input %d px%s", path, info["layout"],
-             info["naming"], container, info["num_classes"], info["input_size"],
-             "" if info["standard_widths"] else f", non-standard widths {info['widths']}")
+    log.info(
+        "Places weights %s: %s layout (%s), %s container, %s classes, input %d px%s",
+        path,
+        info["layout"],
+        info["naming"],
+        container,
+        info["num_classes"],
+        info["input_size"],
+        "" if info["standard_widths"] else f", non-standard widths {info['widths']}",
+    )
     return model, info
 
 
 # --------------------------------------------------------------------------------------------- preprocessing
+
 
 def load_mean(mean: str | Path | np.ndarray) -> np.ndarray:
     """The Caffe mean image (3, 256, 256) BGR float32, from an array or a .npy file."""
@@ -346,8 +395,10 @@ def load_mean(mean: str | Path | np.ndarray) -> np.ndarray:
     while m.ndim > 3 and m.shape[0] == 1:
         m = m[0]
     if m.shape != (3, RESIZE, RESIZE):
-        raise SynthlocError(f"{src if not isinstance(src, np.ndarray) else 'mean image'}: shape {list(m.shape)},"
-                            f" expected [3, {RESIZE}, {RESIZE}] (BGR)")
+        raise SynthlocError(
+            f"{src if not isinstance(src, np.ndarray) else 'mean image'}: shape {list(m.shape)},"
+            f" expected [3, {RESIZE}, {RESIZE}] (BGR)"
+        )
     return m
 
 
@@ -372,15 +423,14 @@ def preprocess(rgb: np.ndarray, layout: str, mean: str | Path | np.ndarray | Non
         raise SynthlocError(f"unknown Places layout {layout!r}; expected caffe or torchvision")
     crop = CROP[layout]
     off = (RESIZE - crop) // 2
-    batch = np.stack([_resize(im, RESIZE) for im in x]).astype(np.float32)       # N, 256, 256, 3 RGB
+    batch = np.stack([_resize(im, RESIZE) for im in x]).astype(np.float32)  # N, 256, 256, 3 RGB
     if layout == "torchvision":
         batch = (batch / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
-        out = batch[:, off:off + crop, off:off + crop].transpose(0, 3, 1, 2)
+        out = batch[:, off : off + crop, off : off + crop].transpose(0, 3, 1, 2)
     else:
         if mean is None:
-            raise SynthlocError("Caffe-layout Places weights need the Places205 mean image "
-                                "(config key intensity.mean)")
+            raise SynthlocError("Caffe-layout Places weights need the Places205 mean image (config key intensity.mean)")
         m = load_mean(mean)
         bgr = batch[..., ::-1].transpose(0, 3, 1, 2) - m[None]
-        out = bgr[:, :, off:off + crop, off:off + crop]
+        out = bgr[:, :, off : off + crop, off : off + crop]
     return torch.from_numpy(np.ascontiguousarray(out, dtype=np.float32))

@@ -119,8 +119,7 @@ def encode_frame(seq, i: int, kind: str, size: tuple[int, int]) -> np.ndarray:
     return img[..., None] if img.ndim == 2 else img
 
 
-def encode_split(table: pd.DataFrame, kind: str, size: tuple[int, int], out_npy: str | Path,
-                 threads: int = 1) -> None:
+def encode_split(table: pd.DataFrame, kind: str, size: tuple[int, int], out_npy: str | Path, threads: int = 1) -> None:
     """Encode the frames of `table` once into a uint8 (N, h, w, C) `.npy` (written atomically, memory-mapped)."""
     from ..io.tum_folder import read_sequence
 
@@ -133,7 +132,7 @@ def encode_split(table: pd.DataFrame, kind: str, size: tuple[int, int], out_npy:
 
         def one(k: int) -> None:
             f, i = jobs[k]
-            arr[k] = encode_frame(seqs[f], i, kind, (w, h))
+            arr[k] = encode_frame(seqs[f], i, kind, (w, h))  # noqa: F821  (bound above; ruff reads the `del` below)
 
         with ThreadPoolExecutor(max(1, threads)) as pool:
             for _ in progress(pool.map(one, range(n)), total=n, desc=f"encode {kind}"):
@@ -143,8 +142,9 @@ def encode_split(table: pd.DataFrame, kind: str, size: tuple[int, int], out_npy:
     log.info("encoded %d frames as %s at %dx%d -> %s", n, kind, w, h, out_npy)
 
 
-def encode(folders: list[str], kind: str, size, cap: int | None, out_npy: str | Path, out_tsv: str | Path,
-           threads: int = 1) -> None:
+def encode(
+    folders: list[str], kind: str, size, cap: int | None, out_npy: str | Path, out_tsv: str | Path, threads: int = 1
+) -> None:
     """Pick a split's frames (evenly capped at `cap`), write their table (poses, stamps) and encoded frames."""
     table = frame_table(list(folders), cap)
     encode_split(table, kind, tuple(size), out_npy, threads)
@@ -159,8 +159,9 @@ def load_frames(path: str | Path, kind: str | None = None) -> np.ndarray:
     except (OSError, ValueError) as e:
         raise SynthlocError(f"{path}: cannot read encoded PoseNet frames ({e})") from None
     if arr.dtype != np.uint8 or arr.ndim != 4 or (kind is not None and arr.shape[3] != channels(kind)):
-        raise SynthlocError(f"{path}: expected uint8 (N, H, W, {channels(kind) if kind else 'C'}) frames, got "
-                            f"{arr.dtype} {arr.shape}")
+        raise SynthlocError(
+            f"{path}: expected uint8 (N, H, W, {channels(kind) if kind else 'C'}) frames, got {arr.dtype} {arr.shape}"
+        )
     return arr
 
 
@@ -222,8 +223,17 @@ class Batches:
     schedule. Iterating yields (uint8 (B, c, c, C) numpy batch, (B, 7) float32 targets) for `iterations` steps.
     """
 
-    def __init__(self, frames: np.ndarray, y: np.ndarray, batch_size: int, crop: int, iterations: int,
-                 seed: int, random_crop: bool = True, prefetch: int = 3):
+    def __init__(
+        self,
+        frames: np.ndarray,
+        y: np.ndarray,
+        batch_size: int,
+        crop: int,
+        iterations: int,
+        seed: int,
+        random_crop: bool = True,
+        prefetch: int = 3,
+    ):
         import torch
 
         self.frames, self.y = frames, y
@@ -244,7 +254,7 @@ class Batches:
             for s in range(0, n - b + 1, b):
                 if done >= self.iterations:
                     return
-                idx = perm[s:s + b]
+                idx = perm[s : s + b]
                 if self.random_crop:
                     oy = self.rng.integers(0, h - self.crop + 1, size=b)
                     ox = self.rng.integers(0, w - self.crop + 1, size=b)

@@ -26,10 +26,29 @@ from .training import chordal_mean_quat, load_model
 
 log = logging.getLogger("synthloc.posenet")
 
-TABLE_COLUMNS = ["method", "input", "n_test", "median_t_m", "median_r_deg", "mean_t_m", "mean_r_deg", "p75_t_m",
-                 "p75_r_deg", "p95_t_m", "p95_r_deg", "within_025m_5deg", "train_s", "infer_ms"]
-PAPER_TABLE2 = {"rgb": (1.24, 29.10), "single": (0.58, 10.52), "triple": (0.51, 8.66), "normals": (0.41, 7.15),
-                "jet": (0.40, 7.49)}  # Li et al. 2016, Table II: median translation (m), rotation (deg)
+TABLE_COLUMNS = [
+    "method",
+    "input",
+    "n_test",
+    "median_t_m",
+    "median_r_deg",
+    "mean_t_m",
+    "mean_r_deg",
+    "p75_t_m",
+    "p75_r_deg",
+    "p95_t_m",
+    "p95_r_deg",
+    "within_025m_5deg",
+    "train_s",
+    "infer_ms",
+]
+PAPER_TABLE2 = {
+    "rgb": (1.24, 29.10),
+    "single": (0.58, 10.52),
+    "triple": (0.51, 8.66),
+    "normals": (0.41, 7.15),
+    "jet": (0.40, 7.49),
+}  # Li et al. 2016, Table II: median translation (m), rotation (deg)
 
 
 # -- errors and statistics ----------------------------------------------------------------------------------------
@@ -44,12 +63,18 @@ def error_summary(t_err: np.ndarray, r_err: np.ndarray, t_thresh: float = 0.25, 
     t, r = np.asarray(t_err, dtype=np.float64), np.asarray(r_err, dtype=np.float64)
     if t.size == 0:
         raise SynthlocError("PoseNet evaluation: no test frames")
-    return {"n_test": int(t.size),
-            "median_t_m": float(np.median(t)), "median_r_deg": float(np.median(r)),
-            "mean_t_m": float(t.mean()), "mean_r_deg": float(r.mean()),
-            "p75_t_m": float(np.percentile(t, 75)), "p75_r_deg": float(np.percentile(r, 75)),
-            "p95_t_m": float(np.percentile(t, 95)), "p95_r_deg": float(np.percentile(r, 95)),
-            "within_025m_5deg": float(np.mean((t <= t_thresh) & (r <= r_thresh)))}
+    return {
+        "n_test": int(t.size),
+        "median_t_m": float(np.median(t)),
+        "median_r_deg": float(np.median(r)),
+        "mean_t_m": float(t.mean()),
+        "mean_r_deg": float(r.mean()),
+        "p75_t_m": float(np.percentile(t, 75)),
+        "p75_r_deg": float(np.percentile(r, 75)),
+        "p95_t_m": float(np.percentile(t, 95)),
+        "p95_r_deg": float(np.percentile(r, 95)),
+        "within_025m_5deg": float(np.mean((t <= t_thresh) & (r <= r_thresh))),
+    }
 
 
 def as_prediction(xyz: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -83,7 +108,7 @@ def predict(model, meta: dict, frames: np.ndarray, device: torch.device, batch: 
     cl = bool(meta["params"].get("channels_last", True))
     out_x, out_q = [], []
     for s in range(0, len(frames), batch):
-        x = data.to_input(np.array(frames[s:s + batch, cy:cy + crop, cx:cx + crop]), meta["norm"], device, cl)
+        x = data.to_input(np.array(frames[s : s + batch, cy : cy + crop, cx : cx + crop]), meta["norm"], device, cl)
         xyz, q = model(x)[-1]
         out_x.append(xyz.float().cpu().numpy())
         out_q.append(q.float().cpu().numpy())
@@ -91,19 +116,18 @@ def predict(model, meta: dict, frames: np.ndarray, device: torch.device, batch: 
 
 
 @torch.no_grad()
-def time_inference(model, meta: dict, frames: np.ndarray, device: torch.device, n: int = 30,
-                   warmup: int = 3) -> dict:
+def time_inference(model, meta: dict, frames: np.ndarray, device: torch.device, n: int = 30, warmup: int = 3) -> dict:
     """Single-image latency (median ms over up to n frames, after warm-up) and batched throughput (ms/image)."""
     crop = int(meta["net"]["input_size"])
     cy, cx = data.centre_offsets(frames.shape[1:3], crop)
     cl = bool(meta["params"].get("channels_last", True))
     k = min(n, len(frames))
-    imgs = np.array(frames[:k, cy:cy + crop, cx:cx + crop])
+    imgs = np.array(frames[:k, cy : cy + crop, cx : cx + crop])
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
     times = []
     for i in range(-warmup, k):
         t = time.perf_counter()
-        model(data.to_input(imgs[max(i, 0):max(i, 0) + 1], meta["norm"], device, cl))[-1][0].cpu()
+        model(data.to_input(imgs[max(i, 0) : max(i, 0) + 1], meta["norm"], device, cl))[-1][0].cpu()
         sync()
         if i >= 0:
             times.append(time.perf_counter() - t)
@@ -114,8 +138,16 @@ def time_inference(model, meta: dict, frames: np.ndarray, device: torch.device, 
     return {"infer_ms": 1000 * float(np.median(times)), "infer_ms_batched": 1000 * batched, "timed_frames": k}
 
 
-def evaluate(kind: str, model_path: str | Path, frames_npy: str | Path, table_tsv: str | Path,
-             predictions_out: str | Path, metrics_out: str | Path, device: str = "auto", threads: int = 1) -> dict:
+def evaluate(
+    kind: str,
+    model_path: str | Path,
+    frames_npy: str | Path,
+    table_tsv: str | Path,
+    predictions_out: str | Path,
+    metrics_out: str | Path,
+    device: str = "auto",
+    threads: int = 1,
+) -> dict:
     """Predict the test split with a trained model; write its TUM predictions and metrics.json; return metrics."""
     dev = resolve_device(device)
     model, meta = load_model(model_path, dev)
@@ -127,19 +159,40 @@ def evaluate(kind: str, model_path: str | Path, frames_npy: str | Path, table_ts
         raise SynthlocError(f"{frames_npy}: {len(frames)} frames but {table_tsv} lists {len(table)}")
     pred = predict(model, meta, frames, dev)
     t_err, r_err = pose_errors(data.targets(table), pred)
-    metrics = {"method": "PoseNet", "input": kind, **error_summary(t_err, r_err),
-               "train_s": meta["train_s"], **time_inference(model, meta, frames, dev),
-               "n_train": meta["n_train"], "iterations": meta["iterations"], "epochs": meta["epochs"],
-               "images_per_s_train": meta["images_per_s"], "device": str(dev), "threads": int(threads),
-               "net": meta["net"], "frame_size": meta["frame_size"], "init_weights": meta["init_weights"],
-               "paper_median_t_m": PAPER_TABLE2[kind][0], "paper_median_r_deg": PAPER_TABLE2[kind][1]}
-    write_poses(predictions_out, table["stamp"].to_numpy(), pred,
-                f"PoseNet ({kind}) predictions of the test frames, camera-to-world; ground truth: "
-                f"../groundtruth_test.txt")
+    metrics = {
+        "method": "PoseNet",
+        "input": kind,
+        **error_summary(t_err, r_err),
+        "train_s": meta["train_s"],
+        **time_inference(model, meta, frames, dev),
+        "n_train": meta["n_train"],
+        "iterations": meta["iterations"],
+        "epochs": meta["epochs"],
+        "images_per_s_train": meta["images_per_s"],
+        "device": str(dev),
+        "threads": int(threads),
+        "net": meta["net"],
+        "frame_size": meta["frame_size"],
+        "init_weights": meta["init_weights"],
+        "paper_median_t_m": PAPER_TABLE2[kind][0],
+        "paper_median_r_deg": PAPER_TABLE2[kind][1],
+    }
+    write_poses(
+        predictions_out,
+        table["stamp"].to_numpy(),
+        pred,
+        f"PoseNet ({kind}) predictions of the test frames, camera-to-world; ground truth: ../groundtruth_test.txt",
+    )
     with atomic_write(metrics_out, "w") as fh:
         json.dump(metrics, fh, indent=2)
-    log.info("PoseNet %s: median %.3f m / %.2f deg over %d test frames; %.2f ms an image", kind,
-             metrics["median_t_m"], metrics["median_r_deg"], metrics["n_test"], metrics["infer_ms"])
+    log.info(
+        "PoseNet %s: median %.3f m / %.2f deg over %d test frames; %.2f ms an image",
+        kind,
+        metrics["median_t_m"],
+        metrics["median_r_deg"],
+        metrics["n_test"],
+        metrics["infer_ms"],
+    )
     return metrics
 
 
@@ -165,8 +218,13 @@ def thumbnails(table: pd.DataFrame, size: tuple[int, int], threads: int = 1) -> 
     seqs = {f: read_sequence(f) for f in table["folder"].unique()}
     jobs = list(zip(table["folder"], table["frame"].astype(int)))
     with ThreadPoolExecutor(max(1, threads)) as pool:
-        out = list(progress(pool.map(lambda j: depth_thumbnail(seqs[j[0]].depth(j[1]), size), jobs),
-                            total=len(jobs), desc="depth thumbnails"))
+        out = list(
+            progress(
+                pool.map(lambda j: depth_thumbnail(seqs[j[0]].depth(j[1]), size), jobs),
+                total=len(jobs),
+                desc="depth thumbnails",
+            )
+        )
     return np.stack(out)
 
 
@@ -197,15 +255,28 @@ def baselines(train: pd.DataFrame, test: pd.DataFrame, nn_size: tuple[int, int],
     t0 = time.perf_counter()
     m = mean_pose(y_train)
     mean_s = time.perf_counter() - t0
-    return {"nearest_neighbour": (y_train[idx], nn_train_s, nn_ms),
-            "mean_pose": (np.tile(m, (len(test), 1)), mean_s, 0.0)}
+    return {
+        "nearest_neighbour": (y_train[idx], nn_train_s, nn_ms),
+        "mean_pose": (np.tile(m, (len(test), 1)), mean_s, 0.0),
+    }
 
 
 # -- the summary: Table II, CDFs, Fig. 5 ------------------------------------------------------------------------
-def summarise(inputs: list[str], metrics_paths: list[str], prediction_paths: list[str], train_tsv: str | Path,
-              test_tsv: str | Path, gt_out: str | Path, table_out: str | Path, cdf_out: str | Path,
-              fig5_out: str | Path, baseline_dir: str | Path, nn_size=(32, 24), scene: str = "",
-              threads: int = 1) -> pd.DataFrame:
+def summarise(
+    inputs: list[str],
+    metrics_paths: list[str],
+    prediction_paths: list[str],
+    train_tsv: str | Path,
+    test_tsv: str | Path,
+    gt_out: str | Path,
+    table_out: str | Path,
+    cdf_out: str | Path,
+    fig5_out: str | Path,
+    baseline_dir: str | Path,
+    nn_size=(32, 24),
+    scene: str = "",
+    threads: int = 1,
+) -> pd.DataFrame:
     """Ground truth, baselines, Table II (CSV), error CDFs and the top view of Fig. 5 for one PoseNet room."""
     train, test = data.read_table(train_tsv), data.read_table(test_tsv)
     gt = data.targets(test).astype(np.float64)
@@ -218,15 +289,29 @@ def summarise(inputs: list[str], metrics_paths: list[str], prediction_paths: lis
         if len(t_pred) != len(stamps) or not np.allclose(t_pred, stamps, atol=1e-6):
             raise SynthlocError(f"{pp}: predictions do not match the test frames of {test_tsv}")
         t_err, r_err = pose_errors(gt, pred)
-        rows.append({"method": "PoseNet", "input": kind, **error_summary(t_err, r_err), "train_s": m["train_s"],
-                     "infer_ms": m["infer_ms"]})
+        rows.append(
+            {
+                "method": "PoseNet",
+                "input": kind,
+                **error_summary(t_err, r_err),
+                "train_s": m["train_s"],
+                "infer_ms": m["infer_ms"],
+            }
+        )
         curves[f"PoseNet {kind}"] = (t_err, r_err)
         tops[f"PoseNet {kind}"] = pred
     for name, (pred, train_s, infer_ms) in baselines(train, test, tuple(nn_size), threads).items():
         write_poses(Path(baseline_dir) / f"{name}.txt", stamps, pred, f"{name} baseline predictions")
         t_err, r_err = pose_errors(gt, pred)
-        rows.append({"method": name, "input": "depth" if name == "nearest_neighbour" else "none",
-                     **error_summary(t_err, r_err), "train_s": train_s, "infer_ms": infer_ms})
+        rows.append(
+            {
+                "method": name,
+                "input": "depth" if name == "nearest_neighbour" else "none",
+                **error_summary(t_err, r_err),
+                "train_s": train_s,
+                "infer_ms": infer_ms,
+            }
+        )
         curves[name.replace("_", " ")] = (t_err, r_err)
         if name == "nearest_neighbour":
             tops["nearest neighbour (depth)"] = pred
@@ -290,7 +375,7 @@ def plot_top_view(train_y: np.ndarray, gt: np.ndarray, preds: dict, out: str | P
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-    for ax in axes.ravel()[len(preds):]:
+    for ax in axes.ravel()[len(preds) :]:
         ax.axis("off")
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle(f"PoseNet positions, top view {scene}".strip())

@@ -23,14 +23,15 @@ from . import data
 log = logging.getLogger("synthloc.posenet")
 
 
-def posenet_loss(heads, xyz: torch.Tensor, q: torch.Tensor, beta: float = 300.0,
-                 weights=(0.3, 0.3, 1.0)) -> tuple[torch.Tensor, torch.Tensor]:
+def posenet_loss(
+    heads, xyz: torch.Tensor, q: torch.Tensor, beta: float = 300.0, weights=(0.3, 0.3, 1.0)
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Weighted sum over heads of Ex + beta Eq, and the detached (heads, 2) tensor of (Ex, Eq) per head.
 
     `heads` is a list of (xyz_hat (N, 3), q_hat (N, 4)); with fewer heads than weights (eval mode: only the
     final head) the last weights are used.
     """
-    w = list(weights)[-len(heads):]
+    w = list(weights)[-len(heads) :]
     n = xyz.shape[0]
     total = xyz.new_zeros(())
     parts = []
@@ -59,8 +60,12 @@ def lr_at(epoch: float, p: dict) -> float:
 def make_optimizer(model: torch.nn.Module, p: dict) -> torch.optim.Optimizer:
     name = p.get("optimizer", "adam")
     if name == "sgd":
-        return torch.optim.SGD(model.parameters(), lr=float(p["lr"]), momentum=float(p["momentum"]),
-                               weight_decay=float(p.get("weight_decay", 0.0)))
+        return torch.optim.SGD(
+            model.parameters(),
+            lr=float(p["lr"]),
+            momentum=float(p["momentum"]),
+            weight_decay=float(p.get("weight_decay", 0.0)),
+        )
     if name == "adam":
         return torch.optim.Adam(model.parameters(), lr=float(p["lr"]), weight_decay=float(p.get("weight_decay", 0.0)))
     raise SynthlocError(f"config key posenet.optimizer: unknown optimiser {name!r} (sgd or adam)")
@@ -77,8 +82,14 @@ def chordal_mean_quat(q: np.ndarray) -> np.ndarray:
 
 
 def build_model(kind: str, p: dict) -> PoseNet:
-    return PoseNet(in_channels=data.channels(kind), input_size=int(p["crop"]), width=float(p["width"]),
-                   lrn=bool(p["lrn"]), dropout_aux=float(p["dropout_aux"]), dropout_final=float(p["dropout_final"]))
+    return PoseNet(
+        in_channels=data.channels(kind),
+        input_size=int(p["crop"]),
+        width=float(p["width"]),
+        lrn=bool(p["lrn"]),
+        dropout_aux=float(p["dropout_aux"]),
+        dropout_final=float(p["dropout_final"]),
+    )
 
 
 def amp_context(device: torch.device, enabled: bool):
@@ -98,9 +109,19 @@ def iterations_for(n_frames: int, p: dict) -> tuple[int, int]:
     return b, max(1, int(round(float(p["epochs"]) * per_epoch)))
 
 
-def train(kind: str, frames_npy: str | Path, table_tsv: str | Path, model_out: str | Path, log_out: str | Path,
-          p: dict, seed: int, scene: str, device: str = "auto", init_weights: str | None = None,
-          threads: int = 1) -> dict:
+def train(
+    kind: str,
+    frames_npy: str | Path,
+    table_tsv: str | Path,
+    model_out: str | Path,
+    log_out: str | Path,
+    p: dict,
+    seed: int,
+    scene: str,
+    device: str = "auto",
+    init_weights: str | None = None,
+    threads: int = 1,
+) -> dict:
     """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta."""
     dev = resolve_device(device)
     frames = data.load_frames(frames_npy, kind)
@@ -153,8 +174,9 @@ def train(kind: str, frames_npy: str | Path, table_tsv: str | Path, model_out: s
         if it % log_every == 0 or it == iters:  # the only host syncs of the loop
             value = loss.item()
             if not math.isfinite(value):
-                raise SynthlocError(f"PoseNet ({kind}): the loss became {value} at iteration {it}; lower "
-                                    f"posenet.lr (now {p['lr']})")
+                raise SynthlocError(
+                    f"PoseNet ({kind}): the loss became {value} at iteration {it}; lower posenet.lr (now {p['lr']})"
+                )
             ex, eq = parts[-1].tolist()
             rows.append((it, it / per_epoch, opt.param_groups[0]["lr"], value, ex, eq, time.perf_counter() - t0))
         t_wait = time.perf_counter()
@@ -162,12 +184,26 @@ def train(kind: str, frames_npy: str | Path, table_tsv: str | Path, model_out: s
         torch.cuda.synchronize()
     train_s = time.perf_counter() - t0
     meta = {
-        "input": kind, "scene": scene, "net": model.config, "norm": norm, "n_train": int(len(frames)),
-        "frame_size": [int(frames.shape[2]), int(frames.shape[1])], "batch_size": batch, "iterations": iters,
-        "epochs": iters / per_epoch, "train_s": train_s, "data_wait_s": t_data,
-        "images_per_s": iters * batch / max(train_s, 1e-9), "device": str(dev), "threads": int(threads),
-        "amp": use_amp, "seed": run_seed, "init_weights": init_weights, "init": init,
-        "final_loss": rows[-1][3] if rows else None, "params": {k: v for k, v in p.items()},
+        "input": kind,
+        "scene": scene,
+        "net": model.config,
+        "norm": norm,
+        "n_train": int(len(frames)),
+        "frame_size": [int(frames.shape[2]), int(frames.shape[1])],
+        "batch_size": batch,
+        "iterations": iters,
+        "epochs": iters / per_epoch,
+        "train_s": train_s,
+        "data_wait_s": t_data,
+        "images_per_s": iters * batch / max(train_s, 1e-9),
+        "device": str(dev),
+        "threads": int(threads),
+        "amp": use_amp,
+        "seed": run_seed,
+        "init_weights": init_weights,
+        "init": init,
+        "final_loss": rows[-1][3] if rows else None,
+        "params": {k: v for k, v in p.items()},
     }
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     with atomic_path(model_out) as tmp:
@@ -176,9 +212,17 @@ def train(kind: str, frames_npy: str | Path, table_tsv: str | Path, model_out: s
         fh.write("iteration,epoch,lr,loss,final_ex,final_eq,elapsed_s\n")
         for r in rows:
             fh.write(f"{r[0]},{r[1]:.4f},{r[2]:.6g},{r[3]:.6g},{r[4]:.6g},{r[5]:.6g},{r[6]:.3f}\n")
-    log.info("PoseNet %s: %d iterations (%.1f epochs) of %d in %.1f s (%.1f images/s, data wait %.1f %%), "
-             "final loss %.4g", kind, iters, meta["epochs"], batch, train_s, meta["images_per_s"],
-             100 * t_data / max(train_s, 1e-9), meta["final_loss"] or float("nan"))
+    log.info(
+        "PoseNet %s: %d iterations (%.1f epochs) of %d in %.1f s (%.1f images/s, data wait %.1f %%), final loss %.4g",
+        kind,
+        iters,
+        meta["epochs"],
+        batch,
+        train_s,
+        meta["images_per_s"],
+        100 * t_data / max(train_s, 1e-9),
+        meta["final_loss"] or float("nan"),
+    )
     return meta
 
 

@@ -28,16 +28,26 @@ from .sections import section_data, section_eval, section_joint, section_posenet
 log = logging.getLogger("synthloc.report")
 
 
-def build(inp: Inputs, config: dict, out_md: str, *, digest: str, root: str, bench_dir: str,
-          manifest_name: str = "manifest.tsv") -> str:
+def build(
+    inp: Inputs,
+    config: dict,
+    out_md: str,
+    *,
+    digest: str,
+    root: str,
+    bench_dir: str,
+    manifest_name: str = "manifest.tsv",
+) -> str:
     """The report's Markdown text."""
     doc = Doc(out_md)
-    doc.add("# synthloc report",
-            "",
-            "Place recognition with a Siamese depth network trained on synthetic rooms, joined with intensity "
-            "by a robust model of overlap (Sizikova et al. 2016), and PoseNet relocalisation from depth "
-            "(Li et al. 2016). Every number below was computed by this run; the papers' values stand beside "
-            f"them. All artefacts, with sizes and SHA-256: [{manifest_name}]({manifest_name}).")
+    doc.add(
+        "# synthloc report",
+        "",
+        "Place recognition with a Siamese depth network trained on synthetic rooms, joined with intensity "
+        "by a robust model of overlap (Sizikova et al. 2016), and PoseNet relocalisation from depth "
+        "(Li et al. 2016). Every number below was computed by this run; the papers' values stand beside "
+        f"them. All artefacts, with sizes and SHA-256: [{manifest_name}]({manifest_name}).",
+    )
     section_data(doc, inp, config)
     section_training(doc, inp, config)
     jr = section_joint(doc, inp, config)
@@ -56,11 +66,27 @@ def write_manifest(results_dir: str | Path, out_path: str | Path) -> None:
     manifest.write_manifest(results_dir, out_path)
 
 
-def write_report(inp: Inputs, config: dict, out_md: str, out_manifest: str, *, results_dir: str, digest: str,
-                 root: str, bench_dir: str = "benchmarks") -> None:
+def write_report(
+    inp: Inputs,
+    config: dict,
+    out_md: str,
+    out_manifest: str,
+    *,
+    results_dir: str,
+    digest: str,
+    root: str,
+    bench_dir: str = "benchmarks",
+) -> None:
     """Rule write_report: report.md, then the manifest of every artefact (the report included)."""
-    text = build(inp, config, out_md, digest=digest, root=root, bench_dir=bench_dir,
-                 manifest_name=os.path.relpath(Path(out_manifest).resolve(), Path(out_md).resolve().parent))
+    text = build(
+        inp,
+        config,
+        out_md,
+        digest=digest,
+        root=root,
+        bench_dir=bench_dir,
+        manifest_name=os.path.relpath(Path(out_manifest).resolve(), Path(out_md).resolve().parent),
+    )
     with atomic_write(out_md, "w") as fh:
         fh.write(text)
     log.info("report: %s (%d lines)", out_md, text.count("\n"))

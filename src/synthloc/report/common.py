@@ -8,9 +8,9 @@ a stage's file or give None / {} when it is absent (optional stages). The sectio
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -38,8 +38,10 @@ def md_table(df: pd.DataFrame, nd: int = 3, max_rows: int | None = None) -> list
     if df is None or df.empty:
         return ["(empty)"]
     shown = df if max_rows is None else df.head(max_rows)
-    lines = ["| " + " | ".join(fmt(str(c)) for c in shown.columns) + " |",
-             "|" + "|".join("---" for _ in shown.columns) + "|"]
+    lines = [
+        "| " + " | ".join(fmt(str(c)) for c in shown.columns) + " |",
+        "|" + "|".join("---" for _ in shown.columns) + "|",
+    ]
     for row in shown.itertuples(index=False):
         lines.append("| " + " | ".join(fmt(v, nd) for v in row) + " |")
     if max_rows is not None and len(df) > max_rows:

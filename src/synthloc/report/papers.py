@@ -7,7 +7,7 @@ reproduced, n/a); `departures` lists every way this configuration departs from t
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -15,8 +15,11 @@ import pandas as pd
 from .common import Doc, Inputs, md_table, read_yaml
 
 # The paper's adjusted R^2 (section 4); the findings below quote these values in their text, this list is not read.
-PAPER_R2 = [("D", "0.30", "O ~ D (depth only)"), ("I", "0.68", "O ~ I (intensity only)"),
-            ("I + D:I", "0.69 (OLS) / 0.70 (MM)", "O ~ I + D:I")]
+PAPER_R2 = [
+    ("D", "0.30", "O ~ D (depth only)"),
+    ("I", "0.68", "O ~ I (intensity only)"),
+    ("I + D:I", "0.69 (OLS) / 0.70 (MM)", "O ~ I + D:I"),
+]
 
 
 def _r2(comp: pd.DataFrame, model: str, est: str) -> float:
@@ -35,54 +38,88 @@ def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
     comp = joint_res.get("comparison")
     if comp is not None:
         d, i = _r2(comp, "D", "OLS"), _r2(comp, "I", "OLS")
-        add("intensity explains overlap better than depth (adj. R^2 of O~I vs O~D)", "0.68 vs 0.30",
-            f"{i:.2f} vs {d:.2f} (OLS)", bool(i > d) if np.isfinite(i + d) else None)
+        add(
+            "intensity explains overlap better than depth (adj. R^2 of O~I vs O~D)",
+            "0.68 vs 0.30",
+            f"{i:.2f} vs {d:.2f} (OLS)",
+            bool(i > d) if np.isfinite(i + d) else None,
+        )
         idi = _r2(comp, "I + D:I", "OLS")
-        add("adding D:I to O~I raises adj. R^2", "0.69 vs 0.68", f"{idi:.2f} vs {i:.2f} (OLS)",
-            bool(idi > i) if np.isfinite(idi + i) else None)
+        add(
+            "adding D:I to O~I raises adj. R^2",
+            "0.69 vs 0.68",
+            f"{idi:.2f} vs {i:.2f} (OLS)",
+            bool(idi > i) if np.isfinite(idi + i) else None,
+        )
         mm = _r2(comp, "I + D:I", "MM")
-        add("the robust fit of O ~ I + D:I explains at least as much (MM vs OLS; different R^2 definitions)",
-            "0.70 vs 0.69", f"{mm:.2f} vs {idi:.2f}", bool(mm >= idi) if np.isfinite(mm + idi) else None)
+        add(
+            "the robust fit of O ~ I + D:I explains at least as much (MM vs OLS; different R^2 definitions)",
+            "0.70 vs 0.69",
+            f"{mm:.2f} vs {idi:.2f}",
+            bool(mm >= idi) if np.isfinite(mm + idi) else None,
+        )
         co = joint_res["coefficients"]
         full = co[(co["model"] == "D + I + D:I") & (co["estimator"] == "MM")].set_index("term")
         if not full.empty:
             sig = bool(full.loc[["D", "I", "D:I"], "significant"].astype(bool).all())
-            add("all terms of O ~ D + I + D:I significant (MM)", "all highly significant",
+            add(
+                "all terms of O ~ D + I + D:I significant (MM)",
+                "all highly significant",
                 ", ".join(f"{t}: {'yes' if bool(full.loc[t, 'significant']) else 'no'}" for t in ("D", "I", "D:I")),
-                sig)
+                sig,
+            )
             neg = bool(full.loc["D", "mean"] < 0 and full.loc["I", "mean"] < 0)
-            add("overlap decreases with both distances (D, I coefficients < 0, MM)", "yes",
-                f"D {full.loc['D', 'mean']:.3f}, I {full.loc['I', 'mean']:.3f}", neg)
+            add(
+                "overlap decreases with both distances (D, I coefficients < 0, MM)",
+                "yes",
+                f"D {full.loc['D', 'mean']:.3f}, I {full.loc['I', 'mean']:.3f}",
+                neg,
+            )
     ps = joint_res.get("per_sequence")
     if ps is not None and not ps.empty:
         w = ps[(ps["estimator"] == "OLS") & (ps["n_fits"] > 0)].pivot_table(
-            index="sequence", columns="model", values="adj_r2_mean", sort=False)
+            index="sequence", columns="model", values="adj_r2_mean", sort=False
+        )
         if {"D", "I"} <= set(w.columns):
             w = w[["D", "I"]].dropna()
             k, n = int((w["I"] > w["D"]).sum()), len(w)
-            add("intensity explains overlap better than depth on each evaluated sequence refitted alone "
+            add(
+                "intensity explains overlap better than depth on each evaluated sequence refitted alone "
                 "(OLS; a diagnostic, not in the paper)",
                 "0.68 vs 0.30 on its one calibration sequence",
                 f"I > D on {k} of {n}; median {w['I'].median():.2f} vs {w['D'].median():.2f}",
-                bool(k > n / 2) if n else None)
+                bool(k > n / 2) if n else None,
+            )
     fs = eval_res.get("fscores")
     if fs is not None:
         places = eval_res.get("places", False)
         suffix = "" if places else " (intensity is not PlacesNet: not comparable in size)"
         for m, (k, n) in eval_res["counts"].items():
             if m == "Depth":
-                add("depth alone beats intensity on a minority of sequences" + suffix, "4 of 20", f"{k} of {n}",
-                    (0 < k < n / 2) if n else None)
+                add(
+                    "depth alone beats intensity on a minority of sequences" + suffix,
+                    "4 of 20",
+                    f"{k} of {n}",
+                    (0 < k < n / 2) if n else None,
+                )
             elif m.startswith("Joint-MM"):
-                add(f"{m} beats intensity on most sequences" + suffix, "12 of 20", f"{k} of {n}",
-                    (k > n / 2) if n else None)
+                add(
+                    f"{m} beats intensity on most sequences" + suffix,
+                    "12 of 20",
+                    f"{k} of {n}",
+                    (k > n / 2) if n else None,
+                )
         ev = fs[fs["role"] == "evaluation"]
         for model in sorted({m.split("(", 1)[1].rstrip(")") for m in ev["method"] if m.startswith("Joint-")}):
             mm = ev.loc[ev["method"] == f"Joint-MM ({model})", "best_f1"].mean()
             ols = ev.loc[ev["method"] == f"Joint-OLS ({model})", "best_f1"].mean()
             if np.isfinite(mm) and np.isfinite(ols):
-                add(f"robust (MM) coefficients of {model} score better than OLS ones (mean best F1)",
-                    "MM good, OLS substantially worse", f"{mm:.3f} vs {ols:.3f}", bool(mm >= ols))
+                add(
+                    f"robust (MM) coefficients of {model} score better than OLS ones (mean best F1)",
+                    "MM good, OLS substantially worse",
+                    f"{mm:.3f} vs {ols:.3f}",
+                    bool(mm >= ols),
+                )
     for room, t in pn_res.get("tables", {}).items():
         if "input" not in t or "median_t_m" not in t:
             continue
@@ -91,12 +128,20 @@ def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
         by = t.drop_duplicates("input").set_index("input")["median_t_m"]
         depth = [i for i in by.index if i != "rgb"]
         if "rgb" in by and depth:
-            add(f"{room}: every depth encoding beats dim colour (median translation error)", "0.40-0.58 m vs 1.24 m",
-                ", ".join(f"{i} {by[i]:.2f}" for i in by.index) + " m", bool((by[depth] < by["rgb"]).all()))
+            add(
+                f"{room}: every depth encoding beats dim colour (median translation error)",
+                "0.40-0.58 m vs 1.24 m",
+                ", ".join(f"{i} {by[i]:.2f}" for i in by.index) + " m",
+                bool((by[depth] < by["rgb"]).all()),
+            )
         if {"normals", "jet", "single", "triple"} <= set(by.index):
             best2 = set(by[["normals", "jet", "single", "triple"]].nsmallest(2).index)
-            add(f"{room}: normals and jet colouring are the best depth encodings", "0.41 m, 0.40 m",
-                f"best two: {', '.join(sorted(best2))}", best2 == {"normals", "jet"})
+            add(
+                f"{room}: normals and jet colouring are the best depth encodings",
+                "0.41 m, 0.40 m",
+                f"best two: {', '.join(sorted(best2))}",
+                best2 == {"normals", "jet"},
+            )
     return out
 
 
@@ -108,8 +153,11 @@ def section_findings(doc: Doc, rows: list[dict]) -> None:
     doc.add(*md_table(pd.DataFrame(rows)))
     k = sum(r["verdict"] == "reproduced" for r in rows)
     n = sum(r["verdict"] != "n/a" for r in rows)
-    doc.add("", f"{k} of {n} checked findings reproduced in this run. A small run (the smoke or laptop config) "
-                f"is not expected to reproduce the papers' numbers: see the departures below.")
+    doc.add(
+        "",
+        f"{k} of {n} checked findings reproduced in this run. A small run (the smoke or laptop config) "
+        f"is not expected to reproduce the papers' numbers: see the departures below.",
+    )
 
 
 def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
@@ -126,14 +174,21 @@ def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
         f"Siamese AlexNet sized for CPU: input {s['input_size']} px (paper 227), width x{s['width']} "
         f"(paper 1.0), {s['iterations']} iterations (paper 100,000 SGD); optimiser and schedule as the siamese "
         f"stage's training log records.",
-        "Intensity descriptor: " + (f"Places AlexNet fc6 from `{places}`." if places else
-                                    "no Places205 weights available, so an AlexNet Siamese net trained on the "
-                                    "synthetic RGB renders stands in for PlacesNet [25]; the joint-vs-intensity "
-                                    "counts are therefore not comparable with the paper's 12 of 20."),
+        "Intensity descriptor: "
+        + (
+            f"Places AlexNet fc6 from `{places}`."
+            if places
+            else "no Places205 weights available, so an AlexNet Siamese net trained on the "
+            "synthetic RGB renders stands in for PlacesNet [25]; the joint-vs-intensity "
+            "counts are therefore not comparable with the paper's 12 of 20."
+        ),
         "The joint RGB-D detector of Gupta et al. [5] is not reproduced (no weights); a learning-free baseline "
         "takes its place: 32x24 grey thumbnails, zero-mean and unit-norm, compared by Euclidean distance.",
-        ("Descriptors are L2-normalised before distances (not stated in the paper)." if d["l2_normalise"]
-         else "Descriptors are used unnormalised, as the paper appears to."),
+        (
+            "Descriptors are L2-normalised before distances (not stated in the paper)."
+            if d["l2_normalise"]
+            else "Descriptors are used unnormalised, as the paper appears to."
+        ),
         f"Positives are pairs with overlap O >= {config['eval']['positive_overlap']:g}: the paper's text says "
         f"'less than 30 %', which contradicts its use of 30 % as the geometric-alignment threshold; read as a "
         f"slip.",
@@ -150,17 +205,24 @@ def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
         "thresholds fixed; F1 at the calibration threshold and Recall@N are additions, not in the paper.",
     ]
     if config["overlap"]["method"] == "fast":
-        out.append("Overlap by the fast sparse-voxel approximation: on 300 7-Scenes frames mean |dO| 0.0015 "
-                   "against the exact KD-tree count and 99.8 % / 99.9 % label agreement at O >= 0.3 / O > 0.75 "
-                   "(bench/bench_overlap.py); `overlap.method: exact` gives the exact count.")
+        out.append(
+            "Overlap by the fast sparse-voxel approximation: on 300 7-Scenes frames mean |dO| 0.0015 "
+            "against the exact KD-tree count and 99.8 % / 99.9 % label agreement at O >= 0.3 / O > 0.75 "
+            "(bench/bench_overlap.py); `overlap.method: exact` gives the exact count."
+        )
     if not config["render"]["noise"]["enabled"]:
         out.append("Synthetic depth is noise-free (render.noise.enabled: false).")
     pn = config["posenet"]
-    out.append("PoseNet (Li et al.): a synthetic living room rendered with lights on (training) and dim "
-               "(test) instead of the authors' Vicon arena; GoogLeNet at CPU size and "
-               + ("initialised from the weights given" if pn["init_weights"] else
-                  "trained from scratch (no ImageNet/Places initialisation available)")
-               + "; see the PoseNet stage's metrics.json for its solver.")
+    out.append(
+        "PoseNet (Li et al.): a synthetic living room rendered with lights on (training) and dim "
+        "(test) instead of the authors' Vicon arena; GoogLeNet at CPU size and "
+        + (
+            "initialised from the weights given"
+            if pn["init_weights"]
+            else "trained from scratch (no ImageNet/Places initialisation available)"
+        )
+        + "; see the PoseNet stage's metrics.json for its solver."
+    )
     return out
 
 

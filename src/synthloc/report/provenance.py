@@ -12,8 +12,8 @@ import logging
 import os
 import platform
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import pandas as pd
 
@@ -21,14 +21,42 @@ from .common import Doc, md_table
 
 log = logging.getLogger("synthloc.report")
 
-STAGE_OF_RULE = {"make_scene": "scenes", "plan_trajectory": "trajectories", "render_sequence": "render",
-                 "import_dataset": "datasets", "compute_overlap": "overlap", "encode_frames": "shards",
-                 "build_shards": "shards", "train_siamese": "siamese", "extract_descriptors": "descriptors",
-                 "fit_joint_model": "joint", "summarise_joint": "joint", "fit_joint_per_sequence": "joint",
-                 "evaluate_place_recognition": "evaluate", "encode_posenet": "posenet", "train_posenet": "posenet",
-                 "evaluate_posenet": "posenet", "summarise_posenet": "posenet", "write_report": "report"}
-PACKAGES = ("numpy", "scipy", "pandas", "statsmodels", "scikit-learn", "matplotlib", "torch", "snakemake",
-            "trimesh", "embreex", "opencv-python-headless", "pillow", "pyarrow", "pyyaml")
+STAGE_OF_RULE = {
+    "make_scene": "scenes",
+    "plan_trajectory": "trajectories",
+    "render_sequence": "render",
+    "import_dataset": "datasets",
+    "compute_overlap": "overlap",
+    "encode_frames": "shards",
+    "build_shards": "shards",
+    "train_siamese": "siamese",
+    "extract_descriptors": "descriptors",
+    "fit_joint_model": "joint",
+    "summarise_joint": "joint",
+    "fit_joint_per_sequence": "joint",
+    "evaluate_place_recognition": "evaluate",
+    "encode_posenet": "posenet",
+    "train_posenet": "posenet",
+    "evaluate_posenet": "posenet",
+    "summarise_posenet": "posenet",
+    "write_report": "report",
+}
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "pandas",
+    "statsmodels",
+    "scikit-learn",
+    "matplotlib",
+    "torch",
+    "snakemake",
+    "trimesh",
+    "embreex",
+    "opencv-python-headless",
+    "pillow",
+    "pyarrow",
+    "pyyaml",
+)
 
 
 # -- provenance ----------------------------------------------------------------------------------------------------
@@ -98,27 +126,40 @@ def section_provenance(doc: Doc, config: dict, digest: str, root: str, bench_dir
     doc.h(2, "8. Provenance")
     g = git_info(root)
     dirty = {True: " (with uncommitted changes)", False: "", None: ""}[g["dirty"]]
-    doc.add(f"- git commit: `{g['commit']}`{dirty}",
-            f"- config digest: `{digest}` (synthloc.config.digest of the validated config)",
-            f"- written: {_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} on "
-            f"{platform.node() or 'unknown host'} ({platform.system()} {platform.release()})",
-            f"- device: {device_info(config)}",
-            f"- seeds: master seed {config['seed']}; " + "; ".join(f"{k}: {v}" for k, v in seeds.items()), "")
+    doc.add(
+        f"- git commit: `{g['commit']}`{dirty}",
+        f"- config digest: `{digest}` (synthloc.config.digest of the validated config)",
+        f"- written: {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')} on "
+        f"{platform.node() or 'unknown host'} ({platform.system()} {platform.release()})",
+        f"- device: {device_info(config)}",
+        f"- seeds: master seed {config['seed']}; " + "; ".join(f"{k}: {v}" for k, v in seeds.items()),
+        "",
+    )
     v = package_versions()
     doc.add("Package versions:", "")
     doc.add(*md_table(pd.DataFrame([{"package": k, "version": x} for k, x in v.items()])))
     wt = wall_times(bench_dir)
-    doc.add("", f"Wall time per rule (from `{doc.rel(bench_dir)}/`; jobs of one rule may have run in parallel):",
-            "")
+    doc.add("", f"Wall time per rule (from `{doc.rel(bench_dir)}/`; jobs of one rule may have run in parallel):", "")
     if wt.empty:
         doc.add("(no benchmark files found)")
     else:
-        total = pd.DataFrame([{"stage": "all", "rule": "(sum)", "jobs": int(wt["jobs"].sum()),
-                               "total_s": wt["total_s"].sum(), "max_s": wt["max_s"].max()}])
+        total = pd.DataFrame(
+            [
+                {
+                    "stage": "all",
+                    "rule": "(sum)",
+                    "jobs": int(wt["jobs"].sum()),
+                    "total_s": wt["total_s"].sum(),
+                    "max_s": wt["max_s"].max(),
+                }
+            ]
+        )
         doc.add(*md_table(pd.concat([wt, total], ignore_index=True), nd=1))
 
 
 def seeds_used(config: dict) -> dict:
-    return {"scenes": "stable_seed(seed, 'scene', name) unless set per scene",
-            "joint bootstrap b": "stable_seed(seed, 'joint', 'bootstrap', b)",
-            "best-F1 interval": "stable_seed(seed, 'eval', 'bootstrap', sequence, method)"}
+    return {
+        "scenes": "stable_seed(seed, 'scene', name) unless set per scene",
+        "joint bootstrap b": "stable_seed(seed, 'joint', 'bootstrap', b)",
+        "best-F1 interval": "stable_seed(seed, 'eval', 'bootstrap', sequence, method)",
+    }

@@ -8,8 +8,8 @@ the papers; an absent optional stage gets a sentence saying so instead of its ta
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -17,9 +17,13 @@ import pandas as pd
 from .common import Doc, Inputs, fmt, md_table, read_csv, read_yaml
 
 # Li et al. 2016, Table II: median translation (m) / rotation (deg) error at night, by input.
-PAPER_POSENET = {"rgb": ("Dim color", 1.24, 29.10), "single": ("Single depth", 0.58, 10.52),
-                 "triple": ("Triple depth", 0.51, 8.66), "normals": ("Normalized depth", 0.41, 7.15),
-                 "jet": ("Colorized depth", 0.40, 7.49)}
+PAPER_POSENET = {
+    "rgb": ("Dim color", 1.24, 29.10),
+    "single": ("Single depth", 0.58, 10.52),
+    "triple": ("Triple depth", 0.51, 8.66),
+    "normals": ("Normalized depth", 0.41, 7.15),
+    "jet": ("Colorized depth", 0.40, 7.49),
+}
 
 
 # -- sections ------------------------------------------------------------------------------------------------------
@@ -28,8 +32,12 @@ def overlap_stats(path: str, positive: float, siamese_t: float) -> dict:
     n = O.shape[0]
     i, j = np.triu_indices(n, k=2)
     o = np.asarray(O)[i, j]
-    return {"frames": n, "pairs": len(o), "share_pos": float((o >= positive).mean()) if len(o) else np.nan,
-            "share_T": float((o >= siamese_t).mean()) if len(o) else np.nan}
+    return {
+        "frames": n,
+        "pairs": len(o),
+        "share_pos": float((o >= positive).mean()) if len(o) else np.nan,
+        "share_T": float((o >= siamese_t).mean()) if len(o) else np.nan,
+    }
 
 
 def section_data(doc: Doc, inp: Inputs, config: dict) -> None:
@@ -39,14 +47,34 @@ def section_data(doc: Doc, inp: Inputs, config: dict) -> None:
     rows = []
     for key, role, npy in zip(inp.overlap_keys, inp.overlap_roles, inp.overlap_npy):
         st = overlap_stats(npy, positive, T)
-        rows.append({"sequence": key, "role": role, "kind": "real" if key in inp.import_keys else "synthetic",
-                     "frames": st["frames"], "pairs (gap > 1)": st["pairs"], f"O >= {positive:g}": st["share_pos"],
-                     f"O >= {T:g} (T)": st["share_T"]})
+        rows.append(
+            {
+                "sequence": key,
+                "role": role,
+                "kind": "real" if key in inp.import_keys else "synthetic",
+                "frames": st["frames"],
+                "pairs (gap > 1)": st["pairs"],
+                f"O >= {positive:g}": st["share_pos"],
+                f"O >= {T:g} (T)": st["share_T"],
+            }
+        )
     for key, role in inp.other_roles.items():
-        rows.append({"sequence": key, "role": role, "kind": "synthetic", "frames": np.nan,
-                     "pairs (gap > 1)": np.nan, f"O >= {positive:g}": np.nan, f"O >= {T:g} (T)": np.nan})
-    doc.add(f"Every sequence of the run, its role, and the share of non-consecutive pairs that overlap "
-            f"(O >= {positive:g}: a place-recognition positive; O >= {T:g}: a Siamese positive pair).", "")
+        rows.append(
+            {
+                "sequence": key,
+                "role": role,
+                "kind": "synthetic",
+                "frames": np.nan,
+                "pairs (gap > 1)": np.nan,
+                f"O >= {positive:g}": np.nan,
+                f"O >= {T:g} (T)": np.nan,
+            }
+        )
+    doc.add(
+        f"Every sequence of the run, its role, and the share of non-consecutive pairs that overlap "
+        f"(O >= {positive:g}: a place-recognition positive; O >= {T:g}: a Siamese positive pair).",
+        "",
+    )
     t = pd.DataFrame(rows)
     if not t.empty:
         for c in ("frames", "pairs (gap > 1)"):
@@ -61,22 +89,30 @@ def section_data(doc: Doc, inp: Inputs, config: dict) -> None:
             irows.append({"sequence": key, **{k: flat[k] for k in list(flat)[:6]}, "file": doc.link(p)})
         doc.add(*md_table(pd.DataFrame(irows)))
     else:
-        doc.add("", "No real data sets in this configuration (`datasets: []`): all results are on synthetic "
-                    "rooms.")
+        doc.add("", "No real data sets in this configuration (`datasets: []`): all results are on synthetic rooms.")
     shards = read_csv(inp.shards_summary)
     if shards is not None:
         doc.add("", f"Siamese training pairs ({doc.link(inp.shards_summary)}):", "")
         doc.add(*md_table(shards, max_rows=30))
     doc.add("", "Overlap distribution of the Siamese pairs:", "")
     doc.img(inp.overlap_hist, "overlap histogram")
-    shown = [(k, p) for k, r, p in zip(inp.overlap_keys, inp.overlap_roles, inp.overlap_png)
-             if r in ("evaluation", "calibration")]
+    shown = [
+        (k, p)
+        for k, r, p in zip(inp.overlap_keys, inp.overlap_roles, inp.overlap_png)
+        if r in ("evaluation", "calibration")
+    ]
     if shown:
         doc.add("", "Overlap matrices of the evaluated sequences (loop closures are off-diagonal bands):", "")
-        doc.add(" ".join(f'<img src="{doc.rel(p)}" alt="{k}" width="200" title="{k}">' for k, p in shown
-                         if Path(p).exists()))
-    others = [(k, p) for k, r, p in zip(inp.overlap_keys, inp.overlap_roles, inp.overlap_png)
-              if r not in ("evaluation", "calibration") and Path(p).exists()]
+        doc.add(
+            " ".join(
+                f'<img src="{doc.rel(p)}" alt="{k}" width="200" title="{k}">' for k, p in shown if Path(p).exists()
+            )
+        )
+    others = [
+        (k, p)
+        for k, r, p in zip(inp.overlap_keys, inp.overlap_roles, inp.overlap_png)
+        if r not in ("evaluation", "calibration") and Path(p).exists()
+    ]
     if others:
         doc.add("", "Other overlap matrices: " + ", ".join(doc.link(p, k) for k, p in others))
 
@@ -84,11 +120,14 @@ def section_data(doc: Doc, inp: Inputs, config: dict) -> None:
 def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
     doc.h(2, "2. Siamese training")
     s = config["siamese"]
-    doc.add(f"AlexNet-style Siamese branches (input {s['input_size']} px, width x{s['width']}, "
-            f"{s['iterations']} iterations; the paper: 227 px, full width, 100,000 SGD iterations), contrastive "
-            f"loss on pairs labelled by overlap >= {s['positive_overlap']:g}.", "")
+    doc.add(
+        f"AlexNet-style Siamese branches (input {s['input_size']} px, width x{s['width']}, "
+        f"{s['iterations']} iterations; the paper: 227 px, full width, 100,000 SGD iterations), contrastive "
+        f"loss on pairs labelled by overlap >= {s['positive_overlap']:g}.",
+        "",
+    )
     rows = []
-    for net, lp, png in zip(inp.nets, inp.train_logs, inp.loss_pngs):
+    for net, lp in zip(inp.nets, inp.train_logs):
         t = read_csv(lp)
         if t is None or t.empty:
             rows.append({"net": net, "iterations": np.nan})
@@ -116,36 +155,54 @@ def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
     doc.h(2, "3. Joint depth-intensity model")
     comp, coefs = read_csv(inp.comparison), read_csv(inp.coefficients)
     if comp is None or coefs is None:
-        doc.add("Not fitted: the configuration has no calibration sequence (`roles.calibration` or a data set "
-                "with role `calibration`), so evaluation scores the single modalities only.")
+        doc.add(
+            "Not fitted: the configuration has no calibration sequence (`roles.calibration` or a data set "
+            "with role `calibration`), so evaluation scores the single modalities only."
+        )
         return {"per_sequence": section_per_sequence(doc, inp, config)}
     meta = json.loads(Path(inp.models).read_text()) if inp.models and Path(inp.models).exists() else {}
     j = config["joint"]
     n_boot, n_pairs = meta.get("n_bootstrap", j["n_bootstrap"]), meta.get("bootstrap_pairs", j["bootstrap_pairs"])
     split = meta.get("balance_overlap", config["eval"]["positive_overlap"])
-    doc.add(f"O regressed on D = ||d_p - d_q|| and I = ||i_p - i_q|| over the calibration pairs "
-            f"({', '.join(meta.get('calibration', [])) or 'calibration sequences'}), "
-            f"{n_boot} bootstrap fits of {n_pairs} pairs each, balanced between "
-            f"O >= {split:g} and the rest. Estimators: OLS, and "
-            f"{comp.loc[comp['estimator'] == 'MM', 'estimator_settings'].iloc[0] if (comp['estimator'] == 'MM').any() else 'MM'}. "
-            f"The MM R^2 is the robust R^2_w of Renaud and Victoria-Feser (2010) as R's `summary.lmrob` reports "
-            f"it; both are adjusted by (n - 1) / (n - p).", "")
+    is_mm = comp["estimator"] == "MM"
+    mm = comp.loc[is_mm, "estimator_settings"].iloc[0] if is_mm.any() else "MM"
+    doc.add(
+        f"O regressed on D = ||d_p - d_q|| and I = ||i_p - i_q|| over the calibration pairs "
+        f"({', '.join(meta.get('calibration', [])) or 'calibration sequences'}), "
+        f"{n_boot} bootstrap fits of {n_pairs} pairs each, balanced between "
+        f"O >= {split:g} and the rest. Estimators: OLS, and "
+        f"{mm}. "
+        f"The MM R^2 is the robust R^2_w of Renaud and Victoria-Feser (2010) as R's `summary.lmrob` reports "
+        f"it; both are adjusted by (n - 1) / (n - p).",
+        "",
+    )
     t = comp[["model", "estimator", "adj_r2_mean", "adj_r2_sd", "paper_adj_r2", "n_fits", "n_failed"]].copy()
     t.columns = ["model", "estimator", "adj. R^2 (mean)", "sd", "paper", "fits", "failed"]
-    doc.add(f"Mean adjusted R^2 ({doc.link(inp.comparison)}; the paper's O ~ D and O ~ I values do not name "
-            f"their estimator, so they stand beside both):", "")
+    doc.add(
+        f"Mean adjusted R^2 ({doc.link(inp.comparison)}; the paper's O ~ D and O ~ I values do not name "
+        f"their estimator, so they stand beside both):",
+        "",
+    )
     doc.add(*md_table(t))
     c = coefs.copy()
     c["mean +- sd"] = [f"{m:.4f} +- {s:.4f}" if np.isfinite(s) else f"{m:.4f}" for m, s in zip(c["mean"], c["sd"])]
     c["CI"] = [f"[{lo:.4f}, {hi:.4f}]" for lo, hi in zip(c["ci_low"], c["ci_high"])]
     c = c[["model", "estimator", "term", "mean +- sd", "CI", "share_p_below_alpha", "significant"]]
-    c.columns = ["model", "estimator", "term", "mean +- sd", f"{j['ci']:.0%} bootstrap CI",
-                 f"share p < {j['alpha']:g}", "significant (CI excludes 0)"]
+    c.columns = [
+        "model",
+        "estimator",
+        "term",
+        "mean +- sd",
+        f"{j['ci']:.0%} bootstrap CI",
+        f"share p < {j['alpha']:g}",
+        "significant (CI excludes 0)",
+    ]
     doc.add("", f"Coefficients over the bootstrap fits ({doc.link(inp.coefficients)}):", "")
     doc.add(*md_table(c))
     if inp.models:
-        doc.add("", f"Mean coefficients used for scoring: {doc.link(inp.models)} (models "
-                    f"{', '.join(j['eval_models'])}).")
+        doc.add(
+            "", f"Mean coefficients used for scoring: {doc.link(inp.models)} (models {', '.join(j['eval_models'])})."
+        )
     return {"comparison": comp, "coefficients": coefs, "per_sequence": section_per_sequence(doc, inp, config)}
 
 
@@ -162,12 +219,20 @@ def section_per_sequence(doc: Doc, inp: Inputs, config: dict) -> pd.DataFrame | 
         return None
     n = config["joint"]["per_sequence_bootstrap"]
     ok = ps[ps["n_fits"] > 0]
-    doc.add("", f"The same comparison refitted on each evaluated sequence alone ({n} balanced bootstrap fits per "
-                f"model and estimator; a diagnostic of how much depth and intensity explain of overlap from room to "
-                f"room, not used for scoring). Mean adjusted R^2, OLS / MM:", "")
+    doc.add(
+        "",
+        f"The same comparison refitted on each evaluated sequence alone ({n} balanced bootstrap fits per "
+        f"model and estimator; a diagnostic of how much depth and intensity explain of overlap from room to "
+        f"room, not used for scoring). Mean adjusted R^2, OLS / MM:",
+        "",
+    )
     if not ok.empty:
-        w = ok.pivot_table(index=["sequence", "role", "positive_rate"], columns=["model", "estimator"],
-                           values="adj_r2_mean", sort=False)
+        w = ok.pivot_table(
+            index=["sequence", "role", "positive_rate"],
+            columns=["model", "estimator"],
+            values="adj_r2_mean",
+            sort=False,
+        )
         t = pd.DataFrame(index=w.index)
         for model in dict.fromkeys(ok["model"]):
             o = w.get((model, "OLS"), pd.Series(np.nan, index=w.index))
@@ -221,46 +286,73 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
         return {}
     e = config["eval"]
     nets = sorted(set(fs["network"].dropna()))
-    doc.add(f"All non-consecutive pairs of each sequence; positives O >= {e['positive_overlap']:g}; "
-            f"{e['thresholds']} equally spaced thresholds between the smallest and largest score; best F1 "
-            f"per method (the paper's Fig. 2), with a {e['ci']:.0%} bootstrap interval over pairs "
-            f"({e['n_bootstrap']} resamples) and the all-positive floor 2p/(1+p) (dashed in the figure). "
-            f"Intensity descriptor: {', '.join(nets)}. Joint methods score pairs by predicted overlap.", "")
+    doc.add(
+        f"All non-consecutive pairs of each sequence; positives O >= {e['positive_overlap']:g}; "
+        f"{e['thresholds']} equally spaced thresholds between the smallest and largest score; best F1 "
+        f"per method (the paper's Fig. 2), with a {e['ci']:.0%} bootstrap interval over pairs "
+        f"({e['n_bootstrap']} resamples) and the all-positive floor 2p/(1+p) (dashed in the figure). "
+        f"Intensity descriptor: {', '.join(nets)}. Joint methods score pairs by predicted overlap.",
+        "",
+    )
     doc.img(inp.fig2, "Best F-score per method and sequence (Fig. 2)")
-    doc.add("", "Best F1 [interval] per sequence (columns: methods; the best of each row in bold; \u00b0: the "
-                "interval reaches the all-positive floor, so the method is not told apart from calling every "
-                "pair a positive):", "")
+    doc.add(
+        "",
+        "Best F1 [interval] per sequence (columns: methods; the best of each row in bold; \u00b0: the "
+        "interval reaches the all-positive floor, so the method is not told apart from calling every "
+        "pair a positive):",
+        "",
+    )
     doc.add(*md_table(_wide_f1(fs)))
     cols = ["key", "method", "average_precision", "f1_at_calibration_threshold", "recall_at_full_precision"]
     cols += [c for c in fs.columns if c.startswith("recall_at_") and c != "recall_at_full_precision"]
     cols += ["n_queries", "n_queries_excluded"]
-    t = fs[cols].astype({c: float for c in cols[2:-2]}).rename(columns={"key": "sequence", "average_precision": "AP",
-                                 "f1_at_calibration_threshold": "F1 @ calib. t",
-                                 "recall_at_full_precision": "recall @ P=1"})
-    doc.add("", f"Threshold-free and transferred measures (F1 @ calib. t: the best-F1 threshold of the "
-                f"calibration pairs applied unchanged; Recall@N: each frame queries frames more than "
-                f"{e['exclude_window']} frames away, queries without a positive there are excluded and counted):",
-            "")
+    t = (
+        fs[cols]
+        .astype({c: float for c in cols[2:-2]})
+        .rename(
+            columns={
+                "key": "sequence",
+                "average_precision": "AP",
+                "f1_at_calibration_threshold": "F1 @ calib. t",
+                "recall_at_full_precision": "recall @ P=1",
+            }
+        )
+    )
+    doc.add(
+        "",
+        f"Threshold-free and transferred measures (F1 @ calib. t: the best-F1 threshold of the "
+        f"calibration pairs applied unchanged; Recall@N: each frame queries frames more than "
+        f"{e['exclude_window']} frames away, queries without a positive there are excluded and counted):",
+        "",
+    )
     doc.add(*md_table(t))
     doc.add("", f"Full table: {doc.link(inp.fscores)}. Precision-recall curves:", "")
     doc.img(inp.pr_png, "precision-recall curves")
     counts = {m: beats(fs, m) for m in dict.fromkeys(fs["method"]) if m.startswith("Joint") or m == "Depth"}
-    doc.add("", "On how many evaluation sequences each method's best F1 beats the intensity descriptor alone "
-                "(the paper: the joint model 12 of 20, depth 4 of 20, against PlacesNet):", "")
-    doc.add(*md_table(pd.DataFrame([{"method": m, "beats Intensity": f"{k} of {n}"}
-                                    for m, (k, n) in counts.items()])))
+    doc.add(
+        "",
+        "On how many evaluation sequences each method's best F1 beats the intensity descriptor alone "
+        "(the paper: the joint model 12 of 20, depth 4 of 20, against PlacesNet):",
+        "",
+    )
+    doc.add(*md_table(pd.DataFrame([{"method": m, "beats Intensity": f"{k} of {n}"} for m, (k, n) in counts.items()])))
     places = any("places" in n.lower() for n in nets)
     if not places:
-        doc.add("", "These counts are *not* comparable with the paper's: the intensity descriptor here is "
-                    f"{', '.join(nets)}, not the Places205 AlexNet (set `intensity.weights` to a Places file).")
+        doc.add(
+            "",
+            "These counts are *not* comparable with the paper's: the intensity descriptor here is "
+            f"{', '.join(nets)}, not the Places205 AlexNet (set `intensity.weights` to a Places file).",
+        )
     return {"fscores": fs, "counts": counts, "places": places}
 
 
 def section_posenet(doc: Doc, inp: Inputs, config: dict) -> dict:
     doc.h(2, "5. PoseNet relocalisation from depth (Li et al. 2016)")
     if not inp.posenet_tables:
-        doc.add("PoseNet is disabled in this configuration (no `posenet_train` / `posenet_test` sequences or "
-                "`posenet.inputs` is empty): no Table II, CDF or Fig. 5.")
+        doc.add(
+            "PoseNet is disabled in this configuration (no `posenet_train` / `posenet_test` sequences or "
+            "`posenet.inputs` is empty): no Table II, CDF or Fig. 5."
+        )
         return {}
     tables = {}
     for room, tp, cdf, fig5 in zip(inp.posenet_rooms, inp.posenet_tables, inp.posenet_cdfs, inp.posenet_fig5s):
@@ -269,12 +361,31 @@ def section_posenet(doc: Doc, inp: Inputs, config: dict) -> dict:
             doc.add(f"Room {room}: no Table II ({tp} missing).")
             continue
         t = t.copy()
-        t["paper median t / r"] = [f"{PAPER_POSENET[i][1]:.2f} m / {PAPER_POSENET[i][2]:.2f} deg"
-                                   if i in PAPER_POSENET and str(m).lower().startswith("posenet") else "-"
-                                   for m, i in zip(t.get("method", [""] * len(t)), t.get("input", [""] * len(t)))]
-        keep = [c for c in ("method", "input", "n_test", "median_t_m", "median_r_deg", "mean_t_m", "mean_r_deg",
-                            "p95_t_m", "p95_r_deg", "within_025m_5deg", "train_s", "infer_ms",
-                            "paper median t / r") if c in t]
+        t["paper median t / r"] = [
+            f"{PAPER_POSENET[i][1]:.2f} m / {PAPER_POSENET[i][2]:.2f} deg"
+            if i in PAPER_POSENET and str(m).lower().startswith("posenet")
+            else "-"
+            for m, i in zip(t.get("method", [""] * len(t)), t.get("input", [""] * len(t)))
+        ]
+        keep = [
+            c
+            for c in (
+                "method",
+                "input",
+                "n_test",
+                "median_t_m",
+                "median_r_deg",
+                "mean_t_m",
+                "mean_r_deg",
+                "p95_t_m",
+                "p95_r_deg",
+                "within_025m_5deg",
+                "train_s",
+                "infer_ms",
+                "paper median t / r",
+            )
+            if c in t
+        ]
         doc.h(3, f"Room {room}")
         doc.add(f"Errors on the night-time (dim) test frames ({doc.link(tp)}), beside the paper's Table II:", "")
         doc.add(*md_table(t[keep]), "")

@@ -31,10 +31,10 @@ class Pattern:
     """A procedural albedo pattern: kind in flat, noise, wood, tiles, checker, stripes, art."""
 
     kind: str = "flat"
-    scale: float = 0.1          # the pattern's period (plank width, tile size, stripe width, noise cell)
-    strength: float = 0.08      # brightness variation
+    scale: float = 0.1  # the pattern's period (plank width, tile size, stripe width, noise cell)
+    strength: float = 0.08  # brightness variation
     colour2: tuple | None = None
-    along: int = 0              # wood: axis the planks run along (0 x, 1 y)
+    along: int = 0  # wood: axis the planks run along (0 x, 1 y)
     seed: int = 0
 
     def cell(self) -> np.ndarray:

@@ -74,15 +74,25 @@ class FreeSpace:
         """[[xmin, ymin], [xmax, ymax]] of the free cells."""
         ii, jj = np.nonzero(self.free)
         r = self.resolution
-        return np.array([[self.origin[0] + jj.min() * r, self.origin[1] + ii.min() * r],
-                         [self.origin[0] + (jj.max() + 1) * r, self.origin[1] + (ii.max() + 1) * r]])
+        return np.array(
+            [
+                [self.origin[0] + jj.min() * r, self.origin[1] + ii.min() * r],
+                [self.origin[0] + (jj.max() + 1) * r, self.origin[1] + (ii.max() + 1) * r],
+            ]
+        )
 
     def meta(self, file: str = "free_space.png") -> dict:
-        return {"file": file, "origin": _r(list(self.origin)), "resolution": _r(self.resolution),
-                "shape": [int(self.free.shape[0]), int(self.free.shape[1])], "floor_z": _r(self.floor_z),
-                "z_range": _r(list(self.z_range)), "free_area_m2": _r(float(self.free.sum()) * self.resolution ** 2, 3),
-                "layout": "PNG row i covers y in [y0 + i*r, y0 + (i+1)*r), column j x in [x0 + j*r, ...); "
-                          "255 = free, 0 = blocked (wall, outside, or geometry within z_range above the floor)"}
+        return {
+            "file": file,
+            "origin": _r(list(self.origin)),
+            "resolution": _r(self.resolution),
+            "shape": [int(self.free.shape[0]), int(self.free.shape[1])],
+            "floor_z": _r(self.floor_z),
+            "z_range": _r(list(self.z_range)),
+            "free_area_m2": _r(float(self.free.sum()) * self.resolution**2, 3),
+            "layout": "PNG row i covers y in [y0 + i*r, y0 + (i+1)*r), column j x in [x0 + j*r, ...); "
+            "255 = free, 0 = blocked (wall, outside, or geometry within z_range above the floor)",
+        }
 
     def save_png(self, path: str | Path) -> None:
         from PIL import Image
@@ -91,7 +101,7 @@ class FreeSpace:
             Image.fromarray(np.where(self.free, 255, 0).astype(np.uint8), mode="L").save(tmp, format="PNG")
 
     @classmethod
-    def from_meta(cls, meta: dict, png: str | Path) -> "FreeSpace":
+    def from_meta(cls, meta: dict, png: str | Path) -> FreeSpace:
         from PIL import Image
 
         try:
@@ -100,12 +110,23 @@ class FreeSpace:
             raise SynthlocError(f"{png}: cannot read the free-space image ({e})") from None
         if list(free.shape) != list(meta["shape"]):
             raise SynthlocError(f"{png}: image is {free.shape}, scene.yaml says {meta['shape']}")
-        return cls(free, np.asarray(meta["origin"], float), float(meta["resolution"]), float(meta["floor_z"]),
-                   tuple(meta["z_range"]))
+        return cls(
+            free,
+            np.asarray(meta["origin"], float),
+            float(meta["resolution"]),
+            float(meta["floor_z"]),
+            tuple(meta["z_range"]),
+        )
 
 
-def free_space_boxes(W: float, D: float, boxes, resolution: float, z_range=(0.2, 2.0), pad: float = 0.25,
-                     ) -> FreeSpace:
+def free_space_boxes(
+    W: float,
+    D: float,
+    boxes,
+    resolution: float,
+    z_range=(0.2, 2.0),
+    pad: float = 0.25,
+) -> FreeSpace:
     """Free space of a rectangular room [0, W] x [0, D] with obstacle boxes (lo, hi): cells wholly inside the
     room and overlapped by no box whose height interval meets `z_range` (floor at z = 0)."""
     r = float(resolution)
@@ -157,7 +178,7 @@ def surface_samples(verts: np.ndarray, faces: np.ndarray, spacing: float, budget
         idx = np.nonzero(k == kv)[0]
         step = max(1, budget // len(B))
         for s in range(0, len(idx), step):
-            yield np.einsum("mk,nkd->nmd", B, tri[idx[s:s + step]]).reshape(-1, 3)
+            yield np.einsum("mk,nkd->nmd", B, tri[idx[s : s + step]]).reshape(-1, 3)
 
 
 def free_space_from_mesh(mesh, resolution: float, z_range=(0.2, 2.0), floor_z: float | None = None) -> FreeSpace:
@@ -186,8 +207,10 @@ def free_space_from_mesh(mesh, resolution: float, z_range=(0.2, 2.0), floor_z: f
     free = foot & ~occ
     lab, nlab = ndimage.label(free)
     if nlab == 0:
-        raise SynthlocError("the mesh leaves no free floor space between "
-                            f"{z_range[0]} and {z_range[1]} m above its floor (z = {fz:.3f})")
+        raise SynthlocError(
+            "the mesh leaves no free floor space between "
+            f"{z_range[0]} and {z_range[1]} m above its floor (z = {fz:.3f})"
+        )
     sizes = np.bincount(lab.ravel())[1:]
     free = lab == (1 + int(np.argmax(sizes)))
     return FreeSpace(free, lo, r, fz, tuple(float(z) for z in z_range))

@@ -10,9 +10,30 @@ from __future__ import annotations
 import numpy as np
 
 from ..utils import SynthlocError
-from .furniture import (bathtub, basket, bookshelf, cabinet, chair, desk, filing_cabinet, lamp, mirror, office_chair,
-                        picture, plant, radiator, rug, shower, sofa, table, toilet, tv_unit, vanity, wall_shelf,
-                        whiteboard)
+from .furniture import (
+    basket,
+    bathtub,
+    bookshelf,
+    cabinet,
+    chair,
+    desk,
+    filing_cabinet,
+    lamp,
+    mirror,
+    office_chair,
+    picture,
+    plant,
+    radiator,
+    rug,
+    shower,
+    sofa,
+    table,
+    toilet,
+    tv_unit,
+    vanity,
+    wall_shelf,
+    whiteboard,
+)
 from .palette import WOODS
 from .room import WALL_OFF, Item, Room
 from .shapes import Geo
@@ -42,11 +63,11 @@ def _radiators(room: Room) -> None:
 
 
 def _chairs_around(room: Room, tab: Item, tw: float, td: float, make_chair, per_side: int) -> None:
-    cw, cd = 0.45, 0.45
+    cw = 0.45  # chair width (and depth)
     xs = (np.arange(per_side) + 0.5) * tw / per_side - cw / 2
     for x in xs:
-        room.place("chair", make_chair(), room.in_frame(tab, x + cw, -0.12, k=2))   # near side, facing +y
-        room.place("chair", make_chair(), room.in_frame(tab, x, td + 0.12, k=0))    # far side, facing -y
+        room.place("chair", make_chair(), room.in_frame(tab, x + cw, -0.12, k=2))  # near side, facing +y
+        room.place("chair", make_chair(), room.in_frame(tab, x, td + 0.12, k=0))  # far side, facing -y
 
 
 def furnish_living_room(room: Room) -> None:
@@ -67,14 +88,20 @@ def furnish_living_room(room: Room) -> None:
     sw, sofa_d = sofa_item.local_size()
     sofa_h = float(sofa_item.hi[2])
     ctw, ctd = min(1.1, sw * 0.55), kit.u(0.5, 0.6)
-    across = room.length((sofa_item.wall or 0) + 1)    # room extent in front of the sofa
-    if across - sofa_d - 0.45 - ctd >= 2.4:             # leave a walkway between coffee table and far wall
-        room.place("coffee_table", table(kit, ctw, ctd, kit.u(0.38, 0.45), shelf=kit.chance(0.5)),
-                   room.in_frame(sofa_item, (sw - ctw) / 2, sofa_d + kit.u(0.35, 0.45)))
+    across = room.length((sofa_item.wall or 0) + 1)  # room extent in front of the sofa
+    if across - sofa_d - 0.45 - ctd >= 2.4:  # leave a walkway between coffee table and far wall
+        room.place(
+            "coffee_table",
+            table(kit, ctw, ctd, kit.u(0.38, 0.45), shelf=kit.chance(0.5)),
+            room.in_frame(sofa_item, (sw - ctw) / 2, sofa_d + kit.u(0.35, 0.45)),
+        )
     pw = min(sw * 0.7, kit.u(0.7, 1.3))
-    room.place("picture", picture(kit, pw, kit.u(0.4, 0.7), sofa_h + kit.u(0.25, 0.4)),
-               room.in_frame(sofa_item, (sw - pw) / 2, 0.005 - WALL_OFF))
-    for side_x in ([-0.56, sw + 0.06] if kit.chance(0.5) else [sw + 0.06, -0.56]):
+    room.place(
+        "picture",
+        picture(kit, pw, kit.u(0.4, 0.7), sofa_h + kit.u(0.25, 0.4)),
+        room.in_frame(sofa_item, (sw - pw) / 2, 0.005 - WALL_OFF),
+    )
+    for side_x in [-0.56, sw + 0.06] if kit.chance(0.5) else [sw + 0.06, -0.56]:
         g = table(kit, 0.5, 0.5, kit.u(0.5, 0.6), objects=False)
         z_top = float(g.bounds()[1, 2])
         light = lamp(g, kit, 0.25, 0.25, z_top, kit.u(0.45, 0.6), 0.16)
@@ -85,24 +112,29 @@ def furnish_living_room(room: Room) -> None:
     if sofa_item.wall is not None:
         centre = (sofa_item.lo[:2] + sofa_item.hi[:2]) / 2
         tw = kit.u(1.2, 1.8)
-        room.place("tv_unit", tv_unit(kit, tw, kit.u(0.4, 0.5), kit.u(0.45, 0.55)),
-                   _chain(room.near_wall_point((sofa_item.wall + 2) % 4, tw, centre), room.along_walls(tw, n=30)))
+        room.place(
+            "tv_unit",
+            tv_unit(kit, tw, kit.u(0.4, 0.5), kit.u(0.45, 0.55)),
+            _chain(room.near_wall_point((sofa_item.wall + 2) % 4, tw, centre), room.along_walls(tw, n=30)),
+        )
     for _ in range(int(kit.rng.integers(1, 3))):
         w = kit.u(0.8, 0.95)
-        room.place("armchair", sofa(kit, w, kit.u(0.8, 0.9), kit.u(0.8, 0.95), n_seats=1),
-                   room.along_walls(w, n=40))
+        room.place("armchair", sofa(kit, w, kit.u(0.8, 0.9), kit.u(0.8, 0.95), n_seats=1), room.along_walls(w, n=40))
     for _ in range(int(kit.rng.integers(1, 3))):
         w = kit.u(0.8, 1.2)
-        room.place("bookshelf", bookshelf(kit, w, kit.u(0.3, 0.38), kit.u(1.6, min(2.1, room.H - 0.2))),
-                   room.along_walls(w, n=40))
+        room.place(
+            "bookshelf",
+            bookshelf(kit, w, kit.u(0.3, 0.38), kit.u(1.6, min(2.1, room.H - 0.2))),
+            room.along_walls(w, n=40),
+        )
     if kit.chance(0.6):
         w = kit.u(1.2, 1.8)
-        room.place("sideboard", cabinet(kit, w, kit.u(0.4, 0.5), kit.u(0.7, 0.9), n_doors=3),
-                   room.along_walls(w, n=30))
+        room.place("sideboard", cabinet(kit, w, kit.u(0.4, 0.5), kit.u(0.7, 0.9), n_doors=3), room.along_walls(w, n=30))
     if room.W * room.D > 26 and kit.chance(0.6):
         tw, td = kit.u(1.2, 1.6), kit.u(0.8, 0.9)
-        tab = room.place("dining_table", table(kit, tw, td, 0.75), room.free_floor(tw, td, n=60, margin=1.65),
-                         margin=1.65)
+        tab = room.place(
+            "dining_table", table(kit, tw, td, 0.75), room.free_floor(tw, td, n=60, margin=1.65), margin=1.65
+        )
         if tab is not None:
             wood = kit.colour(WOODS)
             _chairs_around(room, tab, tw, td, lambda: chair(kit, 0.45, 0.45, kit.u(0.85, 0.95), wood), 2)
@@ -132,26 +164,38 @@ def furnish_office(room: Room) -> None:
             continue
         placed += 1
         cw = 0.6
-        spots = [((w - cw) / 2 + dx, d + dy) for dy in (kit.u(0.08, 0.2), 0.06) for dx in (kit.u(-0.1, 0.1), 0.0,
-                                                                                          -0.25, 0.25)]
-        room.place("office_chair", office_chair(kit, cw, 0.6, kit.u(0.95, 1.1)),
-                   _chain(*(room.in_frame(it, x, y) for x, y in spots)))
+        spots = [
+            ((w - cw) / 2 + dx, d + dy)
+            for dy in (kit.u(0.08, 0.2), 0.06)
+            for dx in (kit.u(-0.1, 0.1), 0.0, -0.25, 0.25)
+        ]
+        room.place(
+            "office_chair",
+            office_chair(kit, cw, 0.6, kit.u(0.95, 1.1)),
+            _chain(*(room.in_frame(it, x, y) for x, y in spots)),
+        )
         if kit.chance(0.5):
-            room.place("filing_cabinet", filing_cabinet(kit, 0.45, 0.6, kit.u(0.6, 0.75)),
-                       _chain(room.in_frame(it, w + 0.07, 0.0), room.in_frame(it, -0.52, 0.0)))
+            room.place(
+                "filing_cabinet",
+                filing_cabinet(kit, 0.45, 0.6, kit.u(0.6, 0.75)),
+                _chain(room.in_frame(it, w + 0.07, 0.0), room.in_frame(it, -0.52, 0.0)),
+            )
     if placed == 0:
         raise SynthlocError(f"office {room.W:.2f} x {room.D:.2f} m: no wall has room for a desk")
     for _ in range(int(kit.rng.integers(1, 3))):
         w = kit.u(0.8, 1.2)
-        room.place("bookshelf", bookshelf(kit, w, kit.u(0.3, 0.4), kit.u(1.8, min(2.2, room.H - 0.2)),
-                                          binders=kit.chance(0.6)), room.along_walls(w, n=40))
+        room.place(
+            "bookshelf",
+            bookshelf(kit, w, kit.u(0.3, 0.4), kit.u(1.8, min(2.2, room.H - 0.2)), binders=kit.chance(0.6)),
+            room.along_walls(w, n=40),
+        )
     for _ in range(int(kit.rng.integers(0, 3))):
-        room.place("filing_cabinet", filing_cabinet(kit, 0.45, 0.6, kit.u(0.7, 1.3)),
-                   room.along_walls(0.45, n=30))
+        room.place("filing_cabinet", filing_cabinet(kit, 0.45, 0.6, kit.u(0.7, 1.3)), room.along_walls(0.45, n=30))
     if room.W * room.D > 22 and kit.chance(0.7):
         tw, td = kit.u(1.4, 2.0), kit.u(0.9, 1.1)
-        tab = room.place("meeting_table", table(kit, tw, td, 0.74), room.free_floor(tw, td, n=60, margin=1.65),
-                         margin=1.65)
+        tab = room.place(
+            "meeting_table", table(kit, tw, td, 0.74), room.free_floor(tw, td, n=60, margin=1.65), margin=1.65
+        )
         if tab is not None:
             _chairs_around(room, tab, tw, td, lambda: chair(kit, 0.45, 0.45, kit.u(0.85, 0.95)), 2)
     w = kit.u(1.2, 1.8)
@@ -172,8 +216,11 @@ def furnish_bathroom(room: Room) -> None:
     tub = None
     for w in (kit.u(1.5, 1.8), 1.4, 1.2):
         w = min(w, max(room.W, room.D) - 0.3)
-        tub = room.place("bathtub", bathtub(kit, w, kit.u(0.7, 0.8), kit.u(0.5, 0.58)),
-                         _chain(room.along_walls(w, n=40, ends=True), room.along_walls(w, n=40)))
+        tub = room.place(
+            "bathtub",
+            bathtub(kit, w, kit.u(0.7, 0.8), kit.u(0.5, 0.58)),
+            _chain(room.along_walls(w, n=40, ends=True), room.along_walls(w, n=40)),
+        )
         if tub is not None:
             break
     if tub is None:
@@ -191,10 +238,14 @@ def furnish_bathroom(room: Room) -> None:
                 raise SynthlocError(f"bathroom {room.W:.2f} x {room.D:.2f} m: no wall has room for a sink")
             continue
         m = min(w, kit.u(0.5, 0.8))
-        room.place("mirror", mirror(kit, m, kit.u(0.6, 0.8), kit.u(1.15, 1.25)),
-                   room.in_frame(it, (w - m) / 2, 0.005 - WALL_OFF))
-    room.place("towel_radiator", radiator(kit, kit.u(0.45, 0.6), 0.3, kit.u(1.2, 1.6)),
-               room.along_walls(0.6, n=30, off=0.0))
+        room.place(
+            "mirror",
+            mirror(kit, m, kit.u(0.6, 0.8), kit.u(1.15, 1.25)),
+            room.in_frame(it, (w - m) / 2, 0.005 - WALL_OFF),
+        )
+    room.place(
+        "towel_radiator", radiator(kit, kit.u(0.45, 0.6), 0.3, kit.u(1.2, 1.6)), room.along_walls(0.6, n=30, off=0.0)
+    )
     if kit.chance(0.7):
         w = kit.u(0.4, 0.6)
         room.place("cabinet", cabinet(kit, w, 0.35, kit.u(1.4, 1.9), n_doors=1), room.along_walls(w, n=30))

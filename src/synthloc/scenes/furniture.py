@@ -152,14 +152,15 @@ def bookshelf(kit: Kit, w: float, d: float, h: float, binders: bool = False) -> 
     g.box((t, 0, 0), (w - t, 0.01, h - t), tuple(int(c * 0.85) for c in wood))
     n = max(2, int(h / 0.38))
     zs = np.linspace(0.06, h - t, n + 1)[:-1]
-    g.boxes(np.array([[t, 0.01, z - t] for z in zs]), np.array([[w - t, d, z] for z in zs]),
-            np.tile(wood, (len(zs), 1)))
+    g.boxes(
+        np.array([[t, 0.01, z - t] for z in zs]), np.array([[w - t, d, z] for z in zs]), np.tile(wood, (len(zs), 1))
+    )
     space = (h - t - 0.06) / n
     lo, hi, cols = [], [], []
     for z in zs:
         x = t + kit.u(0.0, 0.08)
         while x < w - t - 0.06:
-            if kit.chance(0.12):   # a gap, or an ornament box
+            if kit.chance(0.12):  # a gap, or an ornament box
                 bw = kit.u(0.08, 0.2)
                 if kit.chance(0.5) and x + bw < w - t:
                     lo.append([x, d * 0.3, z]), hi.append([x + bw, d - 0.02, z + min(space - 0.05, 0.12)])
@@ -183,8 +184,9 @@ def lamp(g: Geo, kit: Kit, cx: float, cy: float, z0: float, height: float, shade
     shade, so that shadow rays towards it are not blocked by the shade itself)."""
     g.cylinder(cx, cy, z0, z0 + 0.03, min(0.14, shade_r * 0.8), kit.colour([METAL, DARK, (180, 150, 90)]), 14)
     g.cylinder(cx, cy, z0 + 0.03, z0 + height - 0.2, 0.012, METAL, 8)
-    g.cylinder(cx, cy, z0 + height - 0.25, z0 + height, shade_r, kit.colour([WHITE, (230, 215, 180),
-                                                                               (200, 190, 170)]), 18)
+    g.cylinder(
+        cx, cy, z0 + height - 0.25, z0 + height, shade_r, kit.colour([WHITE, (230, 215, 180), (200, 190, 170)]), 18
+    )
     return np.array([cx, cy, z0 + height - 0.28])
 
 
@@ -215,8 +217,7 @@ def picture(kit: Kit, w: float, h: float, z0: float) -> Geo:
     g = Geo(kit.textures)
     f = kit.colour([DARK, WHITE, (150, 111, 72), (190, 160, 80)])
     t, fw = 0.03, 0.04
-    g.box((fw, 0, z0 + fw), (w - fw, 0.015, z0 + h - fw), kit.colour(PAINTS),
-          kit.pattern("art", max(w, h) / 8, 0.12))
+    g.box((fw, 0, z0 + fw), (w - fw, 0.015, z0 + h - fw), kit.colour(PAINTS), kit.pattern("art", max(w, h) / 8, 0.12))
     g.box((0, 0, z0), (fw, t, z0 + h), f)
     g.box((w - fw, 0, z0), (w, t, z0 + h), f)
     g.box((fw, 0, z0), (w - fw, t, z0 + fw), f)
@@ -229,8 +230,11 @@ def radiator(kit: Kit, w: float, z0: float, z1: float) -> Geo:
     n = max(3, int(w / 0.06))
     x = np.linspace(0, w, n + 1)[:-1]
     col = kit.colour([WHITE, (225, 225, 220)], 0.03)
-    g.boxes(np.stack([x + 0.005, np.full(n, 0.04), np.full(n, z0)], 1),
-            np.stack([x + 0.045, np.full(n, 0.1), np.full(n, z1)], 1), np.tile(col, (n, 1)))
+    g.boxes(
+        np.stack([x + 0.005, np.full(n, 0.04), np.full(n, z0)], 1),
+        np.stack([x + 0.045, np.full(n, 0.1), np.full(n, z1)], 1),
+        np.tile(col, (n, 1)),
+    )
     g.box((0, 0.0, z0 + 0.05), (w, 0.04, z1 - 0.05), tuple(int(c * 0.95) for c in col))
     return g
 
@@ -242,7 +246,7 @@ def desk(kit: Kit, w: float, d: float, h: float) -> Geo:
     g.box((0, 0, h - 0.03), (w, d, h), top, kit.pattern("wood", 0.1, 0.05, along=0))
     if kit.chance(0.5):
         _legs(g, 0.03, 0.03, w - 0.03, d - 0.03, h - 0.03, 0.05, frame)
-        g.box((0.08, 0.03, h - 0.35), (w - 0.08, 0.05, h - 0.05), frame)   # modesty panel
+        g.box((0.08, 0.03, h - 0.35), (w - 0.08, 0.05, h - 0.05), frame)  # modesty panel
     else:
         g.box((0.0, 0.02, 0), (0.03, d - 0.02, h - 0.03), top)
         g.box((w - 0.03, 0.02, 0), (w, d - 0.02, h - 0.03), top)
@@ -255,8 +259,11 @@ def desk(kit: Kit, w: float, d: float, h: float) -> Geo:
         g.box((x0 + mw / 2 - 0.12, 0.08, h), (x0 + mw / 2 + 0.12, 0.26, h + 0.015), DARK)
         g.box((x0 + mw / 2 - 0.025, 0.1, h + 0.015), (x0 + mw / 2 + 0.025, 0.13, h + 0.12), DARK)
         g.box((x0, 0.13, h + 0.1), (x0 + mw, 0.16, h + 0.1 + mw * 0.6), DARK)
-        g.box((x0 + 0.01, 0.16, h + 0.11), (x0 + mw - 0.01, 0.165, h + 0.09 + mw * 0.6),
-              kit.colour([SCREEN, (40, 60, 90), (60, 80, 70)]))
+        g.box(
+            (x0 + 0.01, 0.16, h + 0.11),
+            (x0 + mw - 0.01, 0.165, h + 0.09 + mw * 0.6),
+            kit.colour([SCREEN, (40, 60, 90), (60, 80, 70)]),
+        )
     g.box((w / 2 - 0.22, d - 0.3, h), (w / 2 + 0.22, d - 0.15, h + 0.02), kit.colour([DARK, WHITE]))
     g.box((w / 2 + 0.3, d - 0.26, h), (w / 2 + 0.36, d - 0.16, h + 0.03), DARK)
     if w > 1.1:
@@ -304,11 +311,13 @@ def filing_cabinet(kit: Kit, w: float, d: float, h: float) -> Geo:
 def whiteboard(kit: Kit, w: float, h: float, z0: float) -> Geo:
     g = Geo(kit.textures)
     g.box((0, 0, z0), (w, 0.02, z0 + h), METAL)
-    g.box((0.02, 0.02, z0 + 0.02), (w - 0.02, 0.025, z0 + h - 0.02), (245, 246, 248),
-          kit.pattern("noise", 0.15, 0.02))
+    g.box((0.02, 0.02, z0 + 0.02), (w - 0.02, 0.025, z0 + h - 0.02), (245, 246, 248), kit.pattern("noise", 0.15, 0.02))
     g.box((0.1, 0.02, z0 - 0.02), (w - 0.1, 0.08, z0), METAL)
-    g.boxes(np.array([[0.3, 0.03, z0], [0.45, 0.03, z0]]), np.array([[0.42, 0.05, z0 + 0.02], [0.57, 0.05, z0 + 0.02]]),
-            np.array([(30, 60, 160), (170, 30, 30)]))
+    g.boxes(
+        np.array([[0.3, 0.03, z0], [0.45, 0.03, z0]]),
+        np.array([[0.42, 0.05, z0 + 0.02], [0.57, 0.05, z0 + 0.02]]),
+        np.array([(30, 60, 160), (170, 30, 30)]),
+    )
     return g
 
 
@@ -346,8 +355,12 @@ def toilet(kit: Kit, w: float, d: float) -> Geo:
 
 def vanity(kit: Kit, w: float, d: float, h: float) -> Geo:
     g = cabinet(kit, w, d - 0.03, h - 0.04, n_doors=2 if w > 0.7 else 1)
-    g.box((0, 0, h - 0.04), (w, d, h), kit.colour([(230, 230, 225), (60, 60, 62), (200, 190, 175)]),
-          kit.pattern("noise", 0.03, 0.05))
+    g.box(
+        (0, 0, h - 0.04),
+        (w, d, h),
+        kit.colour([(230, 230, 225), (60, 60, 62), (200, 190, 175)]),
+        kit.pattern("noise", 0.03, 0.05),
+    )
     g.cylinder(w / 2, d / 2 + 0.03, h, h + 0.12, min(0.2, w / 2 - 0.05), CERAMIC, 20)
     g.cylinder(w / 2, d / 2 + 0.03, h + 0.12, h + 0.121, min(0.16, w / 2 - 0.08), (205, 210, 215), 20)
     g.cylinder(w / 2, 0.06, h, h + 0.28, 0.015, METAL, 8)
@@ -358,8 +371,7 @@ def vanity(kit: Kit, w: float, d: float, h: float) -> Geo:
 def mirror(kit: Kit, w: float, h: float, z0: float) -> Geo:
     g = Geo(kit.textures)
     g.box((0, 0, z0), (w, 0.02, z0 + h), kit.colour([METAL, WHITE, DARK]))
-    g.box((0.02, 0.02, z0 + 0.02), (w - 0.02, 0.025, z0 + h - 0.02), (175, 190, 200),
-          kit.pattern("noise", 0.2, 0.04))
+    g.box((0.02, 0.02, z0 + 0.02), (w - 0.02, 0.025, z0 + h - 0.02), (175, 190, 200), kit.pattern("noise", 0.2, 0.04))
     return g
 
 
@@ -393,6 +405,7 @@ def wall_shelf(kit: Kit, w: float, z0: float, things=(ACCENTS + [WHITE])) -> Geo
 
 def basket(kit: Kit, r: float, h: float) -> Geo:
     g = Geo(kit.textures)
-    g.cylinder(r, r, 0, h, r, kit.colour([(190, 160, 110), WHITE, (120, 130, 140)]), 16,
-               kit.pattern("stripes", 0.04, 0.05))
+    g.cylinder(
+        r, r, 0, h, r, kit.colour([(190, 160, 110), WHITE, (120, 130, 140)]), 16, kit.pattern("stripes", 0.04, 0.05)
+    )
     return g

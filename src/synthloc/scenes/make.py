@@ -14,7 +14,8 @@ import numpy as np
 
 from .. import config as slconfig
 from ..io.mesh import load_mesh, make_trimesh, mesh_to_world, save_mesh_ply
-from ..utils import SynthlocError, rng as make_rng
+from ..utils import SynthlocError
+from ..utils import rng as make_rng
 from .free_space import free_space_boxes, free_space_from_mesh
 from .furnish import FURNISH
 from .room import WALL_T, Room
@@ -75,8 +76,13 @@ def make_scene(name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_
     meta["n_vertices"], meta["n_faces"] = int(len(mesh.vertices)), int(len(mesh.faces))
     meta["bounds"] = _r(np.asarray(mesh.bounds).tolist())
     meta["free_space"] = fs.meta(Path(out_free).name)
-    log.info("scene %s: %d faces, bounds %s, free area %.1f m2", name, len(mesh.faces), meta["bounds"],
-             meta["free_space"]["free_area_m2"])
+    log.info(
+        "scene %s: %d faces, bounds %s, free area %.1f m2",
+        name,
+        len(mesh.faces),
+        meta["bounds"],
+        meta["free_space"]["free_area_m2"],
+    )
     save_mesh_ply(mesh, out_mesh)
     fs.save_png(out_free)
     write_scene_yaml(out_yaml, meta)
@@ -92,14 +98,29 @@ def _procedural_scene(name: str, scene: dict, scene_gen: dict, res: float, z_ran
     fs = free_space_boxes(room.W, room.D, boxes, res, z_range)
     obstacle = {it.name: bool(it.hi[2] > z_range[0] and it.lo[2] < z_range[1]) for it in room.items}
     meta = {
-        "name": name, "type": scene["type"], "source": "procedural", "seed": int(scene["seed"]),
-        "units": "m", "up_axis": "z", "input_up_axis": "z", "scale": 1.0, "mesh_to_world": np.eye(4).tolist(),
-        "textures": bool(scene_gen["textures"]), "floor_z": 0.0, "ceiling_z": _r(room.H),
-        "room": {"x": [0.0, _r(room.W)], "y": [0.0, _r(room.D)], "z": [0.0, _r(room.H)],
-                 "wall_thickness": WALL_T, "walls": "0: y = 0, 1: x = W, 2: y = D, 3: x = 0 (u runs counter-clockwise)"},
+        "name": name,
+        "type": scene["type"],
+        "source": "procedural",
+        "seed": int(scene["seed"]),
+        "units": "m",
+        "up_axis": "z",
+        "input_up_axis": "z",
+        "scale": 1.0,
+        "mesh_to_world": np.eye(4).tolist(),
+        "textures": bool(scene_gen["textures"]),
+        "floor_z": 0.0,
+        "ceiling_z": _r(room.H),
+        "room": {
+            "x": [0.0, _r(room.W)],
+            "y": [0.0, _r(room.D)],
+            "z": [0.0, _r(room.H)],
+            "wall_thickness": WALL_T,
+            "walls": "0: y = 0, 1: x = W, 2: y = D, 3: x = 0 (u runs counter-clockwise)",
+        },
         "openings": [o.to_dict() for o in room.openings],
         "furniture": [dict(it.to_dict(), obstacle=obstacle[it.name]) for it in room.items],
-        "lights": room.lights, "light_kinds": room.light_kinds,
+        "lights": room.lights,
+        "light_kinds": room.light_kinds,
     }
     return mesh, meta, fs
 
@@ -114,12 +135,22 @@ def _user_scene(name: str, scene: dict, mesh_path, res: float, z_range):
     fs = free_space_from_mesh(mesh, res, z_range, scene.get("floor_z"))
     bb = fs.bbox()
     meta = {
-        "name": name, "type": scene.get("type"), "source": "file", "mesh": str(scene["mesh"]),
-        "mesh_sha256": hashlib.sha256(Path(mesh_path).read_bytes()).hexdigest(), "seed": int(scene["seed"]),
-        "units": "m", "up_axis": "z", "input_up_axis": up, "scale": scale,
+        "name": name,
+        "type": scene.get("type"),
+        "source": "file",
+        "mesh": str(scene["mesh"]),
+        "mesh_sha256": hashlib.sha256(Path(mesh_path).read_bytes()).hexdigest(),
+        "seed": int(scene["seed"]),
+        "units": "m",
+        "up_axis": "z",
+        "input_up_axis": up,
+        "scale": scale,
         "mesh_to_world": _r(mesh_to_world(scale, up).tolist()),
-        "floor_z": _r(fs.floor_z), "ceiling_z": _r(float(mesh.bounds[1, 2])),
+        "floor_z": _r(fs.floor_z),
+        "ceiling_z": _r(float(mesh.bounds[1, 2])),
         "room": {"x": _r(list(bb[:, 0])), "y": _r(list(bb[:, 1])), "z": _r([fs.floor_z, float(mesh.bounds[1, 2])])},
-        "openings": [], "furniture": [], "lights": [],
+        "openings": [],
+        "furniture": [],
+        "lights": [],
     }
     return mesh, meta, fs

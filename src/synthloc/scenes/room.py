@@ -12,16 +12,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..utils import SynthlocError, rng as make_rng
+from ..utils import SynthlocError
+from ..utils import rng as make_rng
 from .furniture import Kit
 from .palette import ACCENTS, CARPETS, DARK, FABRICS, METAL, PAINTS, TILES, WHITE, WOODS
 from .rounding import _r
 from .shapes import Geo, rot
 
 ROOM_TYPES = ("bathroom", "living_room", "office")
-WALL_T = 0.12          # wall thickness (m)
-GAP = 0.05             # minimum gap between furniture bounding boxes (m)
-WALL_OFF = 0.02        # furniture stands this far from the wall (clear of the skirting board)
+WALL_T = 0.12  # wall thickness (m)
+GAP = 0.05  # minimum gap between furniture bounding boxes (m)
+WALL_OFF = 0.02  # furniture stands this far from the wall (clear of the skirting board)
 DOOR_W, DOOR_H = 0.9, 2.05
 SKIRT_H, SKIRT_D = 0.08, 0.015
 
@@ -44,8 +45,13 @@ class Item:
         return float(w), float(d)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "kind": self.kind, "wall": self.wall,
-                "footprint": _r([self.lo[0], self.lo[1], self.hi[0], self.hi[1]]), "z": _r([self.lo[2], self.hi[2]])}
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "wall": self.wall,
+            "footprint": _r([self.lo[0], self.lo[1], self.hi[0], self.hi[1]]),
+            "z": _r([self.lo[2], self.hi[2]]),
+        }
 
 
 @dataclass
@@ -59,7 +65,6 @@ class Opening:
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "wall": self.wall, "u": _r([self.u0, self.u1]), "z": _r([self.z0, self.z1])}
-
 
 
 def _overlap(lo1, hi1, lo2, hi2) -> bool:
@@ -80,10 +85,10 @@ class Room:
         self.kit = Kit(self.rng, textures)
         self.geo = Geo(textures)
         self.items: list[Item] = []
-        self.blocked: list[tuple[np.ndarray, np.ndarray]] = []    # items and reserved zones (placement)
-        self.fixtures: list[tuple[np.ndarray, np.ndarray]] = []   # shell parts protruding into the room
+        self.blocked: list[tuple[np.ndarray, np.ndarray]] = []  # items and reserved zones (placement)
+        self.fixtures: list[tuple[np.ndarray, np.ndarray]] = []  # shell parts protruding into the room
         self.openings: list[Opening] = []
-        self.lights: list[list[float]] = []     # point-light positions (ceiling lamps, lamps' bulbs)
+        self.lights: list[list[float]] = []  # point-light positions (ceiling lamps, lamps' bulbs)
         self.light_kinds: list[str] = []
         self.counts: dict[str, int] = {}
 
@@ -134,8 +139,7 @@ class Room:
                 return item
         return None
 
-    def along_walls(self, w: float, walls=None, n: int = 40, off: float = WALL_OFF, z: float = 0.0,
-                    ends: bool = False):
+    def along_walls(self, w: float, walls=None, n: int = 40, off: float = WALL_OFF, z: float = 0.0, ends: bool = False):
         """Random placements with the item's back against a wall (at a wall end when `ends`)."""
         ws = list(range(4)) if walls is None else list(walls)
         for _ in range(n):
@@ -191,8 +195,11 @@ class Room:
         self.openings.append(Opening("door", k, u0, u0 + DOOR_W, 0.0, door_h))
         self.blocked.append(self.wall_box(k, u0 - 0.15, u0 + DOOR_W + 0.15, 0.0, 1.0, 0.0, H))
         self.fixtures.append(self.wall_box(k, u0 - 0.07, u0 + DOOR_W + 0.07, 0.0, 0.02, 0.0, door_h + 0.07))
-        n_win = {"bathroom": int(rng.integers(0, 2)), "living_room": int(rng.integers(1, 4)),
-                 "office": int(rng.integers(1, 4))}[self.type]
+        n_win = {
+            "bathroom": int(rng.integers(0, 2)),
+            "living_room": int(rng.integers(1, 4)),
+            "office": int(rng.integers(1, 4)),
+        }[self.type]
         for _ in range(n_win):
             for _try in range(20):
                 kw = int(rng.integers(4))
@@ -295,8 +302,11 @@ class Room:
         kit, k, T = self.kit, o.wall, WALL_T
         leaf = kit.colour(WOODS + [WHITE, (200, 200, 195)])
         casing = kit.colour([WHITE, (150, 111, 72), (230, 230, 225)])
-        self.geo.box(*self.wall_box(k, o.u0, o.u1, -T + 0.01, -T + 0.05, 0.0, o.z1), leaf,
-                     kit.pattern("wood", 0.15, 0.04, along=0))
+        self.geo.box(
+            *self.wall_box(k, o.u0, o.u1, -T + 0.01, -T + 0.05, 0.0, o.z1),
+            leaf,
+            kit.pattern("wood", 0.15, 0.04, along=0),
+        )
         self.geo.box(*self.wall_box(k, o.u1 - 0.16, o.u1 - 0.05, -T + 0.05, -T + 0.1, 0.98, 1.02), METAL)
         self.geo.box(*self.wall_box(k, o.u0 - 0.07, o.u0, 0.0, 0.02, 0.0, o.z1 + 0.07), casing)
         self.geo.box(*self.wall_box(k, o.u1, o.u1 + 0.07, 0.0, 0.02, 0.0, o.z1 + 0.07), casing)
@@ -306,8 +316,12 @@ class Room:
         k, T = o.wall, WALL_T
         frame = self.kit.colour([WHITE, (230, 230, 225), DARK, (150, 111, 72)], 0.03)
         f0, f1, fw = -T / 2 - 0.025, -T / 2 + 0.025, 0.05
-        parts = [(o.u0, o.u0 + fw, o.z0, o.z1), (o.u1 - fw, o.u1, o.z0, o.z1),
-                 (o.u0 + fw, o.u1 - fw, o.z0, o.z0 + fw), (o.u0 + fw, o.u1 - fw, o.z1 - fw, o.z1)]
+        parts = [
+            (o.u0, o.u0 + fw, o.z0, o.z1),
+            (o.u1 - fw, o.u1, o.z0, o.z1),
+            (o.u0 + fw, o.u1 - fw, o.z0, o.z0 + fw),
+            (o.u0 + fw, o.u1 - fw, o.z1 - fw, o.z1),
+        ]
         if o.u1 - o.u0 > 1.0:
             m = (o.u0 + o.u1) / 2
             parts.append((m - fw / 2, m + fw / 2, o.z0 + fw, o.z1 - fw))

@@ -16,10 +16,26 @@ from .albedo import Pattern, pattern_colours
 MAX_QUADS_PER_BOX = 12000
 
 
-_BOX_CORNERS = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
-                        dtype=np.float64)
-_BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                       [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)
+_BOX_CORNERS = np.array(
+    [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=np.float64
+)
+_BOX_FACES = np.array(
+    [
+        [0, 2, 1],
+        [0, 3, 2],
+        [4, 5, 6],
+        [4, 6, 7],
+        [0, 1, 5],
+        [0, 5, 4],
+        [1, 2, 6],
+        [1, 6, 5],
+        [2, 3, 7],
+        [2, 7, 6],
+        [3, 0, 4],
+        [3, 4, 7],
+    ],
+    dtype=np.int64,
+)
 
 
 def _unit_cylinder(sections: int) -> tuple[np.ndarray, np.ndarray]:
@@ -55,7 +71,7 @@ def grid_box(lo, hi, cell) -> tuple[np.ndarray, np.ndarray]:
         for side, val in ((0, lo[a]), (1, hi[a])):
             P = np.empty((B.size, 3))
             P[:, a], P[:, b], P[:, c] = val, B.ravel(), C.ravel()
-            if side == 1:   # outward normal +a: (b, c) is cyclic after a
+            if side == 1:  # outward normal +a: (b, c) is cyclic after a
                 tris = np.concatenate([np.stack([q00, q10, q11], 1), np.stack([q00, q11, q01], 1)])
             else:
                 tris = np.concatenate([np.stack([q00, q11, q10], 1), np.stack([q00, q01, q11], 1)])
@@ -136,7 +152,7 @@ class Geo:
         V = V * np.array([r, r, r * squash]) + np.asarray(centre, float)
         self._add(V, F, self._coloured(V, F, colour, pat))
 
-    def extend(self, other: "Geo", R: np.ndarray | None = None, t=(0.0, 0.0, 0.0)) -> None:
+    def extend(self, other: Geo, R: np.ndarray | None = None, t=(0.0, 0.0, 0.0)) -> None:
         """Append another Geo, its xy rotated by the 2x2 `R` (a multiple of 90 degrees) and translated by t."""
         for V, F, C in zip(other.V, other.F, other.C):
             V = V.copy()

@@ -34,18 +34,56 @@ from __future__ import annotations
 
 from .checkpoint import CKPT_MAGIC, checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
 from .data import IterationBatches, make_loader
-from .model import (MODALITY_OF_NET, NORM_MEAN, NORM_SCALE, arch_args, build_branch, contrastive_loss,
-                    contrastive_loss_from_distances, init_weights, normalise, pair_forward)
+from .model import (
+    MODALITY_OF_NET,
+    NORM_MEAN,
+    NORM_SCALE,
+    arch_args,
+    build_branch,
+    contrastive_loss,
+    contrastive_loss_from_distances,
+    init_weights,
+    normalise,
+    pair_forward,
+)
 from .outputs import LOG_COLUMNS, MODEL_FORMAT, load_model, plot_loss, save_model, write_log
 from .stage import net_config, train
 from .trainer import Trainer, TrainState, lr_at
 from .validation import Evaluator, best_threshold, embed_frames, pair_distances, roc_auc
 
 __all__ = [
-    "CKPT_MAGIC", "LOG_COLUMNS", "MODALITY_OF_NET", "MODEL_FORMAT", "NORM_MEAN", "NORM_SCALE",
-    "Evaluator", "IterationBatches", "TrainState", "Trainer",
-    "arch_args", "best_threshold", "build_branch", "checkpoints", "contrastive_loss",
-    "contrastive_loss_from_distances", "embed_frames", "fingerprint", "init_weights", "load_checkpoint",
-    "load_model", "lr_at", "make_loader", "net_config", "normalise", "pair_distances", "pair_forward",
-    "pairs_digest", "plot_loss", "roc_auc", "save_checkpoint", "save_model", "train", "write_log",
+    "CKPT_MAGIC",
+    "LOG_COLUMNS",
+    "MODALITY_OF_NET",
+    "MODEL_FORMAT",
+    "NORM_MEAN",
+    "NORM_SCALE",
+    "Evaluator",
+    "IterationBatches",
+    "TrainState",
+    "Trainer",
+    "arch_args",
+    "best_threshold",
+    "build_branch",
+    "checkpoints",
+    "contrastive_loss",
+    "contrastive_loss_from_distances",
+    "embed_frames",
+    "fingerprint",
+    "init_weights",
+    "load_checkpoint",
+    "load_model",
+    "lr_at",
+    "make_loader",
+    "net_config",
+    "normalise",
+    "pair_distances",
+    "pair_forward",
+    "pairs_digest",
+    "plot_loss",
+    "roc_auc",
+    "save_checkpoint",
+    "save_model",
+    "train",
+    "write_log",
 ]

@@ -46,13 +46,17 @@ def load_checkpoint(path: str | Path) -> dict:
         raise SynthlocError(f"{path}: cannot read checkpoint ({e})") from None
     n = len(CKPT_MAGIC)
     if raw[:n] != CKPT_MAGIC or len(raw) < n + 32:
-        raise SynthlocError(f"{path}: not a synthloc checkpoint (bad header); delete it to resume from an earlier "
-                            f"checkpoint or start over")
-    digest, data = raw[n:n + 32], raw[n + 32:]
+        raise SynthlocError(
+            f"{path}: not a synthloc checkpoint (bad header); delete it to resume from an earlier "
+            f"checkpoint or start over"
+        )
+    digest, data = raw[n : n + 32], raw[n + 32 :]
     if hashlib.sha256(data).digest() != digest:
-        raise SynthlocError(f"{path}: checkpoint is corrupt (SHA-256 of its {len(data)} payload bytes does not "
-                            f"match; truncated or damaged); refusing to load it: delete it to resume from an "
-                            f"earlier checkpoint or start over")
+        raise SynthlocError(
+            f"{path}: checkpoint is corrupt (SHA-256 of its {len(data)} payload bytes does not "
+            f"match; truncated or damaged); refusing to load it: delete it to resume from an "
+            f"earlier checkpoint or start over"
+        )
     try:
         return torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
     except Exception as e:  # the hash matched, so this is a version problem, not damage

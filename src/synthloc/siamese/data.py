@@ -66,5 +66,6 @@ def make_loader(pairs: PairSet, batches: IterationBatches, workers: int, pin_mem
     kw = {}
     if workers > 0:
         kw = {"prefetch_factor": 4, "worker_init_fn": _worker_init, "persistent_workers": False}
-    return DataLoader(PairBatches(pairs), batch_size=None, sampler=batches, num_workers=workers,
-                      pin_memory=pin_memory, **kw)
+    return DataLoader(
+        PairBatches(pairs), batch_size=None, sampler=batches, num_workers=workers, pin_memory=pin_memory, **kw
+    )

@@ -41,7 +41,7 @@ def contrastive_loss_from_distances(d: np.ndarray, y: np.ndarray, margin: float)
     """The contrastive loss of given pair distances (numpy, for validation)."""
     d = np.asarray(d, np.float64)
     y = np.asarray(y, np.float64)
-    return float((y * d ** 2 + (1 - y) * np.maximum(margin - d, 0) ** 2).sum() / (2 * max(len(d), 1)))
+    return float((y * d**2 + (1 - y) * np.maximum(margin - d, 0) ** 2).sum() / (2 * max(len(d), 1)))
 
 
 def normalise(x):
@@ -51,9 +51,15 @@ def normalise(x):
 
 def arch_args(cfg: dict) -> dict:
     """AlexNet constructor arguments from the `siamese` config block (recorded in model.pt's meta)."""
-    return {"in_channels": 3, "width": float(cfg["width"]), "embedding_dim": int(cfg["embedding_dim"]),
-            "num_classes": None, "lrn": bool(cfg["lrn"]), "dropout": float(cfg["dropout"]),
-            "input_size": int(cfg["input_size"])}
+    return {
+        "in_channels": 3,
+        "width": float(cfg["width"]),
+        "embedding_dim": int(cfg["embedding_dim"]),
+        "num_classes": None,
+        "lrn": bool(cfg["lrn"]),
+        "dropout": float(cfg["dropout"]),
+        "input_size": int(cfg["input_size"]),
+    }
 
 
 def build_branch(args: dict):
@@ -92,7 +98,7 @@ def pair_forward(branch, a, b):
     import torch
 
     e = branch(torch.cat([a, b], dim=0))
-    return e[: a.shape[0]], e[a.shape[0]:]
+    return e[: a.shape[0]], e[a.shape[0] :]
 
 
 def autocast(device):

@@ -14,8 +14,17 @@ from ..utils import SynthlocError, atomic_path, atomic_write
 from .model import build_branch
 
 MODEL_FORMAT = "synthloc-siamese-1"
-LOG_COLUMNS = ("iteration", "train_loss", "val_loss", "val_accuracy", "val_threshold", "val_auc", "lr",
-               "elapsed_s", "images_per_s")
+LOG_COLUMNS = (
+    "iteration",
+    "train_loss",
+    "val_loss",
+    "val_accuracy",
+    "val_threshold",
+    "val_auc",
+    "lr",
+    "elapsed_s",
+    "images_per_s",
+)
 
 
 def save_model(path: str | Path, branch, meta: dict) -> None:

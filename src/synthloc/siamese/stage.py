@@ -26,9 +26,22 @@ def net_config(cfg: dict, net: str) -> dict:
     return out
 
 
-def train(net: str, cfg: dict, train_dir, val_dir, frames: dict, model_path, log_csv, loss_png, ckpt_dir,
-          seed: int, device: str = "auto", workers: int | None = None, config_for_meta: dict | None = None,
-          stop_after: int | None = None) -> dict | None:
+def train(
+    net: str,
+    cfg: dict,
+    train_dir,
+    val_dir,
+    frames: dict,
+    model_path,
+    log_csv,
+    loss_png,
+    ckpt_dir,
+    seed: int,
+    device: str = "auto",
+    workers: int | None = None,
+    config_for_meta: dict | None = None,
+    stop_after: int | None = None,
+) -> dict | None:
     """Train the `net` ("depth" on HHA frames, "rgb" on RGB frames) Siamese net; write model, log and plot.
 
     frames: trajectory id -> its frames file of the net's modality (both splits). Returns the final metrics,
@@ -38,26 +51,66 @@ def train(net: str, cfg: dict, train_dir, val_dir, frames: dict, model_path, log
 
     previous = torch.are_deterministic_algorithms_enabled()
     try:
-        return _train(net, cfg, train_dir, val_dir, frames, model_path, log_csv, loss_png, ckpt_dir, seed, device,
-                      workers, config_for_meta, stop_after)
+        return _train(
+            net,
+            cfg,
+            train_dir,
+            val_dir,
+            frames,
+            model_path,
+            log_csv,
+            loss_png,
+            ckpt_dir,
+            seed,
+            device,
+            workers,
+            config_for_meta,
+            stop_after,
+        )
     finally:
         torch.use_deterministic_algorithms(previous)
 
 
-def _train(net, cfg, train_dir, val_dir, frames, model_path, log_csv, loss_png, ckpt_dir, seed, device, workers,
-           config_for_meta, stop_after):
+def _train(
+    net,
+    cfg,
+    train_dir,
+    val_dir,
+    frames,
+    model_path,
+    log_csv,
+    loss_png,
+    ckpt_dir,
+    seed,
+    device,
+    workers,
+    config_for_meta,
+    stop_after,
+):
     size = int(cfg["input_size"])
     train_set = PairSet(train_dir, frames, size)
     val_set = PairSet(val_dir, frames, size)
-    log.info("siamese %s: %d training pairs (%d positive) in %d trajectories, %d validation pairs; device %s",
-             net, len(train_set), int(train_set.label.sum()), len(train_set.trajectories), len(val_set),
-             resolve_device(device))
+    log.info(
+        "siamese %s: %d training pairs (%d positive) in %d trajectories, %d validation pairs; device %s",
+        net,
+        len(train_set),
+        int(train_set.label.sum()),
+        len(train_set.trajectories),
+        len(val_set),
+        resolve_device(device),
+    )
     trainer = Trainer(net, cfg, train_set, val_set, ckpt_dir, seed, device, config_for_meta)
     done = trainer.run(workers=int(cfg["workers"] if workers is None else workers), stop_after=stop_after)
     if not done:
         return None
     trainer.write_outputs(model_path, log_csv, loss_png)
     final = trainer.state.rows[-1]
-    log.info("siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f", net,
-             trainer.state.iteration, trainer.state.seconds, final["val_auc"], final["val_accuracy"])
+    log.info(
+        "siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f",
+        net,
+        trainer.state.iteration,
+        trainer.state.seconds,
+        final["val_auc"],
+        final["val_accuracy"],
+    )
     return final

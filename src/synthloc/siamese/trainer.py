@@ -24,8 +24,18 @@ from ..shards import PairSet
 from ..utils import SynthlocError, progress, resolve_device, stable_seed
 from .checkpoint import checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
 from .data import IterationBatches, make_loader
-from .model import (MODALITY_OF_NET, NORM_MEAN, NORM_SCALE, arch_args, autocast, build_branch, contrastive_loss,
-                    init_weights, normalise, pair_forward)
+from .model import (
+    MODALITY_OF_NET,
+    NORM_MEAN,
+    NORM_SCALE,
+    arch_args,
+    autocast,
+    build_branch,
+    contrastive_loss,
+    init_weights,
+    normalise,
+    pair_forward,
+)
 from .outputs import MODEL_FORMAT, plot_loss, save_model, write_log
 from .validation import Evaluator
 
@@ -74,8 +84,17 @@ def _param_groups(branch, weight_decay: float) -> list:
 class Trainer:
     """One Siamese training run (see the module docstring); `run()` resumes from the newest checkpoint."""
 
-    def __init__(self, net: str, cfg: dict, train: PairSet, val: PairSet, ckpt_dir: str | Path, seed: int,
-                 device: str = "auto", config_for_meta: dict | None = None):
+    def __init__(
+        self,
+        net: str,
+        cfg: dict,
+        train: PairSet,
+        val: PairSet,
+        ckpt_dir: str | Path,
+        seed: int,
+        device: str = "auto",
+        config_for_meta: dict | None = None,
+    ):
         import torch
 
         if net not in MODALITY_OF_NET:
@@ -90,25 +109,56 @@ class Trainer:
         self.branch = build_branch(self.arch)
         init_weights(self.branch)
         self.branch.to(self.device)
-        self.opt = torch.optim.SGD(_param_groups(self.branch, float(cfg["weight_decay"])), lr=float(cfg["lr"]),
-                                   momentum=float(cfg["momentum"]))
+        self.opt = torch.optim.SGD(
+            _param_groups(self.branch, float(cfg["weight_decay"])), lr=float(cfg["lr"]), momentum=float(cfg["momentum"])
+        )
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.device.type == "cuda")
         self.state = TrainState()
         self.meta_config = config_for_meta or {}
-        keys = ("input_size", "width", "embedding_dim", "margin", "positive_overlap", "iterations", "batch_size",
-                "lr", "momentum", "weight_decay", "warmup", "lr_steps", "lr_gamma", "lrn", "dropout", "augment",
-                "val_every", "val_pairs", "threshold_pairs")
-        self.fingerprint = fingerprint({"net": net, "seed": self.seed, "device": self.device.type,
-                                        "pairs": pairs_digest(train, val),
-                                        **{k: cfg.get(k) for k in keys}})
-        self.evaluate = Evaluator.create(train, val, int(cfg["threshold_pairs"]), int(cfg["val_pairs"]),
-                                         self.seed, float(cfg["margin"]), self.device)
+        keys = (
+            "input_size",
+            "width",
+            "embedding_dim",
+            "margin",
+            "positive_overlap",
+            "iterations",
+            "batch_size",
+            "lr",
+            "momentum",
+            "weight_decay",
+            "warmup",
+            "lr_steps",
+            "lr_gamma",
+            "lrn",
+            "dropout",
+            "augment",
+            "val_every",
+            "val_pairs",
+            "threshold_pairs",
+        )
+        self.fingerprint = fingerprint(
+            {
+                "net": net,
+                "seed": self.seed,
+                "device": self.device.type,
+                "pairs": pairs_digest(train, val),
+                **{k: cfg.get(k) for k in keys},
+            }
+        )
+        self.evaluate = Evaluator.create(
+            train, val, int(cfg["threshold_pairs"]), int(cfg["val_pairs"]), self.seed, float(cfg["margin"]), self.device
+        )
 
     # -- checkpoints ------------------------------------------------------------------------------------
     def _payload(self) -> dict:
-        return {"fingerprint": self.fingerprint, "iteration": self.state.iteration,
-                "model": self.branch.state_dict(), "optimizer": self.opt.state_dict(),
-                "scaler": self.scaler.state_dict(), "state": self.state.__dict__}
+        return {
+            "fingerprint": self.fingerprint,
+            "iteration": self.state.iteration,
+            "model": self.branch.state_dict(),
+            "optimizer": self.opt.state_dict(),
+            "scaler": self.scaler.state_dict(),
+            "state": self.state.__dict__,
+        }
 
     def save(self) -> Path:
         path = self.ckpt_dir / f"iter_{self.state.iteration:07d}.pt"
@@ -126,8 +176,11 @@ class Trainer:
         it, path = found[-1]
         ck = load_checkpoint(path)
         if ck.get("fingerprint") != self.fingerprint:
-            log.warning("%s: checkpoints from a different configuration or pair set; discarding %d and "
-                        "starting from scratch", self.ckpt_dir, len(found))
+            log.warning(
+                "%s: checkpoints from a different configuration or pair set; discarding %d and starting from scratch",
+                self.ckpt_dir,
+                len(found),
+            )
             for _, p in found:
                 p.unlink(missing_ok=True)
             return False
@@ -169,8 +222,10 @@ class Trainer:
             e1, e2 = pair_forward(self.branch, a, b)
         loss = contrastive_loss(e1.float(), e2.float(), y, float(self.cfg["margin"]))
         if not torch.isfinite(loss):
-            raise SynthlocError(f"siamese ({self.net}): the loss became {loss.item()} at iteration {t}; lower "
-                                f"siamese.lr (now {self.cfg['lr']})")
+            raise SynthlocError(
+                f"siamese ({self.net}): the loss became {loss.item()} at iteration {t}; lower "
+                f"siamese.lr (now {self.cfg['lr']})"
+            )
         self.scaler.scale(loss).backward()
         self.scaler.step(self.opt)
         self.scaler.update()
@@ -179,13 +234,24 @@ class Trainer:
     def _log_row(self, t: int) -> dict:
         m = self.evaluate(self.branch)
         s = self.state
-        row = {"iteration": t, "train_loss": float(np.mean(s.window)) if s.window else float("nan"), **m,
-               "lr": lr_at(max(t - 1, 0), self.cfg), "elapsed_s": round(s.seconds, 2),
-               "images_per_s": round(s.images / s.seconds, 1) if s.seconds > 0 else float("nan")}
+        row = {
+            "iteration": t,
+            "train_loss": float(np.mean(s.window)) if s.window else float("nan"),
+            **m,
+            "lr": lr_at(max(t - 1, 0), self.cfg),
+            "elapsed_s": round(s.seconds, 2),
+            "images_per_s": round(s.images / s.seconds, 1) if s.seconds > 0 else float("nan"),
+        }
         s.rows.append(row)
         s.window = []
-        log.info("iteration %d: train loss %.4f, val loss %.4f, val accuracy %.3f, val ROC-AUC %.3f", t,
-                 row["train_loss"], row["val_loss"], row["val_accuracy"], row["val_auc"])
+        log.info(
+            "iteration %d: train loss %.4f, val loss %.4f, val accuracy %.3f, val ROC-AUC %.3f",
+            t,
+            row["train_loss"],
+            row["val_loss"],
+            row["val_accuracy"],
+            row["val_auc"],
+        )
         return row
 
     def run(self, workers: int = 0, stop_after: int | None = None) -> bool:
@@ -227,16 +293,30 @@ class Trainer:
         import torch
 
         final = self.state.rows[-1] if self.state.rows else {}
-        return {"format": MODEL_FORMAT, "net": self.net, "modality": MODALITY_OF_NET[self.net],
-                "architecture": "AlexNet (CaffeNet layout)", "arch_args": self.arch,
-                "input_size": self.arch["input_size"],
-                "normalisation": {"mean": NORM_MEAN, "scale": NORM_SCALE,
-                                  "formula": "(uint8 HxWx3 -> CHW float - 128) / 64"},
-                "iterations": self.state.iteration, "train_seconds": round(self.state.seconds, 1),
-                "device": self.device.type, "amp": self.device.type == "cuda", "fingerprint": self.fingerprint,
-                "siamese": dict(self.cfg), "config": self.meta_config, "final": final,
-                "train_pairs": len(self.train_set), "val_pairs_evaluated": int(len(self.evaluate.val_rows)),
-                "torch": str(torch.__version__)}
+        return {
+            "format": MODEL_FORMAT,
+            "net": self.net,
+            "modality": MODALITY_OF_NET[self.net],
+            "architecture": "AlexNet (CaffeNet layout)",
+            "arch_args": self.arch,
+            "input_size": self.arch["input_size"],
+            "normalisation": {
+                "mean": NORM_MEAN,
+                "scale": NORM_SCALE,
+                "formula": "(uint8 HxWx3 -> CHW float - 128) / 64",
+            },
+            "iterations": self.state.iteration,
+            "train_seconds": round(self.state.seconds, 1),
+            "device": self.device.type,
+            "amp": self.device.type == "cuda",
+            "fingerprint": self.fingerprint,
+            "siamese": dict(self.cfg),
+            "config": self.meta_config,
+            "final": final,
+            "train_pairs": len(self.train_set),
+            "val_pairs_evaluated": int(len(self.evaluate.val_rows)),
+            "torch": str(torch.__version__),
+        }
 
     def write_outputs(self, model_path, log_csv, loss_png) -> None:
         save_model(model_path, self.branch, self.meta())

@@ -18,8 +18,9 @@ from ..utils import SynthlocError, rng
 from .model import autocast, contrastive_loss_from_distances, normalise
 
 
-def embed_frames(branch, pairs: PairSet, traj: np.ndarray, idx: np.ndarray, device, batch: int = 128,
-                 layer: str | None = None) -> np.ndarray:
+def embed_frames(
+    branch, pairs: PairSet, traj: np.ndarray, idx: np.ndarray, device, batch: int = 128, layer: str | None = None
+) -> np.ndarray:
     """Embeddings (or `layer` features) of frames (trajectory index, frame index), in eval mode, float32."""
     import torch
 
@@ -28,7 +29,7 @@ def embed_frames(branch, pairs: PairSet, traj: np.ndarray, idx: np.ndarray, devi
     out = []
     with torch.no_grad():
         for s in range(0, len(idx), batch):
-            x = torch.from_numpy(pairs.gather(traj[s:s + batch], idx[s:s + batch])).to(device)
+            x = torch.from_numpy(pairs.gather(traj[s : s + batch], idx[s : s + batch])).to(device)
             x = normalise(x)
             with autocast(device):
                 e = branch(x) if layer is None else torch.flatten(branch.features(x, layer), 1)
@@ -92,10 +93,14 @@ class Evaluator:
         return cls(train, val, thr_rows, val_rows, margin, device)
 
     def __call__(self, branch) -> dict:
-        thr = best_threshold(pair_distances(branch, self.train, self.thr_rows, self.device),
-                             self.train.label[self.thr_rows])
+        thr = best_threshold(
+            pair_distances(branch, self.train, self.thr_rows, self.device), self.train.label[self.thr_rows]
+        )
         d = pair_distances(branch, self.val, self.val_rows, self.device)
         y = self.val.label[self.val_rows]
-        return {"val_loss": contrastive_loss_from_distances(d, y, self.margin),
-                "val_accuracy": float(((d <= thr) == (y == 1)).mean()), "val_threshold": thr,
-                "val_auc": roc_auc(d, y)}
+        return {
+            "val_loss": contrastive_loss_from_distances(d, y, self.margin),
+            "val_accuracy": float(((d <= thr) == (y == 1)).mean()),
+            "val_threshold": thr,
+            "val_auc": roc_auc(d, y),
+        }
