@@ -29,7 +29,7 @@ rule render_sequence:
             if k in ("noise", "lights", "sensor", "background", f"lighting_{wc.lighting}")
         },
         seed=config["seed"],
-        code=code("render", "config", "geometry", "io.tum_folder", "io.images", "io.poses", "io.mesh"),
+        code=code("render", "depth_noise", "config", "geometry", "io.tum_folder", "io.images", "io.poses", "io.mesh"),
     script:
         "../scripts/render_sequence.py"
 
