@@ -80,29 +80,32 @@ def main() -> None:
         }
     else:
         data = synthetic_pairs(Path(tmp.name), args.size)
-    cfg = dict(
-        input_size=args.size,
-        width=args.width,
-        embedding_dim=128,
-        margin=1.0,
-        positive_overlap=0.75,
-        iterations=10**6,
-        batch_size=args.batch,
-        lr=0.001,
-        momentum=0.9,
-        weight_decay=5e-4,
-        warmup=0,
-        lr_steps=[],
-        lr_gamma=0.1,
-        lrn=True,
-        dropout=0.5,
-        augment=True,
-        checkpoint_every=10**6,
-        keep_checkpoints=1,
-        val_every=10**6,
-        val_pairs=10,
-        threshold_pairs=10,
-        workers=args.workers,
+    # the schema fills the keys not given (siamese.Settings)
+    cfg = siamese.Settings.from_config(
+        dict(
+            input_size=args.size,
+            width=args.width,
+            embedding_dim=128,
+            margin=1.0,
+            positive_overlap=0.75,
+            iterations=10**6,
+            batch_size=args.batch,
+            lr=0.001,
+            momentum=0.9,
+            weight_decay=5e-4,
+            warmup=0,
+            lr_steps=[],
+            lr_gamma=0.1,
+            lrn=True,
+            dropout=0.5,
+            augment=True,
+            checkpoint_every=10**6,
+            keep_checkpoints=1,
+            val_every=10**6,
+            val_pairs=10,
+            threshold_pairs=10,
+            workers=args.workers,
+        )
     )
     train = shards.PairSet(data["train"], data["frames"], args.size)
     val = shards.PairSet(data["val"], data["frames"], args.size)

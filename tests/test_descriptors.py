@@ -18,7 +18,11 @@ SIZE = 48
 
 def _model(path, modality: str, seed: int):
     """An untrained (seeded) Siamese branch saved in the model.pt format."""
-    args = siamese.arch_args({"width": 0.125, "embedding_dim": 8, "lrn": True, "dropout": 0.5, "input_size": SIZE})
+    args = siamese.arch_args(
+        siamese.Settings.from_config(
+            {"width": 0.125, "embedding_dim": 8, "lrn": True, "dropout": 0.5, "input_size": SIZE}
+        )
+    )
     torch.manual_seed(seed)
     branch = siamese.build_branch(args)
     siamese.init_weights(branch)

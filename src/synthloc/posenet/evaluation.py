@@ -105,7 +105,7 @@ def predict(model, meta: dict, frames: np.ndarray, device: torch.device, batch: 
     """Centre-crop inference over all frames: (N, 7) poses."""
     crop = int(meta["net"]["input_size"])
     cy, cx = data.centre_offsets(frames.shape[1:3], crop)
-    cl = bool(meta["params"].get("channels_last", True))
+    cl = bool(meta["params"]["channels_last"])
     out_x, out_q = [], []
     for s in range(0, len(frames), batch):
         x = data.to_input(np.array(frames[s : s + batch, cy : cy + crop, cx : cx + crop]), meta["norm"], device, cl)
@@ -120,7 +120,7 @@ def time_inference(model, meta: dict, frames: np.ndarray, device: torch.device, 
     """Single-image latency (median ms over up to n frames, after warm-up) and batched throughput (ms/image)."""
     crop = int(meta["net"]["input_size"])
     cy, cx = data.centre_offsets(frames.shape[1:3], crop)
-    cl = bool(meta["params"].get("channels_last", True))
+    cl = bool(meta["params"]["channels_last"])
     k = min(n, len(frames))
     imgs = np.array(frames[:k, cy : cy + crop, cx : cx + crop])
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .. import config as slconfig
 from ..nets.googlenet import PoseNet, load_googlenet_weights
 from ..utils import SynthlocError, atomic_path, atomic_write, progress, resolve_device, stable_seed
 from . import data
@@ -43,11 +44,20 @@ def posenet_loss(
     return total, torch.stack(parts)
 
 
+def training_settings(p: dict) -> dict:
+    """The `posenet` training keys of `p` with the schema's defaults for those it leaves out (the keys that do not
+    change training are left out, so that model.pt's meta lists what trained the model)."""
+    from ..plan import POSENET_NON_TRAINING_KEYS
+
+    full = slconfig.complete(p, "posenet")
+    return {k: v for k, v in full.items() if k not in POSENET_NON_TRAINING_KEYS}
+
+
 def lr_at(epoch: float, p: dict) -> float:
     """Learning rate at a (fractional) epoch: `step` (lr x gamma^floor(epoch / step_epochs), Caffe's step policy),
     `cosine` (to zero over the run) or `constant`."""
     base = float(p["lr"])
-    kind = p.get("lr_schedule", "step")
+    kind = p["lr_schedule"]
     if kind == "step":
         return base * float(p["lr_gamma"]) ** math.floor(epoch / float(p["lr_step_epochs"]))
     if kind == "cosine":
@@ -58,16 +68,16 @@ def lr_at(epoch: float, p: dict) -> float:
 
 
 def make_optimizer(model: torch.nn.Module, p: dict) -> torch.optim.Optimizer:
-    name = p.get("optimizer", "adam")
+    name = p["optimizer"]
     if name == "sgd":
         return torch.optim.SGD(
             model.parameters(),
             lr=float(p["lr"]),
             momentum=float(p["momentum"]),
-            weight_decay=float(p.get("weight_decay", 0.0)),
+            weight_decay=float(p["weight_decay"]),
         )
     if name == "adam":
-        return torch.optim.Adam(model.parameters(), lr=float(p["lr"]), weight_decay=float(p.get("weight_decay", 0.0)))
+        return torch.optim.Adam(model.parameters(), lr=float(p["lr"]), weight_decay=float(p["weight_decay"]))
     raise SynthlocError(f"config key posenet.optimizer: unknown optimiser {name!r} (sgd or adam)")
 
 
@@ -122,7 +132,11 @@ def train(
     init_weights: str | None = None,
     threads: int = 1,
 ) -> dict:
-    """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta."""
+    """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta.
+
+    `p` holds the `posenet` keys that change training (`Plan.posenet_train_settings`); keys it leaves out take
+    the schema's defaults."""
+    p = training_settings(p)
     dev = resolve_device(device)
     frames = data.load_frames(frames_npy, kind)
     table = data.read_table(table_tsv)
@@ -139,10 +153,10 @@ def train(
     init = None
     if init_weights:
         init = load_googlenet_weights(model, init_weights)
-    if p.get("init_pose_bias", True):
+    if p["init_pose_bias"]:
         model.init_pose_bias(y[:, :3].mean(axis=0), chordal_mean_quat(y[:, 3:]))
-    norm = data.normalisation(frames, p.get("input_norm", "dataset"))
-    cl = bool(p.get("channels_last", True))
+    norm = data.normalisation(frames, p["input_norm"])
+    cl = bool(p["channels_last"])
     model = model.to(dev, memory_format=torch.channels_last if cl else torch.contiguous_format)
     opt = make_optimizer(model, p)
     batch, iters = iterations_for(len(frames), p)
@@ -150,7 +164,7 @@ def train(
     batches = data.Batches(frames, y, batch, int(p["crop"]), iters, seed=stable_seed(run_seed, "batches"))
     weights = tuple(float(v) for v in p["head_weights"])
     beta = float(p["beta"])
-    use_amp = bool(p.get("amp", True)) and dev.type == "cuda"
+    use_amp = bool(p["amp"]) and dev.type == "cuda"
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp and not torch.cuda.is_bf16_supported())
     rows, t_data, t0 = [], 0.0, time.perf_counter()
     model.train()
@@ -236,6 +250,6 @@ def load_model(path: str | Path, device: torch.device) -> tuple[PoseNet, dict]:
         model.load_state_dict(ck["state_dict"])
     except (OSError, KeyError, RuntimeError, TypeError) as e:
         raise SynthlocError(f"{path}: not a synthloc PoseNet model ({type(e).__name__}: {e})") from None
-    cl = bool(meta["params"].get("channels_last", True))
+    cl = bool(meta["params"]["channels_last"])
     model = model.to(device, memory_format=torch.channels_last if cl else torch.contiguous_format).eval()
     return model, meta

@@ -18,13 +18,14 @@ Input normalisation: uint8 frames (HHA or RGB) become float (x - 128) / 64, i.e.
 pixels (0) map to -2. Frames travel uint8 from the memory map to the device and are normalised there.
 
 The code is split by concern, each submodule importing only those before it in this list:
+- `settings`: the `siamese` config block as a typed `Settings` (schema defaults), and `net_config`;
 - `model`: the branch (architecture arguments, initialisation, the pair forward pass), `normalise`, the loss;
 - `data`: the seeded batch of every iteration and the DataLoader over the pair shards;
 - `validation`: pair distances, the best-accuracy threshold, ROC-AUC, the `Evaluator` of train_log.csv's rows;
 - `checkpoint`: the self-verifying checkpoint files and the configuration fingerprint;
 - `outputs`: model.pt (`save_model` / `load_model`), train_log.csv and loss.png;
 - `trainer`: the training loop (`Trainer`) and its learning-rate schedule;
-- `stage`: the workflow's entry, `train`, and `net_config`.
+- `stage`: the workflow's entry, `train`.
 Everything the workflow, descriptors, bench and tests use is re-exported here as `synthloc.siamese.<name>`, and no
 submodule imports this package back. torch is imported inside the functions, so importing the package (the
 Snakefile reads `MODALITY_OF_NET` and `net_config`) does not load it.
@@ -47,7 +48,8 @@ from .model import (
     pair_forward,
 )
 from .outputs import LOG_COLUMNS, MODEL_FORMAT, load_model, plot_loss, save_model, write_log
-from .stage import net_config, train
+from .settings import Settings, net_config
+from .stage import train
 from .trainer import Trainer, TrainState, lr_at
 from .validation import Evaluator, best_threshold, embed_frames, pair_distances, roc_auc
 
@@ -59,6 +61,7 @@ __all__ = [
     "NORM_MEAN",
     "NORM_SCALE",
     "Evaluator",
+    "Settings",
     "IterationBatches",
     "TrainState",
     "Trainer",

@@ -14,8 +14,12 @@ without loading torch.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .settings import Settings
 
 NORM_MEAN = 128.0
 NORM_SCALE = 64.0
@@ -49,16 +53,16 @@ def normalise(x):
     return ((x.permute(0, 3, 1, 2).float() - NORM_MEAN) / NORM_SCALE).contiguous()
 
 
-def arch_args(cfg: dict) -> dict:
-    """AlexNet constructor arguments from the `siamese` config block (recorded in model.pt's meta)."""
+def arch_args(cfg: Settings) -> dict:
+    """AlexNet constructor arguments from the `siamese` settings (recorded in model.pt's meta)."""
     return {
         "in_channels": 3,
-        "width": float(cfg["width"]),
-        "embedding_dim": int(cfg["embedding_dim"]),
+        "width": float(cfg.width),
+        "embedding_dim": int(cfg.embedding_dim),
         "num_classes": None,
-        "lrn": bool(cfg["lrn"]),
-        "dropout": float(cfg["dropout"]),
-        "input_size": int(cfg["input_size"]),
+        "lrn": bool(cfg.lrn),
+        "dropout": float(cfg.dropout),
+        "input_size": int(cfg.input_size),
     }
 
 

@@ -1,9 +1,9 @@
-"""The workflow's entry to the Siamese stage: `train` (workflow/scripts/train_siamese.py) and `net_config`.
+"""The workflow's entry to the Siamese stage: `train` (workflow/scripts/train_siamese.py).
 
-`net_config` is the `siamese` config block as one net trains with it (the rule's params and runtime use it).
-`train` opens the train and validation pair sets, runs a `Trainer` to the configured number of iterations
-(resuming from checkpoints when there are some) and writes the outputs; it restores torch's
-deterministic-algorithms flag afterwards, since the trainer sets it for the run.
+`train` reads the `siamese` block as `Settings` (schema defaults filled in), opens the train and validation pair
+sets, runs a `Trainer` to the configured number of iterations (resuming from checkpoints when there are some)
+and writes the outputs; it restores torch's deterministic-algorithms flag afterwards, since the trainer sets it
+for the run.
 """
 
 from __future__ import annotations
@@ -12,23 +12,15 @@ import logging
 
 from ..shards import PairSet
 from ..utils import resolve_device
+from .settings import Settings
 from .trainer import Trainer
 
 log = logging.getLogger("synthloc.siamese")
 
 
-def net_config(cfg: dict, net: str) -> dict:
-    """The `siamese` config block as `net` ("depth" / "rgb") trains with it: the RGB net takes
-    `rgb_iterations` when that is set (it has a smaller budget in the default run)."""
-    out = dict(cfg)
-    if net == "rgb" and cfg.get("rgb_iterations"):
-        out["iterations"] = int(cfg["rgb_iterations"])
-    return out
-
-
 def train(
     net: str,
-    cfg: dict,
+    cfg: dict | Settings,
     train_dir,
     val_dir,
     frames: dict,
@@ -44,6 +36,7 @@ def train(
 ) -> dict | None:
     """Train the `net` ("depth" on HHA frames, "rgb" on RGB frames) Siamese net; write model, log and plot.
 
+    cfg: the `siamese` block as this net trains with it (`net_config`), or its `Settings`.
     frames: trajectory id -> its frames file of the net's modality (both splits). Returns the final metrics,
     or None when `stop_after` ended the run early (no outputs written).
     """
@@ -53,7 +46,7 @@ def train(
     try:
         return _train(
             net,
-            cfg,
+            Settings.from_config(cfg),
             train_dir,
             val_dir,
             frames,
@@ -87,7 +80,7 @@ def _train(
     config_for_meta,
     stop_after,
 ):
-    size = int(cfg["input_size"])
+    size = int(cfg.input_size)
     train_set = PairSet(train_dir, frames, size)
     val_set = PairSet(val_dir, frames, size)
     log.info(
@@ -100,7 +93,7 @@ def _train(
         resolve_device(device),
     )
     trainer = Trainer(net, cfg, train_set, val_set, ckpt_dir, seed, device, config_for_meta)
-    done = trainer.run(workers=int(cfg["workers"] if workers is None else workers), stop_after=stop_after)
+    done = trainer.run(workers=int(cfg.workers if workers is None else workers), stop_after=stop_after)
     if not done:
         return None
     trainer.write_outputs(model_path, log_csv, loss_png)

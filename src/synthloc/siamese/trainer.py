@@ -37,21 +37,22 @@ from .model import (
     pair_forward,
 )
 from .outputs import MODEL_FORMAT, plot_loss, save_model, write_log
+from .settings import Settings
 from .validation import Evaluator
 
 log = logging.getLogger("synthloc.siamese")
 
 
-def lr_at(t: int, cfg: dict) -> float:
+def lr_at(t: int, cfg: Settings) -> float:
     """Learning rate of iteration t: linear warm-up over `warmup` iterations, then x `lr_gamma` at each of
     the `lr_steps` (fractions of `iterations`)."""
-    lr = float(cfg["lr"])
-    warm = int(cfg["warmup"])
+    lr = float(cfg.lr)
+    warm = int(cfg.warmup)
     if warm > 0 and t < warm:
         lr *= (t + 1) / warm
-    for f in cfg["lr_steps"]:
-        if t >= int(round(f * cfg["iterations"])):
-            lr *= float(cfg["lr_gamma"])
+    for f in cfg.lr_steps:
+        if t >= int(round(f * cfg.iterations)):
+            lr *= float(cfg.lr_gamma)
     return lr
 
 
@@ -87,7 +88,7 @@ class Trainer:
     def __init__(
         self,
         net: str,
-        cfg: dict,
+        cfg: Settings,
         train: PairSet,
         val: PairSet,
         ckpt_dir: str | Path,
@@ -102,7 +103,7 @@ class Trainer:
         self.net, self.cfg, self.train_set, self.val_set, self.seed = net, cfg, train, val, int(seed)
         self.ckpt_dir = Path(ckpt_dir)
         self.device = resolve_device(device)
-        self.iterations = int(cfg["iterations"])
+        self.iterations = int(cfg.iterations)
         self.arch = arch_args(cfg)
         _set_determinism(self.device)
         torch.manual_seed(stable_seed(self.seed, "siamese", net, "init"))
@@ -110,7 +111,7 @@ class Trainer:
         init_weights(self.branch)
         self.branch.to(self.device)
         self.opt = torch.optim.SGD(
-            _param_groups(self.branch, float(cfg["weight_decay"])), lr=float(cfg["lr"]), momentum=float(cfg["momentum"])
+            _param_groups(self.branch, float(cfg.weight_decay)), lr=float(cfg.lr), momentum=float(cfg.momentum)
         )
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.device.type == "cuda")
         self.state = TrainState()
@@ -142,11 +143,11 @@ class Trainer:
                 "seed": self.seed,
                 "device": self.device.type,
                 "pairs": pairs_digest(train, val),
-                **{k: cfg.get(k) for k in keys},
+                **{k: getattr(cfg, k) for k in keys},
             }
         )
         self.evaluate = Evaluator.create(
-            train, val, int(cfg["threshold_pairs"]), int(cfg["val_pairs"]), self.seed, float(cfg["margin"]), self.device
+            train, val, int(cfg.threshold_pairs), int(cfg.val_pairs), self.seed, float(cfg.margin), self.device
         )
 
     # -- checkpoints ------------------------------------------------------------------------------------
@@ -163,7 +164,7 @@ class Trainer:
     def save(self) -> Path:
         path = self.ckpt_dir / f"iter_{self.state.iteration:07d}.pt"
         save_checkpoint(path, self._payload())
-        keep = max(1, int(self.cfg["keep_checkpoints"]))
+        keep = max(1, int(self.cfg.keep_checkpoints))
         for _, old in checkpoints(self.ckpt_dir)[:-keep]:
             old.unlink(missing_ok=True)
         return path
@@ -215,16 +216,16 @@ class Trainer:
         a = normalise(a.to(self.device, non_blocking=True))
         b = normalise(b.to(self.device, non_blocking=True))
         y = y.to(self.device, non_blocking=True)
-        if self.cfg["augment"]:
+        if self.cfg.augment:
             a, b = self._augment(a, b, t)
         self.opt.zero_grad(set_to_none=True)
         with autocast(self.device):
             e1, e2 = pair_forward(self.branch, a, b)
-        loss = contrastive_loss(e1.float(), e2.float(), y, float(self.cfg["margin"]))
+        loss = contrastive_loss(e1.float(), e2.float(), y, float(self.cfg.margin))
         if not torch.isfinite(loss):
             raise SynthlocError(
                 f"siamese ({self.net}): the loss became {loss.item()} at iteration {t}; lower "
-                f"siamese.lr (now {self.cfg['lr']})"
+                f"siamese.lr (now {self.cfg.lr})"
             )
         self.scaler.scale(loss).backward()
         self.scaler.step(self.opt)
@@ -261,9 +262,9 @@ class Trainer:
         start, stop = self.state.iteration, self.iterations
         if stop_after is not None:
             stop = min(stop, int(stop_after))
-        batches = IterationBatches(len(self.train_set), int(self.cfg["batch_size"]), self.seed, start, stop)
+        batches = IterationBatches(len(self.train_set), int(self.cfg.batch_size), self.seed, start, stop)
         loader = make_loader(self.train_set, batches, workers, self.device.type == "cuda")
-        every_ck, every_val = int(self.cfg["checkpoint_every"]), int(self.cfg["val_every"])
+        every_ck, every_val = int(self.cfg.checkpoint_every), int(self.cfg.val_every)
         if start == 0 and not self.state.rows:
             self._log_row(0)  # the untrained net: what training adds is measured against it
         self.branch.train()
@@ -310,7 +311,7 @@ class Trainer:
             "device": self.device.type,
             "amp": self.device.type == "cuda",
             "fingerprint": self.fingerprint,
-            "siamese": dict(self.cfg),
+            "siamese": self.cfg.as_dict(),
             "config": self.meta_config,
             "final": final,
             "train_pairs": len(self.train_set),

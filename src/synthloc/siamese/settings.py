@@ -1,0 +1,62 @@
+"""The `siamese` config block as a typed object: what one Siamese net trains with.
+
+`Settings.from_config` fills what a (possibly partial) block leaves out from the schema, the one source of the
+defaults, and validates it; the trainer, the learning-rate schedule and the branch builder read attributes, so a
+mistyped key fails where the block is read, naming `siamese.<key>`, instead of deep inside a training run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from .. import config as slconfig
+
+
+@dataclass(frozen=True)
+class Settings:
+    """One net's `siamese` settings (see config/README.md "siamese" for what each key means)."""
+
+    input_size: int
+    width: float
+    embedding_dim: int
+    margin: float
+    positive_overlap: float
+    iterations: int
+    rgb_iterations: int | None
+    batch_size: int
+    lr: float
+    momentum: float
+    weight_decay: float
+    warmup: int
+    lr_steps: list
+    lr_gamma: float
+    lrn: bool
+    dropout: float
+    augment: bool
+    checkpoint_every: int
+    keep_checkpoints: int
+    val_every: int
+    val_pairs: int
+    threshold_pairs: int
+    workers: int
+
+    @classmethod
+    def from_config(cls, block: dict | Settings | None) -> Settings:
+        """From a `siamese` block (as `net_config` gives it for one net); missing keys take the schema's default."""
+        if isinstance(block, Settings):
+            return block
+        c = slconfig.complete(block, "siamese")
+        return cls(**{f.name: c[f.name] for f in fields(cls)})
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def net_config(cfg: dict, net: str) -> dict:
+    """The `siamese` config block as `net` ("depth" / "rgb") trains with it: the RGB net takes
+    `rgb_iterations` when that is set (it has a smaller budget in the default run). A plain dict: the rule's
+    params and runtime read it."""
+    out = dict(cfg)
+    if net == "rgb" and out.get("rgb_iterations"):
+        out["iterations"] = int(out["rgb_iterations"])
+    return out
