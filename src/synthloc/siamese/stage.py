@@ -9,6 +9,7 @@ for the run.
 from __future__ import annotations
 
 import logging
+from contextlib import contextmanager
 
 from ..shards import PairSet
 from ..utils import resolve_device
@@ -40,70 +41,44 @@ def train(
     frames: trajectory id -> its frames file of the net's modality (both splits). Returns the final metrics,
     or None when `stop_after` ended the run early (no outputs written).
     """
+    cfg = Settings.from_config(cfg)
+    with _restoring_determinism():
+        size = int(cfg.input_size)
+        train_set = PairSet(train_dir, frames, size)
+        val_set = PairSet(val_dir, frames, size)
+        log.info(
+            "siamese %s: %d training pairs (%d positive) in %d trajectories, %d validation pairs; device %s",
+            net,
+            len(train_set),
+            int(train_set.label.sum()),
+            len(train_set.trajectories),
+            len(val_set),
+            resolve_device(device),
+        )
+        trainer = Trainer(net, cfg, train_set, val_set, ckpt_dir, seed, device, config_for_meta)
+        done = trainer.run(workers=int(cfg.workers if workers is None else workers), stop_after=stop_after)
+        if not done:
+            return None
+        trainer.write_outputs(model_path, log_csv, loss_png)
+        final = trainer.state.rows[-1]
+        log.info(
+            "siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f",
+            net,
+            trainer.state.iteration,
+            trainer.state.seconds,
+            final["val_auc"],
+            final["val_accuracy"],
+        )
+        return final
+
+
+@contextmanager
+def _restoring_determinism():
+    """The trainer turns torch's deterministic algorithms on for its run; give the caller its flag back."""
     import torch
 
     previous = torch.are_deterministic_algorithms_enabled()
     try:
-        return _train(
-            net,
-            Settings.from_config(cfg),
-            train_dir,
-            val_dir,
-            frames,
-            model_path,
-            log_csv,
-            loss_png,
-            ckpt_dir,
-            seed,
-            device,
-            workers,
-            config_for_meta,
-            stop_after,
-        )
+        yield
     finally:
         torch.use_deterministic_algorithms(previous)
-
-
-def _train(
-    net,
-    cfg,
-    train_dir,
-    val_dir,
-    frames,
-    model_path,
-    log_csv,
-    loss_png,
-    ckpt_dir,
-    seed,
-    device,
-    workers,
-    config_for_meta,
-    stop_after,
-):
-    size = int(cfg.input_size)
-    train_set = PairSet(train_dir, frames, size)
-    val_set = PairSet(val_dir, frames, size)
-    log.info(
-        "siamese %s: %d training pairs (%d positive) in %d trajectories, %d validation pairs; device %s",
-        net,
-        len(train_set),
-        int(train_set.label.sum()),
-        len(train_set.trajectories),
-        len(val_set),
-        resolve_device(device),
-    )
-    trainer = Trainer(net, cfg, train_set, val_set, ckpt_dir, seed, device, config_for_meta)
-    done = trainer.run(workers=int(cfg.workers if workers is None else workers), stop_after=stop_after)
-    if not done:
-        return None
-    trainer.write_outputs(model_path, log_csv, loss_png)
-    final = trainer.state.rows[-1]
-    log.info(
-        "siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f",
-        net,
-        trainer.state.iteration,
-        trainer.state.seconds,
-        final["val_auc"],
-        final["val_accuracy"],
-    )
-    return final
