@@ -63,11 +63,12 @@ def test_two_roles_rejected():
         config.validate(c)
 
 
-def test_missing_role_and_unknown_trajectory_rejected():
+def test_a_trajectory_may_have_no_role_but_unknown_ones_are_rejected():
     c = base()
     c["roles"]["evaluation"] = []
-    with pytest.raises(SynthlocError, match="without a role"):
-        config.validate(copy.deepcopy(c))
+    plan = config.Plan(config.validate(copy.deepcopy(c)))
+    assert plan.unassigned == ["smoke_room/t03"] and ("smoke_room", "t03", "on") in plan.renders()
+    assert "smoke_room/t03" not in [k.id for k in plan.overlap_sequences()]
     c["roles"]["evaluation"] = ["smoke_room/t09"]
     with pytest.raises(SynthlocError, match="does not exist"):
         config.validate(c)

@@ -125,11 +125,15 @@ properties:
   roles:
     type: object
     additionalProperties: false
-    description: Each synthetic trajectory "scene/tNN" plays exactly one role.
-    required: [siamese_train, siamese_val, calibration, evaluation]
+    default: {}
+    description: >
+      What each synthetic trajectory "scene/tNN" is used for: at most one role each. A trajectory without a role is
+      planned and rendered but used by no stage; a role list a run does not need may be empty (the Siamese branch
+      needs siamese_train and siamese_val together, the joint model calibration, PoseNet posenet_train and
+      posenet_test), and a target whose roles are empty says so.
     properties:
-      siamese_train: {type: array, items: {$ref: "#/definitions/traj_id"}, minItems: 1}
-      siamese_val: {type: array, items: {$ref: "#/definitions/traj_id"}, minItems: 1}
+      siamese_train: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}
+      siamese_val: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}
       calibration: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}
       evaluation: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}
       posenet_train: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}

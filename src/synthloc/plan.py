@@ -103,11 +103,13 @@ class Plan:
                         f"{role_of[(scene, traj)]!r}; each trajectory plays exactly one role"
                     )
                 role_of[(scene, traj)] = role
-        missing = [f"{s}/{t}" for s, t in self.trajectories if (s, t) not in role_of]
-        if missing:
+        # a trajectory without a role is planned and rendered (its TUM folder is there to use) but used by no stage
+        self.unassigned = [f"{s}/{t}" for s, t in self.trajectories if (s, t) not in role_of]
+        if bool(roles.get("siamese_train")) != bool(roles.get("siamese_val")):
+            have, lack = ("siamese_train", "siamese_val") if roles.get("siamese_train") else ("siamese_val", "siamese_train")
             raise SynthlocError(
-                f"config key roles: trajectories without a role: {', '.join(missing[:10])}"
-                f"{' ...' if len(missing) > 10 else ''}"
+                f"config key roles.{lack}: empty while roles.{have} is not; Siamese training needs both "
+                f"(or neither, for a run without the Siamese branch)"
             )
         if not self.config["allow_seen_rooms"]:
             train_rooms = {s for (s, t), r in role_of.items() if r in ("siamese_train",)}
@@ -123,13 +125,13 @@ class Plan:
         return role_of
 
     def with_role(self, *roles: str) -> list[tuple[str, str]]:
-        return [t for t in self.trajectories if self.role_of[t] in roles]
+        return [t for t in self.trajectories if self.role_of.get(t) in roles]
 
     def lightings(self, scene: str, traj: str) -> list[str]:
         lights = list(self.config["render"]["lightings"])
         if "on" not in lights:
             lights.insert(0, "on")
-        if self.role_of[(scene, traj)] == "posenet_test" and "dim" not in lights:
+        if self.role_of.get((scene, traj)) == "posenet_test" and "dim" not in lights:
             lights.append("dim")
         return lights
 
@@ -246,6 +248,30 @@ class Plan:
         return weights, mean
 
     # -- Siamese branch -----------------------------------------------------------------------------------------
+    def siamese_enabled(self) -> bool:
+        """The Siamese branch runs when roles name training and validation trajectories (both or neither)."""
+        return bool(self.siamese_train())
+
+    def descriptor_sequences(self) -> list[SeqKey]:
+        """The sequences that get descriptors and are scored: the evaluated ones, when there are nets to use."""
+        return self.eval_sequences() if self.siamese_enabled() else []
+
+    def missing_for(self, stage: str) -> str | None:
+        """Why an aggregate target (`snakemake <stage>`) has nothing to build, or None when it has something."""
+        need = {
+            "shards": ("siamese_train", "siamese_val"),
+            "siamese": ("siamese_train", "siamese_val"),
+            "descriptors": ("siamese_train", "siamese_val", "evaluation or calibration"),
+            "evaluate": ("siamese_train", "siamese_val", "evaluation or calibration"),
+            "joint": ("siamese_train", "siamese_val", "calibration"),
+            "overlap": ("siamese_train, siamese_val, calibration or evaluation",),
+            "posenet": ("posenet_train", "posenet_test"),
+        }.get(stage)
+        if need is None:
+            return None
+        listed = ", ".join(f"roles.{r}" for r in need)
+        return f"target {stage!r} has nothing to build: it needs {listed} (a dataset entry's roles count too)"
+
     def siamese_train(self) -> list[SeqKey]:
         return self.sequences("siamese_train")
 
@@ -257,6 +283,9 @@ class Plan:
         return not self.config["intensity"]["weights"]
 
     def siamese_nets(self) -> list[str]:
+        """The Siamese nets trained: depth, and rgb unless Places weights give the intensity descriptor."""
+        if not self.siamese_enabled():
+            return []
         return ["depth", "rgb"] if self.use_siamese_rgb() else ["depth"]
 
     def frame_modalities(self) -> list[str]:
@@ -265,15 +294,16 @@ class Plan:
 
     def frame_keys(self) -> list[SeqKey]:
         """Every sequence whose frames are encoded: Siamese training and validation, then the evaluated ones."""
-        return list(dict.fromkeys(self.siamese_train() + self.siamese_val() + self.eval_sequences()))
+        return list(dict.fromkeys(self.siamese_train() + self.siamese_val() + self.descriptor_sequences()))
 
     # -- joint model --------------------------------------------------------------------------------------------
     def calibration(self) -> list[SeqKey]:
         return self.sequences("calibration")
 
     def joint_enabled(self) -> bool:
-        """Without a calibration sequence there is nothing to fit: evaluation scores single modalities only."""
-        return bool(self.calibration())
+        """Without a calibration sequence (or without descriptors) there is nothing to fit: evaluation then
+        scores the single modalities only."""
+        return bool(self.calibration()) and self.siamese_enabled()
 
     def joint_models(self) -> dict:
         """slug -> Formula of every joint model to fit (`joint.models` plus `joint.eval_models`)."""
@@ -283,7 +313,7 @@ class Plan:
 
     def joint_per_sequence(self) -> list[SeqKey]:
         """The sequences the per-sequence refit diagnostic runs on (none when joint.per_sequence_bootstrap is 0)."""
-        return self.eval_sequences() if self.config["joint"]["per_sequence_bootstrap"] > 0 else []
+        return self.descriptor_sequences() if self.config["joint"]["per_sequence_bootstrap"] > 0 else []
 
     def eval_role(self, key: str) -> str:
         """ "calibration" for a calibration sequence ("dataset/sequence"), else "evaluation"."""

@@ -105,6 +105,18 @@ def all_targets(wildcards):
     return [f for files in TARGETS.values() for f in files]
 
 
+def stage_targets(stage):
+    """An input function for the aggregate rule of `stage`: its registered targets, or, when the config gives it
+    nothing to build (its roles are empty), an error that says which roles it needs."""
+
+    def inputs(wildcards):
+        if not TARGETS[stage] and PLAN.missing_for(stage):
+            raise SynthlocError(PLAN.missing_for(stage))
+        return TARGETS[stage]
+
+    return inputs
+
+
 def targets_except(*stages):
     """An input function: every registered target but those of `stages` (the report's "everything")."""
     return lambda wildcards: [f for stage, files in TARGETS.items() if stage not in stages for f in files]

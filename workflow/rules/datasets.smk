@@ -45,4 +45,4 @@ TARGETS["datasets"] = [res(f"datasets/{d}/{n}") for d, n in PLAN.datasets]
 
 rule datasets:
     input:
-        TARGETS["datasets"],
+        stage_targets("datasets"),

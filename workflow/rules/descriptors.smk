@@ -41,11 +41,11 @@ rule extract_descriptors:
 
 TARGETS["descriptors"] = [
     descriptor_file(f, k)
-    for k in PLAN.eval_sequences()
+    for k in PLAN.descriptor_sequences()
     for f in [f"{m}.npy" for m in DESCRIPTOR_METHODS] + ["frames.csv", "meta.yaml"]
 ]
 
 
 rule descriptors:
     input:
-        TARGETS["descriptors"],
+        stage_targets("descriptors"),

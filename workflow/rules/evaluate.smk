@@ -1,7 +1,7 @@
 # evaluate stage: best-F-score place recognition (Sizikova et al. 2016, section 4 and Fig. 2) of Depth,
 # Intensity, a learning-free thumbnail baseline and the joint models, on every evaluation and calibration sequence.
 
-EVAL_SEQS = PLAN.eval_sequences()
+EVAL_SEQS = PLAN.descriptor_sequences()
 EVAL_INPUTS = {m: [descriptor_file(f"{m}.npy", k) for k in EVAL_SEQS] for m in ("depth", "intensity", "thumbnail")}
 EVAL_INPUTS["meta"] = [descriptor_file("meta.yaml", k) for k in EVAL_SEQS]
 EVAL_INPUTS["overlap"] = [overlap_file(k=k) for k in EVAL_SEQS]
@@ -49,4 +49,4 @@ TARGETS["evaluate"] = (
 
 rule evaluate:
     input:
-        TARGETS["evaluate"],
+        stage_targets("evaluate"),

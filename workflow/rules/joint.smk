@@ -120,4 +120,4 @@ TARGETS["joint"] = [
 
 rule joint:
     input:
-        TARGETS["joint"],
+        stage_targets("joint"),

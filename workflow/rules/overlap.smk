@@ -37,4 +37,4 @@ TARGETS["overlap"] = [overlap_file(f, k) for k in PLAN.overlap_sequences() for f
 
 rule overlap:
     input:
-        TARGETS["overlap"],
+        stage_targets("overlap"),

@@ -146,4 +146,4 @@ TARGETS["posenet"] = [
 
 rule posenet:
     input:
-        TARGETS["posenet"],
+        stage_targets("posenet"),

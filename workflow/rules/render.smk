@@ -39,4 +39,4 @@ TARGETS["render"] = [res(f"render/{s}/{t}/{l}") for s, t, l in PLAN.renders()]
 
 rule render:
     input:
-        TARGETS["render"],
+        stage_targets("render"),

@@ -13,14 +13,12 @@ REPORT_REAL = [f"{d}/{n}" for d, n in PLAN.datasets]
 REPORT_POSENET = [posenet_file("", room).rstrip("/") for room in PLAN.posenet_rooms(R)]
 
 REPORT_INPUTS = {
-    "shards_summary": res("shards/summary.csv"),
-    "overlap_hist": res("shards/overlap_hist.png"),
     "overlap_npy": [overlap_file("overlap.npy", k) for k in REPORT_OVERLAP],
     "overlap_png": [overlap_file("overlap.png", k) for k in REPORT_OVERLAP],
     "train_logs": [siamese_file("train_log.csv", n) for n in REPORT_NETS],
     "loss_pngs": [siamese_file("loss.png", n) for n in REPORT_NETS],
     "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
-    "meta": [descriptor_file("meta.yaml", k) for k in PLAN.eval_sequences()],
+    "meta": [descriptor_file("meta.yaml", k) for k in PLAN.descriptor_sequences()],
     "per_sequence": [per_sequence_file(k) for k in PLAN.joint_per_sequence()],
     "posenet_tables": [f"{r}/table2.csv" for r in REPORT_POSENET],
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],
@@ -29,7 +27,9 @@ REPORT_INPUTS = {
     # is the last job of `all`
     "everything": targets_except("report"),
 }
-if PLAN.eval_sequences():
+if PLAN.siamese_enabled():
+    REPORT_INPUTS.update(shards_summary=res("shards/summary.csv"), overlap_hist=res("shards/overlap_hist.png"))
+if PLAN.descriptor_sequences():
     REPORT_INPUTS.update(fscores=res("eval/fscores.csv"), fig2=res("eval/fig2.png"), pr_png=res("eval/pr_curves.png"))
 if PLAN.joint_enabled():
     REPORT_INPUTS.update(
@@ -76,4 +76,4 @@ TARGETS["report"] = [res("report.md"), res("manifest.tsv")]
 
 rule report:
     input:
-        TARGETS["report"],
+        stage_targets("report"),

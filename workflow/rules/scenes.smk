@@ -36,4 +36,4 @@ TARGETS["scenes"] = [res(f"scenes/{s}/{f}") for s in PLAN.scenes for f in SCENE_
 
 rule scenes:
     input:
-        TARGETS["scenes"],
+        stage_targets("scenes"),

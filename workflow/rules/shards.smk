@@ -59,14 +59,14 @@ rule build_shards:
 
 
 # RGB frames are needed only when the intensity descriptor is the RGB-trained Siamese net (no Places weights)
-TARGETS["shards"] = [frames_file(m, k=k) for k in PLAN.frame_keys() for m in PLAN.frame_modalities()] + [
-    res("shards/pairs/train"),
-    res("shards/pairs/val"),
-    res("shards/summary.csv"),
-    res("shards/overlap_hist.png"),
-]
+TARGETS["shards"] = (
+    [frames_file(m, k=k) for k in PLAN.frame_keys() for m in PLAN.frame_modalities()]
+    + [res("shards/pairs/train"), res("shards/pairs/val"), res("shards/summary.csv"), res("shards/overlap_hist.png")]
+    if PLAN.siamese_enabled()
+    else []
+)
 
 
 rule shards:
     input:
-        TARGETS["shards"],
+        stage_targets("shards"),

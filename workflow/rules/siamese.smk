@@ -44,4 +44,4 @@ TARGETS["siamese"] = [
 
 rule siamese:
     input:
-        TARGETS["siamese"],
+        stage_targets("siamese"),

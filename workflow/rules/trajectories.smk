@@ -49,4 +49,4 @@ TARGETS["trajectories"] = [res(f"trajectories/{s}/{t}/{f}") for s, t in PLAN.tra
 
 rule trajectories:
     input:
-        TARGETS["trajectories"],
+        stage_targets("trajectories"),
