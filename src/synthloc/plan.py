@@ -221,8 +221,10 @@ class Plan:
         return ",".join(self.dataset(k.dataset, k.sequence)["roles"])
 
     def other_roles(self) -> dict[str, str]:
-        """ "scene/traj" -> role for the trajectories outside the place-recognition branch (PoseNet's)."""
-        return {f"{s}/{t}": self.role_of[(s, t)] for s, t in self.with_role(*POSENET_ROLES)}
+        """Role of each trajectory outside the place-recognition branch ("scene/traj" -> role): PoseNet's, and
+        those without a role ("none: rendered only")."""
+        out = {f"{s}/{t}": self.role_of[(s, t)] for s, t in self.with_role(*POSENET_ROLES)}
+        return out | {key: "none: rendered only" for key in self.unassigned}
 
     # -- user files (rule inputs, so that a changed file reruns what uses it) ---------------------------------
     def scene_meshes(self) -> dict[str, str]:
