@@ -2,17 +2,33 @@
 # Wiring only: the stages live in workflow/rules/*.smk, their logic in the synthloc package (src/synthloc).
 
 import os
+import sys
 
-from snakemake.utils import min_version, validate
+from snakemake.utils import min_version
+
+from synthloc import config as slconfig
+from synthloc.utils import SynthlocError
 
 min_version("9.0")
 
+# absolute, so that --directory elsewhere still finds the embedded default; read by synthloc first so that a YAML
+# slip gets a message naming the file and line instead of Snakemake's generic one
+DEFAULT_CONFIG = os.path.join(workflow.basedir, "config", "config.yaml")
+try:
+    slconfig.read_file(DEFAULT_CONFIG)
+except SynthlocError as e:
+    sys.exit(f"synthloc: invalid configuration: {e}")
 
-# absolute, so that --directory elsewhere still finds the embedded default
-configfile: os.path.join(workflow.basedir, "config", "config.yaml")
+
+configfile: DEFAULT_CONFIG
 
 
-validate(config, "config/schema/config.schema.yaml")
+# the schema (config/schema/config.schema.yaml) fills every default; an error names the key, the value, what was
+# expected and the file that set it, in one line
+try:
+    slconfig.validate(config, sources=slconfig.workflow_sources(DEFAULT_CONFIG, workflow.config_settings))
+except SynthlocError as e:
+    sys.exit(f"synthloc: invalid configuration: {e}")
 
 
 include: "workflow/rules/common.smk"

@@ -106,8 +106,8 @@ def all_targets(wildcards):
 
 
 def stage_targets(stage):
-    """An input function for the aggregate rule of `stage`: its registered targets, or, when the config gives it
-    nothing to build (its roles are empty), an error that says which roles it needs."""
+    """An input function for the aggregate target of `stage` (`snakemake <stage>`): its registered targets,
+    or, when the config gives it nothing to build (its roles are empty), an error naming the roles it needs."""
 
     def inputs(wildcards):
         if not TARGETS[stage] and PLAN.missing_for(stage):
