@@ -227,5 +227,5 @@ def test_config_entries_checked_and_missing_source_named(tmp_path, shared_data):
         r"option undistort",
     ):
         datasets.check_entries(bad)
-    with pytest.raises(SynthlocError, match="config key datasets.0.format"):
+    with pytest.raises(SynthlocError, match=r"config key datasets\[0\]\.format: got .nyu., expected one of"):
         validate(dict(base, datasets=[dict(cfg["datasets"][0], format="nyu")]))

@@ -139,6 +139,31 @@ properties:
       posenet_train: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}
       posenet_test: {type: array, items: {$ref: "#/definitions/traj_id"}, default: []}
 
+  checks:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Plausibility checks that stop a run with a clear message instead of letting impossible numbers flow on
+      (a wrong depth scale reads every pixel as kilometres). Applied at dataset import, at rendering and in overlap.
+    properties:
+      median_depth_m:
+        $ref: "#/definitions/range2"
+        default: [0.2, 10.0]
+        description: A sequence's median depth (m) must lie in this range (indoor RGB-D).
+      min_valid_fraction:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.05
+        description: The median share of pixels with depth over a sequence's frames must reach this.
+      max_frames_without_points:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.05
+        description: Overlap stops when a larger share of a sequence's frames has no 3D point (fewer are warned about).
+
   render:
     type: object
     additionalProperties: false

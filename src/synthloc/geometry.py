@@ -236,7 +236,10 @@ def read_camera_yaml(path: str | Path) -> tuple[Intrinsics, float]:
     d = read_yaml(path, "camera file")
     if not isinstance(d, dict):
         raise SynthlocError(f"{path}: expected a mapping of camera parameters")
-    return Intrinsics.from_dict(d, str(path)), float(d.get("depth_scale", 5000.0))
+    scale = d.get("depth_scale", 5000.0)  # the TUM convention when a camera file does not say
+    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
+        raise SynthlocError(f"{path}: depth_scale must be a number of stored units per metre > 0, got {scale!r}")
+    return Intrinsics.from_dict(d, str(path)), float(scale)
 
 
 def write_camera_yaml(path: str | Path, K: Intrinsics, depth_scale: float = 5000.0, **extra) -> None:

@@ -276,9 +276,15 @@ def compute_overlap(
     voxel_fraction: float = 0.5,
     threads: int = 1,
     title: str | None = None,
+    checks: dict | None = None,
 ) -> np.ndarray:
-    """Overlap of the TUM folder `seq_dir`: overlap.npy (N x N float32), pairs.parquet, overlap.png."""
+    """Overlap of the TUM folder `seq_dir`: overlap.npy (N x N float32), pairs.parquet, overlap.png.
+
+    Frames without any 3D point within `max_depth` (their overlap is 0 with every frame) are warned about, and
+    more than `checks.max_frames_without_points` of them stop the stage before anything is written."""
     import time
+
+    from .checks import Checks, check_points
 
     seq = read_for_overlap(seq_dir)
     if len(seq) == 0:
@@ -296,6 +302,7 @@ def compute_overlap(
         sizes.max(),
         stride,
     )
+    check_points(sizes, Checks.from_config(checks), f"overlap of {seq_dir} (max_depth {max_depth:g} m)")
     O = overlap_from_points(pts, eps, method, threads, voxel_fraction)
     log.info(
         "overlap (%s, eps %.3f m): %.1f s; pairs with O >= 0.3: %d, O > 0.75: %d",

@@ -56,6 +56,42 @@ class Plan:
         p = Path(p).expanduser()
         return p if p.is_absolute() else self.path(self.config["data_root"]) / p
 
+    def configured_files(self) -> list[tuple[str, Path, str]]:
+        """Every path the config names, as (config key, resolved path, "file" | "folder")."""
+        out = [
+            (f"scenes[{k}].mesh", self.path(s["mesh"]), "file")
+            for k, s in enumerate(self.config["scenes"])
+            if "mesh" in s
+        ]
+        out += [(f"trajectory.files[{tid!r}]", Path(p), "file") for tid, p in self.user_poses().items()]
+        out += [
+            (f"datasets[{k}].path", self.data_path(d["path"]), "folder")
+            for k, d in enumerate(self.config["datasets"] or [])
+        ]
+        for key in ("weights", "mean"):
+            if self.config["intensity"].get(key):
+                out.append((f"intensity.{key}", self.path(self.config["intensity"][key]), "file"))
+        if self.config["posenet"]["init_weights"]:
+            out.append(("posenet.init_weights", self.path(self.config["posenet"]["init_weights"]), "file"))
+        return out
+
+    def check_files(self) -> None:
+        """Fail at DAG time, naming the config key, when a configured file or folder is missing or of the wrong
+        kind: otherwise a mistyped path after an earlier run would leave the old outputs silently in use."""
+        for key, p, kind in self.configured_files():
+            base = "data_root" if key.startswith("datasets") else "the project root"
+            if not p.exists():
+                raise SynthlocError(
+                    f"config key {key}: {p} not found (relative paths are resolved against {base}, "
+                    f"{self.data_path('.') if base == 'data_root' else self.root})"
+                )
+            if kind == "folder" and not p.is_dir():
+                raise SynthlocError(
+                    f"config key {key}: {p} is a file, not a folder (a dataset entry names the sequence's folder)"
+                )
+            if kind == "file" and not p.is_file():
+                raise SynthlocError(f"config key {key}: {p} is a folder, not a file")
+
     # -- scenes and trajectories ---------------------------------------------------------------------------
     def _scenes(self) -> dict:
         scenes = {}
@@ -106,7 +142,9 @@ class Plan:
         # a trajectory without a role is planned and rendered (its TUM folder is there to use) but used by no stage
         self.unassigned = [f"{s}/{t}" for s, t in self.trajectories if (s, t) not in role_of]
         if bool(roles.get("siamese_train")) != bool(roles.get("siamese_val")):
-            have, lack = ("siamese_train", "siamese_val") if roles.get("siamese_train") else ("siamese_val", "siamese_train")
+            have, lack = (
+                ("siamese_train", "siamese_val") if roles.get("siamese_train") else ("siamese_val", "siamese_train")
+            )
             raise SynthlocError(
                 f"config key roles.{lack}: empty while roles.{have} is not; Siamese training needs both "
                 f"(or neither, for a run without the Siamese branch)"

@@ -484,12 +484,17 @@ def render_sequence(
     scene: str = "scene",
     traj: str = "traj",
     threads: int = 1,
+    checks: dict | None = None,
+    mesh_scale: float = 1.0,
 ) -> Path:
     """Render the trajectory `poses_path` (TUM, camera-to-world) in `mesh_path` into a TUM RGB-D folder.
 
     Writes, atomically, `out_dir/` with depth/ (uint16 PNG, 5000 = 1 m), rgb/, depth_gt/ (when depth noise is
-    on), rgb.txt, depth.txt, groundtruth.txt, associations.txt, camera.yaml and gravity.txt.
+    on), rgb.txt, depth.txt, groundtruth.txt, associations.txt, camera.yaml and gravity.txt. Stops, writing
+    nothing, when the depth is implausible (`checks`, the config's block: a user mesh in centimetres read as
+    metres, poses outside the mesh); `mesh_scale` is the scene's `scale`, named in the message.
     """
+    from .checks import Checks, check_depth, frame_stats
     from .io.images import write_depth_png, write_rgb_png
     from .io.poses import read_tum_poses
     from .io.tum_folder import frame_name, write_gravity, write_sequence_lists
@@ -521,6 +526,8 @@ def render_sequence(
         threads,
     )
     out_dir = Path(out_dir)
+    checks = Checks.from_config(checks)
+    medians, valid = np.zeros(len(T)), np.zeros(len(T))
     with atomic_dir(out_dir) as tmp:
         for sub in ("depth", "rgb") + (("depth_gt",) if cfg.noise.enabled else ()):
             (tmp / sub).mkdir()
@@ -528,6 +535,7 @@ def render_sequence(
         def one(i: int) -> None:
             hits = r.cast(T[i])
             depth = hits.depth.reshape(K.height, K.width)
+            medians[i], valid[i] = frame_stats(depth)
             if cfg.noise.enabled:
                 write_depth_png(tmp / "depth_gt" / names[i], depth, DEPTH_SCALE)
                 noisy = kinect_noise(depth, r.incidence(hits), K, cfg.noise, frame_seed(seed, "depth", scene, traj, i))
@@ -540,6 +548,8 @@ def render_sequence(
         with ThreadPoolExecutor(max(1, int(threads))) as ex:
             for _ in progress(ex.map(one, range(len(T))), total=len(T), desc=f"render {scene}/{traj}/{lighting}"):
                 pass
+        where = f"render {scene}/{traj}/{lighting} of {mesh_path} along {poses_path}"
+        check_depth(medians, valid, checks, where, mesh_scale, f"scene {scene}'s scale", per_metre=False)
         write_sequence_lists(
             tmp,
             stamps,

@@ -27,7 +27,8 @@ rule compute_overlap:
         eps=config["overlap"]["eps"],
         method=config["overlap"]["method"],
         voxel_fraction=config["overlap"]["voxel_fraction"],
-        code=code("overlap", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
+        checks=config["checks"],
+        code=code("overlap", "checks", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
     script:
         "../scripts/compute_overlap.py"
 

@@ -29,7 +29,19 @@ rule render_sequence:
             if k in ("noise", "lights", "sensor", "background", f"lighting_{wc.lighting}")
         },
         seed=config["seed"],
-        code=code("render", "depth_noise", "config", "geometry", "io.tum_folder", "io.images", "io.poses", "io.mesh"),
+        checks=config["checks"],
+        mesh_scale=lambda wc: PLAN.scene(wc.scene)["scale"],
+        code=code(
+            "render",
+            "depth_noise",
+            "checks",
+            "config",
+            "geometry",
+            "io.tum_folder",
+            "io.images",
+            "io.poses",
+            "io.mesh",
+        ),
     script:
         "../scripts/render_sequence.py"
 

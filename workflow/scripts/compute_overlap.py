@@ -14,6 +14,7 @@ def main(smk):
         method=smk.params.method,
         voxel_fraction=float(smk.params.voxel_fraction),
         threads=smk.threads,
+        checks=dict(smk.params.checks),
         title=f"{smk.wildcards.dataset}/{smk.wildcards.sequence} ({smk.params.method})",
     )
 

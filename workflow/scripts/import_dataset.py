@@ -3,7 +3,9 @@ from synthloc.smk import run
 
 
 def main(smk):
-    datasets.import_dataset(dict(smk.params.entry), smk.input.source, smk.output[0], threads=smk.threads)
+    datasets.import_dataset(
+        dict(smk.params.entry), smk.input.source, smk.output[0], threads=smk.threads, checks=dict(smk.params.checks)
+    )
 
 
 run(snakemake, main)

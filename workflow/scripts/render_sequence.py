@@ -15,6 +15,8 @@ def main(smk):
         scene=smk.wildcards.scene,
         traj=smk.wildcards.traj,
         threads=smk.threads,
+        checks=dict(smk.params.checks),
+        mesh_scale=float(smk.params.mesh_scale),
     )
 
 

@@ -108,12 +108,19 @@ def import_sequence(
     format: str | None = None,
     notes: list[str] | None = None,
     threads: int = 1,
+    checks=None,
+    source_root: str | None = None,
+    where: str | None = None,
 ) -> dict:
     """Write every `stride`-th frame of `seq` as a TUM RGB-D folder `out_dir` (atomically); return import.yaml.
 
     Depth is written as uint16 PNG at 5000 = 1 m (values beyond 13.1 m become 0, i.e. missing); colour files are
     copied unchanged when the reader does not re-decode them (keeping JPEG as JPEG), else written as PNG.
+    `checks` (a `synthloc.checks.Checks`, default the schema's) stops an implausible depth scale before anything
+    is written; paths under `source_root` are recorded relative to it, prefixed by `source`, so that the same
+    data imported in two clones gives the same files.
     """
+    from ..checks import Checks, check_depth, frame_stats
     from .tum_folder import write_gravity, write_sequence_lists
 
     sub = seq.subsample(stride)
@@ -126,6 +133,8 @@ def import_sequence(
     rgb_ext = [Path(p).suffix.lower() if copy_rgb else ".png" for p in sub.rgb_paths] if has_rgb else []
     clipped = np.zeros(n, dtype=np.int64)
     depth_range = np.zeros((n, 2))
+    medians, valid = np.zeros(n), np.zeros(n)
+    checks = checks if checks is not None else Checks.from_config(None)
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
         (tmp / "depth").mkdir()
@@ -136,6 +145,7 @@ def import_sequence(
             from .images import write_depth_png, write_rgb_png
 
             d = sub.depth(i)
+            medians[i], valid[i] = frame_stats(d)
             v = d[d > 0]
             depth_range[i] = (v.min(), v.max()) if v.size else (0.0, 0.0)
             clipped[i] = int((d * OUT_DEPTH_SCALE > 65535).sum())
@@ -149,6 +159,7 @@ def import_sequence(
 
         with ThreadPoolExecutor(max(1, int(threads))) as ex:
             list(progress(ex.map(one, range(n)), total=n, desc=f"import {seq.name}"))
+        check_depth(medians, valid, checks, where or source or seq.name, float(seq.depth_scale), "depth_scale")
         write_sequence_lists(
             tmp,
             sub.timestamps,
@@ -161,12 +172,34 @@ def import_sequence(
         if sub.gravity is not None:
             write_gravity(tmp / "gravity.txt", sub.gravity)
         info = _import_info(seq, sub, stride, source, format, notes, clipped, depth_range)
+        if source_root:
+            info = _relabel(info, str(source_root), str(source))
         import yaml
 
         with atomic_write(tmp / "import.yaml", "w") as fh:
             yaml.safe_dump(info, fh, sort_keys=False)
-    log.info("imported %s: %d of %d frames to %s", seq.name, n, len(seq), out_dir)
+    _log_dropped(seq)
+    log.info("imported %s: %d frames (every %d of %d read) to %s", seq.name, n, stride, len(seq), out_dir)
     return info
+
+
+def _log_dropped(seq: Sequence) -> None:
+    """A warning for frames the dataset lists but the reader could not use, with the count of each reason."""
+    if seq.dropped:
+        why = {k: v for k, v in (seq.meta.get("dropped_by") or {}).items() if v}
+        reasons = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in why.items()) or "no reason recorded"
+        log.warning("%s: %d listed frames dropped (%s); %d frames read", seq.name, seq.dropped, reasons, len(seq))
+
+
+def _relabel(x, root: str, label: str):
+    """Strings that start with the source folder's absolute path rewritten to start with its configured label."""
+    if isinstance(x, dict):
+        return {k: _relabel(v, root, label) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_relabel(v, root, label) for v in x]
+    if isinstance(x, str) and (x == root or x.startswith(root + os.sep)):
+        return label + x[len(root) :]
+    return x
 
 
 def _import_info(seq, sub, stride, source, format, notes, clipped, depth_range) -> dict:
@@ -241,23 +274,55 @@ def check_entries(entries: list) -> None:
             )
 
 
+def source_fingerprint(folder: str | Path) -> dict:
+    """What a dataset folder holds, cheaply: the number of files and a digest of every file's relative path,
+    size and modification time (no file is read). A rule parameter, so that a frame fixed in place, added or
+    removed re-imports the sequence; the rule's input, the folder itself, does not change when its files do."""
+    import hashlib
+
+    root = Path(folder)
+    h, n = hashlib.sha256(), 0
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames.sort()
+        for name in sorted(filenames):
+            st = os.stat(os.path.join(dirpath, name))
+            rel = os.path.relpath(os.path.join(dirpath, name), root)
+            h.update(f"{rel}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+            n += 1
+    return {"files": n, "digest": h.hexdigest()[:16]}
+
+
 def source_folder(plan, dataset: str, sequence: str) -> str:
     """The source folder of a config entry (a `synthloc.config.Plan`); a clear error naming data_root if absent."""
     entry = plan.dataset(dataset, sequence)
     p = plan.data_path(entry["path"])
+    if p.exists() and not p.is_dir():
+        raise SynthlocError(
+            f"datasets entry {dataset}/{sequence}: {p} is a file, not a folder (the entry's path "
+            f"names the sequence's folder)"
+        )
     if not p.exists():
         raise SynthlocError(
             f"datasets entry {dataset}/{sequence}: source folder {p} not found. Its path {entry['path']!r} is "
-            f"relative to the config key data_root ({plan.config.get('data_root')!r}, resolved to "
+            f"relative to the config key data_root ({plan.config['data_root']!r}, resolved to "
             f"{plan.data_path('.')}); point data_root at the folder holding the datasets, or remove the entry"
         )
     return str(p)
 
 
-def import_dataset(entry: dict, source: str | Path, out_dir: str | Path, threads: int = 1) -> dict:
-    """Read the config entry's sequence at `source` and import it (with the entry's stride) to `out_dir`."""
+def import_dataset(
+    entry: dict, source: str | Path, out_dir: str | Path, threads: int = 1, checks: dict | None = None
+) -> dict:
+    """Read the config entry's sequence at `source` and import it (with the entry's stride) to `out_dir`.
+
+    The import records the source as the entry's `path` (relative to `data_root` unless absolute), not the
+    absolute folder, and stops on an implausible depth scale (`checks`: the config's `checks` block)."""
+    from ..checks import Checks
+
     where = f"datasets entry {entry.get('dataset')}/{entry.get('name')}"
     source = Path(os.path.abspath(source))
+    if source.is_file():
+        raise SynthlocError(f"{where}: {source} is a file, not a folder (the entry's path names the sequence's folder)")
     if not source.exists():
         raise SynthlocError(
             f"{where}: source folder {source} not found (entry path {entry.get('path')!r} is "
@@ -268,5 +333,13 @@ def import_dataset(entry: dict, source: str | Path, out_dir: str | Path, threads
     except SynthlocError as e:
         raise SynthlocError(f"{where}: {e}") from None
     return import_sequence(
-        seq, out_dir, int(entry.get("stride", 1)), source=str(source), format=entry["format"], threads=threads
+        seq,
+        out_dir,
+        int(entry.get("stride", 1)),
+        source=str(entry.get("path") or source),
+        format=entry["format"],
+        threads=threads,
+        checks=Checks.from_config(checks),
+        source_root=str(source),
+        where=f"{where} ({entry.get('path') or source})",
     )

@@ -203,6 +203,8 @@ def read_sequence(
         require_rgb: drop depth frames without a colour image when the folder lists colour images.
     """
     folder = Path(path)
+    if folder.is_file():
+        raise SynthlocError(f"{folder}: a file, not a sequence folder")
     if not folder.is_dir():
         raise SynthlocError(f"{folder}: sequence folder not found")
     K, scale, cam_src = _camera(folder, camera, depth_scale)
@@ -211,6 +213,9 @@ def read_sequence(
         raise SynthlocError(f"{folder}: no {sub}/ folder")
     td, dn, tr, rn, src = _lists(folder)
     n_listed = len(dn)
+    list_file = folder / ("depth.txt" if src == "lists" else src)
+    if n_listed == 0:
+        raise SynthlocError(f"{list_file}: lists no depth frames")
     dropped = {"missing_depth_file": 0, "rgb_entries_missing_file": 0, "no_rgb": 0, "no_pose": 0}
 
     ok = _exists(folder, dn, sub)
@@ -249,6 +254,9 @@ def read_sequence(
 
     kept = len(idx)
     frames_dropped = n_listed - kept
+    if kept == 0:
+        why = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in dropped.items() if v)
+        raise SynthlocError(f"{list_file}: none of its {n_listed} frames can be used ({why})")
     registered = True
     if cam_src == "camera.yaml":  # an importer records colour that is not registered to depth (7-Scenes)
         import yaml
