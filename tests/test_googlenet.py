@@ -164,3 +164,39 @@ def test_wrong_weights_are_refused(source, tmp_path):
         load_googlenet_weights(PoseNet(3, 224), tmp_path / "junk.pt")
     with pytest.raises(SynthlocError, match="does not exist"):
         load_googlenet_weights(PoseNet(3, 224), tmp_path / "missing.pt")
+
+
+# -- DAG-time check from headers ------------------------------------------------------------------------------------
+def test_check_file_from_headers(source, tmp_path, monkeypatch):
+    flat = {k: v for k, v in caffe_dict(source, "flat").items() if not isinstance(v, dict)}
+    npz = tmp_path / "g.npz"
+    np.savez(npz, **flat)
+    pt = tmp_path / "g.pt"
+    torch.save({"model": {f"module.{k}": v for k, v in source.state_dict().items()}}, pt)
+    npy = tmp_path / "g.npy"
+    np.save(npy, caffe_dict(source), allow_pickle=True)
+    for f in (npz, pt, npy):
+        googlenet.check_file(f)                                   # 1- and 3-channel inputs, 224 px, width 1
+    googlenet.check_file(pt, in_channels=1, input_size=112)       # aux fc skipped, as loading skips it
+    with pytest.raises(SynthlocError, match=r"g\.npz: layer conv1/7x7_s2 has shape \(64, 3, 7, 7\), the network "
+                                            r"needs \(32, 1, 7, 7\) \(width 0\.5, 1 input"):
+        googlenet.check_file(npz, width=0.5)
+    flat["inception_4b/3x3_b"] = np.zeros(5, np.float32)
+    np.savez(tmp_path / "bias.npz", **flat)
+    with pytest.raises(SynthlocError, match=r"bias\.npz: bias of inception_4b/3x3 has shape \(5,\), needs \(224,\)"):
+        googlenet.check_file(tmp_path / "bias.npz")
+    np.savez(tmp_path / "partial.npz", **{k: v for k, v in flat.items() if not k.startswith("inception_5")})
+    with pytest.raises(SynthlocError, match=r"partial\.npz is not a GoogLeNet weights file.*inception_5a"):
+        googlenet.check_file(tmp_path / "partial.npz")
+    with pytest.raises(SynthlocError, match="does not exist"):
+        googlenet.check_file(tmp_path / "absent.pt")
+
+    def broken(*args, **kwargs):
+        raise AssertionError("the header check loaded the weights")
+
+    googlenet.weights_io._SHAPES.clear()
+    googlenet._check_cached.cache_clear()
+    monkeypatch.setattr(torch, "load", broken)
+    monkeypatch.setattr(np, "load", broken)
+    for f in (npz, pt, npy):
+        googlenet.check_file(f)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import pickle
 import struct
 import types
@@ -10,25 +11,37 @@ import numpy as np
 import pytest
 import torch
 
-from synthloc.nets import places
+from synthloc.nets import places, weights_io
 from synthloc.nets.alexnet import AlexNet, TorchvisionAlexNet
 from synthloc.utils import SynthlocError
 
 
 class _Py2Pickler(pickle._Pickler):
-    """Writes str as Python 2 byte strings (SHORT_BINSTRING / BINSTRING), as CSAIL's Python 2.7 checkpoint has them."""
+    """Writes str and bytes as Python 2 byte strings (SHORT_BINSTRING / BINSTRING), as CSAIL's Python 2.7
+    checkpoint has them, and numpy's globals under their Python 2 module (numpy.core), as Lasagne-era pickles of
+    numpy arrays have them."""
 
     dispatch = pickle._Pickler.dispatch.copy()
 
     def save_py2_str(self, obj):
-        b = obj.encode("latin-1")
+        b = obj.encode("latin-1") if isinstance(obj, str) else bytes(obj)
         if len(b) < 256:
             self.write(pickle.SHORT_BINSTRING + bytes([len(b)]) + b)
         else:
             self.write(pickle.BINSTRING + struct.pack("<i", len(b)) + b)
         self.memoize(obj)
 
+    def save_global(self, obj, name=None):
+        module = getattr(obj, "__module__", "") or ""
+        if module.startswith("numpy._core"):
+            self.write(pickle.GLOBAL + f"{module.replace('numpy._core', 'numpy.core')}\n{name or obj.__name__}\n"
+                       .encode())
+            self.memoize(obj)
+            return
+        super().save_global(obj, name)
+
     dispatch[str] = save_py2_str
+    dispatch[bytes] = save_py2_str
 
 
 _PY2 = types.ModuleType("py2_pickle")            # a pickle module for torch.save(pickle_module=...)
@@ -86,7 +99,7 @@ def tv_files(tmp_path_factory):
     return net, [legacy, plain, zipped]
 
 
-def test_torchvision_containers_same_fc6(tv_files, image):
+def test_torchvision_containers_same_fc6(tv_files, image, caplog):
     net, files = tv_files
     x = places.preprocess(image, "torchvision")
     assert x.shape == (2, 3, 224, 224)
@@ -101,6 +114,7 @@ def test_torchvision_containers_same_fc6(tv_files, image):
     assert info["container"] == "torch-legacy" and info["arch"] == "alexnet" and info["epoch"] == 90
     assert "features.module" in info["naming"]
     assert places.load_places_alexnet(files[2])[1]["container"] == "torch-zip"
+    assert not [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]   # no unsafe fallback
 
 
 def test_python2_strings_need_latin1(tv_files):
@@ -138,10 +152,17 @@ def caffe_files(tmp_path_factory):
     np.savez(flat, **{f"{n}_{p}": w[f"{n}.{q}"] for n in layers for p, q in (("w", "weight"), ("b", "bias"))})
     state = d / "places205_state.pt"
     torch.save(net.state_dict(), state)
-    return net, w, [nested, pairs, flat, state]
+    # (e) a Python 2 pickle of numpy arrays (numpy.core globals, array data as byte strings), in a .pkl and in a
+    #     legacy torch file: torch's weights-only loader refuses both, the restricted unpickler reads them
+    py2 = d / "places205_py2.pkl"
+    with open(py2, "wb") as fh:
+        _Py2Pickler(fh, 2).dump(blob)
+    py2_torch = d / "places205_py2_numpy.pth"
+    torch.save(w, py2_torch, _use_new_zipfile_serialization=False, pickle_module=_PY2, pickle_protocol=2)
+    return net, w, [nested, pairs, flat, state, py2, py2_torch]
 
 
-def test_caffe_containers_same_fc6(caffe_files, image, mean_path):
+def test_caffe_containers_same_fc6(caffe_files, image, mean_path, caplog):
     net, _, files = caffe_files
     x = places.preprocess(image, "caffe", mean=mean_path)
     assert x.shape == (2, 3, 227, 227)
@@ -159,6 +180,7 @@ def test_caffe_containers_same_fc6(caffe_files, image, mean_path):
     _, info = places.load_places_alexnet(files[0])
     assert info["container"] == "npy" and sorted(info["ignored_keys"]) == ["prob", "relu1"]
     assert places.load_places_alexnet(files[2])[1]["naming"].startswith("caffe (flat names")
+    assert not [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]   # no unsafe fallback
 
 
 def test_places365_caffe_fc8(tmp_path):
@@ -170,7 +192,8 @@ def test_places365_caffe_fc8(tmp_path):
 
 # ------------------------------------------------------------------------------------------------ refusals
 
-def test_wrong_shape_is_refused(caffe_files, tmp_path):
+@pytest.mark.parametrize("check", [places.load_places_alexnet, places.check_file])
+def test_wrong_shape_is_refused(caffe_files, tmp_path, check):
     _, w, _ = caffe_files
     bad = {f"{k.split('.')[0]}_{'w' if k.endswith('weight') else 'b'}": v for k, v in w.items()}
     bad["conv2_w"] = np.zeros((32, 12, 5, 5), np.float32)          # ungrouped conv2
@@ -178,33 +201,34 @@ def test_wrong_shape_is_refused(caffe_files, tmp_path):
     np.savez(f, **bad)
     with pytest.raises(SynthlocError, match=r"ungrouped\.npz: conv2\.weight has shape \[32, 12, 5, 5\], "
                                             r"expected \[32, 6, 5, 5\]"):
-        places.load_places_alexnet(f)
+        check(f)
     bad["conv2_w"] = w["conv2.weight"]
     bad["fc6_w"] = np.zeros((512, 1000), np.float32)                # fc6 that does not fit pool5 at 227 px
     np.savez(f, **bad)
     with pytest.raises(SynthlocError, match=r"fc6\.weight has shape \[512, 1000\], expected \[512, 1152\]"):
-        places.load_places_alexnet(f)
+        check(f)
 
 
-def test_wrong_torchvision_shape_and_keys_are_refused(tv_files, tmp_path):
+@pytest.mark.parametrize("check", [places.load_places_alexnet, places.check_file])
+def test_wrong_torchvision_shape_and_keys_are_refused(tv_files, tmp_path, check):
     net, _ = tv_files
     sd = dict(net.state_dict())
     sd["classifier.1.weight"] = torch.zeros(256, 9000)
     f = tmp_path / "bad_fc6.pth"
     torch.save({"state_dict": sd}, f)
     with pytest.raises(SynthlocError, match=r"bad_fc6\.pth: classifier\.1\.weight has shape \[256, 9000\]"):
-        places.load_places_alexnet(f)
+        check(f)
     sd = dict(net.state_dict())
     sd["features.2.weight"] = torch.zeros(3)
     f = tmp_path / "extra_key.pth"
     torch.save(sd, f)
     with pytest.raises(SynthlocError, match=r"extra_key\.pth: unexpected key 'features\.2\.weight'"):
-        places.load_places_alexnet(f)
+        check(f)
     sd = {k: v for k, v in net.state_dict().items() if not k.startswith("features.6")}
     f = tmp_path / "missing.pth"
     torch.save(sd, f)
     with pytest.raises(SynthlocError, match=r"missing\.pth: missing key 'features\.6\.weight'"):
-        places.load_places_alexnet(f)
+        check(f)
 
 
 def test_other_bad_files(caffe_files, tv_files, tmp_path):
@@ -240,6 +264,68 @@ def test_other_bad_files(caffe_files, tv_files, tmp_path):
     torch.save(nan, f)
     with pytest.raises(SynthlocError, match=r"nan\.pth: features\.3\.bias holds non-finite values"):
         places.load_places_alexnet(f)
+
+
+# ------------------------------------------------------------------------------ DAG-time check from headers
+
+def _garble_zip_records(path, prefix: str) -> None:
+    """Overwrite the data of every zip member under `prefix` in place with 0xff bytes (NaN as float32)."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        spans = []
+        for info in z.infolist():
+            if info.filename.split("/", 1)[-1].startswith(prefix):
+                with open(path, "rb") as fh:
+                    fh.seek(info.header_offset + 26)
+                    name_len, extra_len = struct.unpack("<HH", fh.read(4))
+                spans.append((info.header_offset + 30 + name_len + extra_len, info.compress_size))
+    data = bytearray(path.read_bytes())
+    for start, n in spans:
+        data[start:start + n] = b"\xff" * n
+    path.write_bytes(bytes(data))
+
+
+def test_check_file_passes_the_loadable_files(tv_files, caffe_files):
+    for f in tv_files[1] + caffe_files[2]:
+        places.check_file(f)
+    places.check_file(tv_files[1][0], layout="torchvision")
+    with pytest.raises(SynthlocError, match="holds caffe-layout weights but intensity.layout is 'torchvision'"):
+        places.check_file(caffe_files[2][2], layout="torchvision")
+    with pytest.raises(SynthlocError, match="not found"):
+        places.check_file(tv_files[1][0].with_name("absent.pth"))
+
+
+def test_check_file_reads_no_weights(tv_files, caffe_files, monkeypatch):
+    """With torch.load and np.load broken, every container still passes: only headers (and, for a pickled dict,
+    the pickle with arrays stubbed) are read."""
+    def broken(*args, **kwargs):
+        raise AssertionError("the header check loaded the weights")
+
+    weights_io._SHAPES.clear()
+    places._check_cached.cache_clear()
+    monkeypatch.setattr(torch, "load", broken)
+    monkeypatch.setattr(np, "load", broken)
+    for f in tv_files[1] + caffe_files[2]:
+        places.check_file(f)
+
+
+def test_check_file_passes_a_file_whose_weights_are_garbage(tv_files, caffe_files, tmp_path):
+    """Weights overwritten with NaN bytes: loading refuses the file, the header check (which reads none) passes."""
+    legacy = tmp_path / "garbage_legacy.pth"            # legacy torch: storages follow the pickles, the smallest
+    data = bytearray(tv_files[1][1].read_bytes())       # (features.0.bias) is 64 bytes: the last 48 are data
+    data[-48:] = b"\xff" * 48
+    legacy.write_bytes(bytes(data))
+    zipped = tmp_path / "garbage_zip.pt"
+    zipped.write_bytes(caffe_files[2][3].read_bytes())
+    _garble_zip_records(zipped, "data/")
+    npz = tmp_path / "garbage.npz"
+    np.savez(npz, **{f"{k.split('.')[0]}_{'w' if k.endswith('weight') else 'b'}": np.full(v.shape, np.nan, v.dtype)
+                     for k, v in caffe_files[1].items()})
+    for f in (legacy, zipped, npz):
+        with pytest.raises(SynthlocError, match=f"{f.name}: "):
+            places.load_places_alexnet(f)
+        places.check_file(f)
 
 
 # ------------------------------------------------------------------------------------------- preprocessing

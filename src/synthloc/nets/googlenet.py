@@ -10,12 +10,17 @@ that output a position (3) and a quaternion (4, scalar last here: qx, qy, qz, qw
 
 CPU switches (see ../../../shared/design/bench-notes.md): `width` scales every convolution's channels (1.0 is the
 paper's network) and `lrn=False` drops local response normalisation, which costs about half of a CPU step.
+
+Initial weights (`load_googlenet_weights`) are read by `weights_io`, which runs no code from the file unless
+`allow_pickle` (config `posenet.allow_pickle`, unsafe); `check_file` checks a file's layers and shapes from its
+headers alone, cheaply enough for DAG time.
 """
 
 from __future__ import annotations
 
 import logging
 import re
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +29,8 @@ from torch import nn
 from torch.nn import functional as F
 
 from ..utils import SynthlocError
+from . import weights_io
+from .weights_io import TensorInfo
 
 log = logging.getLogger("synthloc.googlenet")
 
@@ -42,6 +49,9 @@ INCEPTION = (
 BRANCHES = ("b1", "b2_reduce", "b2", "b3_reduce", "b3", "b4")
 CAFFE_BRANCHES = ("1x1", "3x3_reduce", "3x3", "5x5_reduce", "5x5", "pool_proj")
 HEAD_WEIGHTS = (0.3, 0.3, 1.0)  # aux1, aux2, final (PoseNet / GoogLeNet)
+ALLOW_PICKLE_KEY = "posenet.allow_pickle"
+_INIT = "config key posenet.init_weights"
+_ARRAY = (np.ndarray, torch.Tensor, TensorInfo)
 
 
 def scaled(c: int, width: float) -> int:
@@ -114,7 +124,7 @@ def feature_size(n: int) -> dict:
 def aux_grid(n: int) -> int:
     """Grid of an auxiliary head's pooled map for an n x n input (4 at 224 px, as in GoogLeNet; 1 when small)."""
     m = feature_size(n)["4a"]
-    return F.avg_pool2d(torch.zeros(1, 1, m, m), 5, 3, ceil_mode=True).shape[-1] if m >= 5 else 1
+    return F.avg_pool2d(torch.zeros(1, 1, m, m, device="cpu"), 5, 3, ceil_mode=True).shape[-1] if m >= 5 else 1
 
 
 class PoseNet(nn.Module):
@@ -126,13 +136,14 @@ class PoseNet(nn.Module):
         width: channel width factor (1.0 = GoogLeNet).
         lrn: local response normalisation after conv1 and conv2 (GoogLeNet has it; dropping it halves CPU time).
         dropout_aux, dropout_final: dropout before the regressors (PoseNet: 0.7 and 0.5).
+        init: False skips `reset_parameters` (shape checks on the meta device, where normal_ is slow).
 
     `forward` returns a list of (xyz, q) per head: [aux1, aux2, final] in training mode, [final] in eval mode.
     The quaternion is returned unnormalised, as the loss uses it.
     """
 
     def __init__(self, in_channels: int = 3, input_size: int = 224, width: float = 1.0, lrn: bool = True,
-                 dropout_aux: float = 0.7, dropout_final: float = 0.5):
+                 dropout_aux: float = 0.7, dropout_final: float = 0.5, init: bool = True):
         super().__init__()
         if in_channels not in (1, 3):
             raise SynthlocError(f"PoseNet: in_channels must be 1 or 3, got {in_channels}")
@@ -159,7 +170,8 @@ class PoseNet(nn.Module):
         self.aux1 = PoseHead(c4a, 1024, dropout_aux, conv=128, grid=g)
         self.aux2 = PoseHead(c4d, 1024, dropout_aux, conv=128, grid=g)
         self.final = PoseHead(c, 2048, dropout_final)
-        self.reset_parameters()
+        if init:
+            self.reset_parameters()
 
     def reset_parameters(self) -> None:
         """He initialisation (for training from scratch without batch norm), zero biases; small regressors."""
@@ -213,46 +225,49 @@ _WEIGHT_SUFFIXES = (".weight", "/weight", "_w", "/w", ".w", "/0", ".0", "_0")
 _BIAS_SUFFIXES = (".bias", "/bias", "_b", "/b", ".b", "/1", ".1", "_1")
 
 
-def _flatten(obj, prefix: str = "") -> dict[str, np.ndarray]:
+def _flatten(obj, prefix: str = "") -> dict[str, np.ndarray | torch.Tensor | TensorInfo]:
     """Nested dicts / lists of arrays -> {'a/b/0': array}."""
-    out: dict[str, np.ndarray] = {}
+    out: dict[str, np.ndarray | torch.Tensor | TensorInfo] = {}
     if isinstance(obj, dict):
         for k, v in obj.items():
-            out.update(_flatten(v, f"{prefix}{k}/" if not isinstance(v, (np.ndarray, torch.Tensor)) else
-                                f"{prefix}{k}"))
-    elif isinstance(obj, (list, tuple)) and obj and all(isinstance(v, (np.ndarray, torch.Tensor)) for v in obj):
+            out.update(_flatten(v, f"{prefix}{k}/" if not isinstance(v, _ARRAY) else f"{prefix}{k}"))
+    elif isinstance(obj, (list, tuple)) and obj and all(isinstance(v, _ARRAY) for v in obj):
         for i, v in enumerate(obj):
             out[f"{prefix}{i}"] = v
-    elif isinstance(obj, (np.ndarray, torch.Tensor)):
+    elif isinstance(obj, _ARRAY):
         out[prefix.rstrip("/")] = obj
     return out
 
 
-def read_weights_file(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a GoogLeNet weights file into {key: float32 array}.
+def _as_array(v) -> np.ndarray | TensorInfo:
+    if isinstance(v, TensorInfo):
+        return v
+    return np.asarray(v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else v, dtype=np.float32)
+
+
+def read_weights_file(path: str | Path, allow_pickle: bool = False,
+                      shapes_only: bool = False) -> dict[str, np.ndarray | TensorInfo]:
+    """Read a GoogLeNet weights file into {key: float32 array} (TensorInfo leaves with `shapes_only`: headers only).
 
     Accepted: a torch file (`.pt`, `.pth`, `.pth.tar`: a state_dict, possibly under 'state_dict' or 'model',
-    possibly with 'module.' prefixes), or numpy (`.npy` holding a pickled dict, `.npz`), keyed by this module's
-    layer names or Caffe's (`conv1/7x7_s2`, `inception_3a/1x1`, ...) with weight/bias as `.weight`/`.bias`,
-    `_w`/`_b`, nested {'weight', 'bias'} dicts or [weight, bias] lists.
+    possibly with 'module.' prefixes), numpy (`.npy` holding a pickled dict, `.npz`) or a `.pkl`, keyed by this
+    module's layer names or Caffe's (`conv1/7x7_s2`, `inception_3a/1x1`, ...) with weight/bias as
+    `.weight`/`.bias`, `_w`/`_b`, nested {'weight', 'bias'} dicts or [weight, bias] lists. No code from the file
+    runs unless allow_pickle (unsafe; config posenet.allow_pickle) and the safe reader refused it.
     """
     path = Path(path)
     if not path.exists():
-        raise SynthlocError(f"config key posenet.init_weights: {path} does not exist")
+        raise SynthlocError(f"{_INIT}: {path} does not exist")
+    kind = weights_io.container_of(path) or "torch"
     try:
-        if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                obj = {k: z[k] for k in z.files}
-        elif path.suffix == ".npy":
-            obj = np.load(path, allow_pickle=True)
-            obj = obj.item() if obj.dtype == object and obj.shape == () else obj
+        if shapes_only:
+            obj = weights_io.read_shapes(path, kind, allow_pickle=allow_pickle, key=ALLOW_PICKLE_KEY)
         else:
-            try:
-                obj = torch.load(path, map_location="cpu", weights_only=True)
-            except Exception:  # legacy (Python 2 era) pickles need latin-1 and the full unpickler
-                obj = torch.load(path, map_location="cpu", weights_only=False, encoding="latin1")
+            obj = weights_io.read_weights(path, kind, allow_pickle=allow_pickle, key=ALLOW_PICKLE_KEY)[0]
+    except SynthlocError:
+        raise
     except Exception as e:  # noqa: BLE001 - any reader failure is a bad user file
-        raise SynthlocError(f"config key posenet.init_weights: cannot read {path} ({type(e).__name__}: {e})") from None
+        raise SynthlocError(f"{_INIT}: cannot read {path} ({type(e).__name__}: {e})") from None
     if isinstance(obj, dict):
         for key in ("state_dict", "model", "params"):
             if key in obj and isinstance(obj[key], dict):
@@ -260,9 +275,8 @@ def read_weights_file(path: str | Path) -> dict[str, np.ndarray]:
                 break
     flat = _flatten(obj)
     if not flat:
-        raise SynthlocError(f"config key posenet.init_weights: {path} holds no arrays")
-    return {re.sub(r"^(module\.)+", "", k): np.asarray(v.detach().cpu().numpy() if isinstance(v, torch.Tensor)
-                                                       else v, dtype=np.float32) for k, v in flat.items()}
+        raise SynthlocError(f"{_INIT}: {path} holds no arrays")
+    return {re.sub(r"^(module\.)+", "", k): _as_array(v) for k, v in flat.items()}
 
 
 def _match(key: str, names: list[str]) -> tuple[str, str] | None:
@@ -276,19 +290,14 @@ def _match(key: str, names: list[str]) -> tuple[str, str] | None:
     return None
 
 
-def load_googlenet_weights(model: PoseNet, path: str | Path) -> dict:
-    """Copy GoogLeNet trunk (and auxiliary conv/fc) weights from a file into `model`; the pose regressors stay new.
-
-    conv1: a 3-channel model takes the file's conv1 as it is; a 1-channel model takes it summed over the input
-    channels (a grey image fed to all three input channels gives the same response). Any other shape mismatch of a
-    trunk layer is an error naming the layer; auxiliary fc layers whose size depends on the input size (not 224
-    px) are skipped and listed. Returns {'layout', 'loaded', 'skipped'}.
-    """
-    arrays = read_weights_file(path)
+def _plan(model: PoseNet, arrays: dict, path) -> tuple[list[tuple[str, object, object, bool]], list[str], str]:
+    """The (layer, weight, bias or None, sum over input channels) to copy into `model`, the skipped layers and the
+    file's layout; raises for a file without every trunk layer or with one of the wrong shape. Shapes only: the
+    arrays may be TensorInfo."""
     ours = layer_names()
     caffe_to_ours = {v: k for k, v in ours.items()}
     names = list(ours) + list(caffe_to_ours)
-    found: dict[str, dict[str, np.ndarray]] = {}
+    found: dict[str, dict] = {}
     layouts = set()
     for key, arr in arrays.items():
         m = _match(key, names)
@@ -300,31 +309,72 @@ def load_googlenet_weights(model: PoseNet, path: str | Path) -> dict:
     trunk = [n for n in ours if not n.startswith("aux")]
     missing = [ours[n] for n in trunk if "weight" not in found.get(n, {})]
     if missing:
-        raise SynthlocError(f"config key posenet.init_weights: {path} is not a GoogLeNet weights file: no weights "
+        raise SynthlocError(f"{_INIT}: {path} is not a GoogLeNet weights file: no weights "
                             f"for {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
     modules = dict(model.named_modules())
-    loaded, skipped = [], []
+    plan, skipped = [], []
+    for name, params in found.items():
+        mod = modules[name]
+        w = params["weight"]
+        shape = tuple(w.shape)
+        summed = name == "conv1" and len(shape) == 4 and shape[1] == 3 and mod.weight.shape[1] == 1
+        if summed:
+            shape = (shape[0], 1, *shape[2:])
+        if shape != tuple(mod.weight.shape):
+            if name.endswith(".fc"):
+                skipped.append(f"{name} (file {tuple(w.shape)}, model {tuple(mod.weight.shape)})")
+                continue
+            raise SynthlocError(f"{_INIT}: {path}: layer {ours[name]} has shape {tuple(w.shape)}, the network needs "
+                                f"{tuple(mod.weight.shape)} (width {model.config['width']}, "
+                                f"{model.config['in_channels']} input channels)")
+        b = params.get("bias")
+        if b is not None and tuple(b.shape) != tuple(mod.bias.shape):
+            raise SynthlocError(f"{_INIT}: {path}: bias of {ours[name]} has shape {tuple(b.shape)}, needs "
+                                f"{tuple(mod.bias.shape)}")
+        plan.append((name, w, b, summed))
+    return plan, skipped, "+".join(sorted(layouts))
+
+
+def load_googlenet_weights(model: PoseNet, path: str | Path, allow_pickle: bool = False) -> dict:
+    """Copy GoogLeNet trunk (and auxiliary conv/fc) weights from a file into `model`; the pose regressors stay new.
+
+    conv1: a 3-channel model takes the file's conv1 as it is; a 1-channel model takes it summed over the input
+    channels (a grey image fed to all three input channels gives the same response). Any other shape mismatch of a
+    trunk layer is an error naming the layer; auxiliary fc layers whose size depends on the input size (not 224
+    px) are skipped and listed. allow_pickle: see `read_weights_file`. Returns {'layout', 'loaded', 'skipped'}.
+    """
+    plan, skipped, layout = _plan(model, read_weights_file(path, allow_pickle), path)
+    modules = dict(model.named_modules())
     with torch.no_grad():
-        for name, params in found.items():
-            mod = modules[name]
-            w = params["weight"]
-            if name == "conv1" and w.ndim == 4 and w.shape[1] == 3 and mod.weight.shape[1] == 1:
+        for name, w, b, summed in plan:
+            if summed:
                 w = w.sum(axis=1, keepdims=True)
-            if tuple(w.shape) != tuple(mod.weight.shape):
-                if name.endswith(".fc"):
-                    skipped.append(f"{name} (file {tuple(w.shape)}, model {tuple(mod.weight.shape)})")
-                    continue
-                raise SynthlocError(f"config key posenet.init_weights: {path}: layer {ours[name]} has shape "
-                                    f"{tuple(w.shape)}, the network needs {tuple(mod.weight.shape)} (width "
-                                    f"{model.config['width']}, {model.config['in_channels']} input channels)")
-            mod.weight.copy_(torch.from_numpy(np.ascontiguousarray(w)))
-            if "bias" in params:
-                if tuple(params["bias"].shape) != tuple(mod.bias.shape):
-                    raise SynthlocError(f"config key posenet.init_weights: {path}: bias of {ours[name]} has shape "
-                                        f"{tuple(params['bias'].shape)}, needs {tuple(mod.bias.shape)}")
-                mod.bias.copy_(torch.from_numpy(params["bias"]))
-            loaded.append(name)
-    layout = "+".join(sorted(layouts))
+            modules[name].weight.copy_(torch.from_numpy(np.ascontiguousarray(w)))
+            if b is not None:
+                modules[name].bias.copy_(torch.from_numpy(b))
+    loaded = sorted(entry[0] for entry in plan)
     log.info("init weights %s (%s layout): loaded %d layers, skipped %s", path, layout, len(loaded),
              skipped or "none")
-    return {"layout": layout, "loaded": sorted(loaded), "skipped": skipped}
+    return {"layout": layout, "loaded": loaded, "skipped": skipped}
+
+
+@lru_cache(maxsize=32)
+def _check_cached(path: Path, file_key: tuple, width: float, channels: tuple[int, ...], input_size: int,
+                  allow_pickle: bool) -> None:
+    arrays = read_weights_file(path, allow_pickle, shapes_only=True)
+    for c in channels:
+        with torch.device("meta"):
+            model = PoseNet(c, input_size, width, init=False)
+        _plan(model, arrays, path)
+
+
+def check_file(path: str | Path, width: float = 1.0, in_channels: int | tuple[int, ...] = (1, 3),
+               input_size: int = 224, allow_pickle: bool = False) -> None:
+    """Check GoogLeNet init weights at DAG time, as `load_googlenet_weights` would into PoseNet(c, input_size,
+    width) for each c of `in_channels`: readable without running code (unless allow_pickle), every trunk layer
+    present and of the right shape, from the file's headers (no weights read for torch and npz files; a pickled
+    dict is read through). Raises the SynthlocError loading would; cached by (path, size, mtime)."""
+    if not Path(path).exists():
+        raise SynthlocError(f"{_INIT}: {path} does not exist")
+    channels = (in_channels,) if isinstance(in_channels, int) else tuple(sorted(set(in_channels)))
+    _check_cached(Path(path), weights_io.file_key(path), float(width), channels, int(input_size), bool(allow_pickle))

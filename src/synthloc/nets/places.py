@@ -13,20 +13,21 @@ loader accepts the forms they circulate in (`shared/design/places-weights.md`):
 
 in `.pth` / `.pth.tar` / `.pt` (torch, zip or legacy), `.npz`, `.npy` (a pickled dict) or `.pkl` containers.
 Every tensor's shape is checked against the layout; a file that does not fit is refused with a SynthlocError
-naming the file and the offending key and shape. The returned model's `features(x, "fc6")` is the descriptor
-whichever layout it is, and `preprocess` builds each layout's own input (torchvision: 224 px, ImageNet mean and
-std; Caffe: BGR 0..255 minus the Places205 mean image, 227 px).
+naming the file and the offending key and shape; `check_file` makes the same checks from the file's headers
+alone (`weights_io.read_shapes`, networks built on the meta device), cheaply enough for DAG time. The model's
+`features(x, "fc6")` is the descriptor whichever layout it is, and `preprocess` builds each layout's own input
+(torchvision: 224 px, ImageNet mean and std; Caffe: BGR 0..255 minus the Places205 mean image, 227 px).
 
-Loading a pickle runs code from the file: only load weights you trust (the file the config names).
+Files are read by `weights_io`, which runs no code from them: a pickle naming anything beyond numpy arrays,
+OrderedDict, builtin containers and torch's tensor-rebuild helpers is refused unless `allow_pickle` (config
+`intensity.allow_pickle`; unsafe, for a file you trust) is set.
 """
 
 from __future__ import annotations
 
 import logging
-import pickle
 import re
-import warnings
-import zipfile
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -34,7 +35,9 @@ import numpy as np
 import torch
 
 from ..utils import SynthlocError
+from . import weights_io
 from .alexnet import CAFFE_CHANNELS, TORCHVISION_CHANNELS, AlexNet, TorchvisionAlexNet
+from .weights_io import TensorInfo
 
 log = logging.getLogger("synthloc.places")
 
@@ -48,50 +51,43 @@ CROP = {"torchvision": 224, "caffe": 227}
 _WEIGHT_NAMES = ("weights", "weight", "w", "W", "0")
 _BIAS_NAMES = ("biases", "bias", "b", "1")
 _FLAT = re.compile(r"^(conv[1-5]|fc[678])[_./:](weights?|bias(?:es)?|w|b|W|0|1)$")
+ALLOW_PICKLE_KEY = "intensity.allow_pickle"
 
 
 # ----------------------------------------------------------------------------------------------- containers
 
-def _torch_load(path: Path):
-    """torch.load with latin-1 decoding (Python 2 pickles): safe (weights-only) mode first, then full unpickling."""
-    try:
-        with warnings.catch_warnings():  # torch warns that encoding needs weights_only=False; its safe loader uses it
-            warnings.filterwarnings("ignore", message="pickle_load_args only works")
-            return torch.load(path, map_location="cpu", encoding="latin1", weights_only=True)
-    except pickle.UnpicklingError as e:
-        log.warning("%s: holds objects outside torch's weights-only allow-list (%s); unpickling it fully, as the "
-                    "file the config names is trusted", path, str(e).strip().splitlines()[0][:200])
-    return torch.load(path, map_location="cpu", encoding="latin1", weights_only=False)
-
-
-def read_container(path: str | Path) -> tuple[object, str]:
-    """The object stored in a weights file and the container's name (torch-legacy, torch-zip, npz, npy, pickle)."""
-    path = Path(path)
+def _container(path: Path) -> str:
     if not path.is_file():
         raise SynthlocError(f"{path}: Places weights file not found")
-    name = path.name.lower()
+    kind = weights_io.container_of(path)
+    if kind is None:
+        raise SynthlocError(f"{path}: unknown weights container (expected .pth/.pth.tar/.pt, .npz, .npy or .pkl)")
+    return kind
+
+
+def read_container(path: str | Path, allow_pickle: bool = False, shapes_only: bool = False) -> tuple[object, str]:
+    """The object stored in a weights file and the container's name (torch-legacy, torch-zip, npz, npy, pickle).
+
+    Runs no code from the file unless `allow_pickle` (see `weights_io`); `shapes_only` reads headers only and gives
+    TensorInfo leaves (the container name is then the kind: torch, npz, npy, pickle).
+    """
+    path = Path(path)
+    kind = _container(path)
     try:
-        if name.endswith(".npz"):
-            with np.load(path, allow_pickle=False) as z:
-                return {k: z[k] for k in z.files}, "npz"
-        if name.endswith(".npy"):
-            obj = np.load(path, allow_pickle=True, encoding="latin1")
-            if isinstance(obj, np.ndarray) and obj.dtype == object and obj.shape == ():
-                obj = obj.item()
-            return obj, "npy"
-        if name.endswith((".pkl", ".pickle")):
-            with open(path, "rb") as fh:
-                return pickle.load(fh, encoding="latin1"), "pickle"
-        if name.endswith((".pt", ".pth", ".tar", ".ckpt", ".bin")):
-            return _torch_load(path), "torch-zip" if zipfile.is_zipfile(path) else "torch-legacy"
+        if shapes_only:
+            return weights_io.read_shapes(path, kind, allow_pickle=allow_pickle, key=ALLOW_PICKLE_KEY), kind
+        return weights_io.read_weights(path, kind, allow_pickle=allow_pickle, key=ALLOW_PICKLE_KEY)
     except SynthlocError:
         raise
     except Exception as e:  # noqa: BLE001 - any reader failure is a bad file for the user
         raise SynthlocError(f"{path}: cannot read Places weights ({type(e).__name__}: {e})") from None
-    raise SynthlocError(f"{path}: unknown weights container (expected .pth/.pth.tar/.pt, .npz, .npy or .pkl)")
 
 
-def _to_numpy(x, path: Path, key: str) -> np.ndarray:
+def _to_numpy(x, path: Path, key: str) -> np.ndarray | TensorInfo:
+    if isinstance(x, TensorInfo):
+        if not x.numeric:
+            raise SynthlocError(f"{path}: key {key!r} is not a numeric array ({x.dtype})")
+        return x
     if isinstance(x, torch.Tensor):
         x = x.detach().cpu()
         return (x.float() if x.is_floating_point() else x).numpy()   # bfloat16 has no numpy type
@@ -157,8 +153,10 @@ def _split_layer(name: str, v, path: Path) -> dict:
 
 def _is_empty(v) -> bool:
     """Converters keep empty entries for parameter-free layers (relu, pool, prob)."""
-    if isinstance(v, (np.ndarray, torch.Tensor)):
-        return v.size == 0 if isinstance(v, np.ndarray) else v.numel() == 0
+    if isinstance(v, (np.ndarray, TensorInfo)):
+        return v.size == 0
+    if isinstance(v, torch.Tensor):
+        return v.numel() == 0
     return isinstance(v, (list, tuple, dict)) and len(v) == 0
 
 
@@ -198,22 +196,21 @@ def _caffe_params(sd: dict, path: Path) -> tuple[dict, str, list[str]] | None:
     return params, naming, ignored
 
 
-def _fit(arr: np.ndarray, shape: tuple, path: Path, key: str) -> np.ndarray:
+def _fit(arr: np.ndarray | TensorInfo, shape: tuple, path: Path, key: str) -> np.ndarray | None:
     """`arr` as float32 of `shape`; old Caffe blobs' leading singleton axes are dropped. Refuses anything else,
-    and non-finite values."""
-    a = arr
-    while a.ndim > len(shape) and a.shape[0] == 1:
-        a = a[0]
-    if tuple(a.shape) != tuple(shape):
+    and non-finite values. A TensorInfo (headers only) is checked for its shape alone (None)."""
+    if _squeezed_shape(arr, len(shape)) != tuple(shape):
         raise SynthlocError(f"{path}: {key} has shape {list(arr.shape)}, expected {list(shape)} for this "
                             f"AlexNet layout")
-    a = np.ascontiguousarray(a, dtype=np.float32)
+    if isinstance(arr, TensorInfo):
+        return None
+    a = np.ascontiguousarray(arr.reshape(shape), dtype=np.float32)
     if not np.isfinite(a).all():
         raise SynthlocError(f"{path}: {key} holds non-finite values (a corrupt or wrongly converted file)")
     return a
 
 
-def _squeezed_shape(a: np.ndarray, ndim: int) -> tuple:
+def _squeezed_shape(a: np.ndarray | TensorInfo, ndim: int) -> tuple:
     shape = tuple(a.shape)
     while len(shape) > ndim and shape[0] == 1:
         shape = shape[1:]
@@ -238,15 +235,16 @@ def _widths(params: dict, conv_keys: list[str], fc6_key: str, fc8_key: str, path
             "num_classes": None if fc8 is None else int(fc8[0])}
 
 
-def _build_torchvision(params: dict, path: Path) -> TorchvisionAlexNet:
+def _build_torchvision(params: dict, path: Path, device: str) -> TorchvisionAlexNet:
     convs = [f"features.{i}.weight" for i in (0, 3, 6, 8, 10)]
     w = _widths(params, convs, "classifier.1.weight", "classifier.6.weight", path)
-    model = TorchvisionAlexNet(**w)
+    with torch.device(device):
+        model = TorchvisionAlexNet(**w)
     _load(model, params, path)
     return model
 
 
-def _build_caffe(params: dict, path: Path) -> AlexNet:
+def _build_caffe(params: dict, path: Path, device: str) -> AlexNet:
     missing = [n for n in CAFFE_LAYERS[:-1] if n not in params]
     if missing:
         raise SynthlocError(f"{path}: Caffe-style weights lack layer(s) {', '.join(missing)}")
@@ -258,13 +256,14 @@ def _build_caffe(params: dict, path: Path) -> AlexNet:
     if odd:
         raise SynthlocError(f"{path}: conv{odd[0]} has {w['channels'][odd[0] - 1]} output channels; the CaffeNet "
                             f"layout (conv2/4/5 in two groups) needs an even count")
-    model = AlexNet(embedding_dim=None, lrn=True, input_size=227, **w)
+    with torch.device(device):
+        model = AlexNet(embedding_dim=None, lrn=True, input_size=227, **w)
     _load(model, flat, path)
     return model
 
 
 def _load(model: torch.nn.Module, params: dict, path: Path) -> None:
-    """Copy `params` into `model` after checking every key and shape against it."""
+    """Copy `params` into `model` after checking every key and shape against it (TensorInfo ones: check only)."""
     expected = model.state_dict()
     missing = [k for k in expected if k not in params]
     extra = [k for k in params if k not in expected]
@@ -273,13 +272,17 @@ def _load(model: torch.nn.Module, params: dict, path: Path) -> None:
                             f"(expected {', '.join(expected)})")
     if missing:
         raise SynthlocError(f"{path}: missing key {missing[0]!r} for this AlexNet layout")
-    sd = {k: torch.from_numpy(_fit(params[k], tuple(expected[k].shape), path, k)) for k in expected}
-    model.load_state_dict(sd)
+    sd = {k: _fit(params[k], tuple(expected[k].shape), path, k) for k in expected}
+    if all(v is not None for v in sd.values()):
+        model.load_state_dict({k: torch.from_numpy(v) for k, v in sd.items()})
 
 
 def from_state(obj, source: str | Path = "<memory>", layout: str = "auto",
-               container: str = "memory") -> tuple[torch.nn.Module, dict]:
-    """The network (eval mode, CPU) and info for a loaded checkpoint object; see `load_places_alexnet`."""
+               container: str = "memory", device: str = "cpu") -> tuple[torch.nn.Module, dict]:
+    """The network (eval mode) and info for a loaded checkpoint object; see `load_places_alexnet`.
+
+    device "meta" with an object of TensorInfo leaves (`read_container(shapes_only=True)`) checks keys and
+    shapes without any weights: the model comes back on the meta device, empty."""
     if layout not in ("auto", "caffe", "torchvision"):
         raise SynthlocError(f"config key intensity.layout: expected auto, caffe or torchvision, got {layout!r}")
     path = Path(source)
@@ -296,7 +299,7 @@ def from_state(obj, source: str | Path = "<memory>", layout: str = "auto",
         found, (params, naming, ignored) = "caffe", cf
     if layout != "auto" and layout != found:
         raise SynthlocError(f"{path}: holds {found}-layout weights but intensity.layout is {layout!r}")
-    model = _build_torchvision(params, path) if found == "torchvision" else _build_caffe(params, path)
+    model = (_build_torchvision if found == "torchvision" else _build_caffe)(params, path, device)
     model.eval()
     reference = TORCHVISION_CHANNELS if found == "torchvision" else CAFFE_CHANNELS
     widths = dict(model.widths)
@@ -309,24 +312,39 @@ def from_state(obj, source: str | Path = "<memory>", layout: str = "auto",
     return model, info
 
 
-def load_places_alexnet(path: str | Path, device: str | torch.device = "cpu",
-                        layout: str = "auto") -> tuple[torch.nn.Module, dict]:
+def load_places_alexnet(path: str | Path, device: str | torch.device = "cpu", layout: str = "auto",
+                        allow_pickle: bool = False) -> tuple[torch.nn.Module, dict]:
     """Load Places AlexNet weights from `path` into the matching network, in eval mode on `device`.
 
     layout: "auto" (detect), "caffe" or "torchvision" (refuse a file of the other layout). The network's
     widths are read from the file (the real Places nets have the standard ones; `info["standard_widths"]`
     says whether they do) and every tensor is checked against them. Returns (model, info): info names the
     file, container, layout, key naming, classes, input size, widths, the checkpoint's arch/epoch when present
-    and any ignored (parameter-free) entries. The same is logged.
+    and any ignored (parameter-free) entries. The same is logged. allow_pickle: unpickle fully a file the safe
+    reader refuses (unsafe: runs code from the file; config intensity.allow_pickle).
     """
     path = Path(path)
-    obj, container = read_container(path)
+    obj, container = read_container(path, allow_pickle)
     model, info = from_state(obj, path, layout, container)
     model.to(device)
     log.info("Places weights %s: %s layout (%s), %s container, %s classes, input %d px%s", path, info["layout"],
              info["naming"], container, info["num_classes"], info["input_size"],
              "" if info["standard_widths"] else f", non-standard widths {info['widths']}")
     return model, info
+
+
+@lru_cache(maxsize=32)
+def _check_cached(path: Path, file_key: tuple, layout: str, allow_pickle: bool) -> None:
+    obj, kind = read_container(path, allow_pickle, shapes_only=True)
+    from_state(obj, path, layout, kind, device="meta")
+
+
+def check_file(path: str | Path, layout: str = "auto", allow_pickle: bool = False) -> None:
+    """Check a Places weights file at DAG time: readable without running code (unless allow_pickle), an AlexNet of
+    `layout` with every key and shape fitting, from its headers (no weights read for torch and npz files; a pickled
+    dict is read through). Raises the SynthlocError loading would; cached by (path, size, mtime)."""
+    _container(Path(path))
+    _check_cached(Path(path), weights_io.file_key(path), layout, bool(allow_pickle))
 
 
 # --------------------------------------------------------------------------------------------- preprocessing
