@@ -271,6 +271,7 @@ properties:
       weights: {type: ["string", "null"], default: null, description: "Places205/365 AlexNet weights; null = the RGB-trained Siamese net."}
       layout: {enum: [auto, caffe, torchvision], default: auto, description: "Layout the weights file must have: auto detects it (torchvision = CSAIL alexnet_places365.pth.tar, 224 px; caffe = CaffeNet-style Places205/365, 227 px); an explicit value refuses a file of the other layout."}
       mean: {type: ["string", "null"], default: null, description: "Caffe-layout weights only: the Places205 mean image, a .npy of shape 3x256x256 in BGR order (e.g. places205_mean.npy); required when the weights are Caffe-style."}
+      allow_pickle: {type: boolean, default: false, description: "UNSAFE: unpickle the weights file fully, running any code it holds, when the safe reader (numpy arrays, tensors, OrderedDict and builtin containers only) refuses it. Set true only for a file you trust."}
 
   descriptors:
     type: object
@@ -338,6 +339,7 @@ properties:
         default: [single, triple, normals, jet, rgb]
         description: "Network inputs: the four depth encodings and the dim-colour baseline (rgb: trained on lights-on, tested on dim RGB)."
       init_weights: {type: ["string", "null"], default: null, description: "GoogLeNet weights (torch or numpy file, Caffe bvlc_googlenet or synthloc layer names) for transfer learning; null = train from scratch. Needs width 1.0."}
+      allow_pickle: {type: boolean, default: false, description: "UNSAFE: unpickle init_weights fully, running any code the file holds, when the safe reader (numpy arrays, tensors, OrderedDict and builtin containers only) refuses it. Set true only for a file you trust."}
       resize: {type: array, items: {type: integer, minimum: 48, maximum: 4096}, minItems: 2, maxItems: 2, default: [85, 64], description: "Frames are resized to [width, height] (paper [341, 256]; the CPU default a quarter of that)."}
       crop: {type: integer, minimum: 48, maximum: 1024, default: 56, description: "Square crop: random when training, centred at test (paper 224)."}
       width: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.25, description: "GoogLeNet channel width factor (1.0 = GoogLeNet)."}

@@ -145,10 +145,10 @@ def places_name(info: dict) -> str:
     return f"Places{n} AlexNet" if n in (205, 365) else f"Places AlexNet ({info.get('layout')} layout, {n} classes)"
 
 
-def _places_descriptor(weights, seq, layer, device, batch, layout="auto", mean=None):
+def _places_descriptor(weights, seq, layer, device, batch, layout="auto", mean=None, allow_pickle=False):
     from .nets.places import load_places_alexnet
 
-    model, pinfo = load_places_alexnet(weights, device, layout)
+    model, pinfo = load_places_alexnet(weights, device, layout, allow_pickle=allow_pickle)
     if pinfo["layout"] == "caffe" and not mean:
         raise SynthlocError(f"{weights}: Caffe-layout Places weights need the Places205 mean image: set config "
                             f"key intensity.mean (e.g. places205_mean.npy)")
@@ -183,7 +183,7 @@ def _frames_table(seq, seq_dir: Path):
 def extract(sequence_id: str, seq_dir, hha_frames, depth_model, out: dict, frames_csv, meta_yaml,
             layer: str = "fc6", l2: bool = True, batch_size: int = 64, device: str = "auto",
             intensity_weights=None, rgb_frames=None, rgb_model=None, intensity_layout: str = "auto",
-            intensity_mean=None) -> dict:
+            intensity_mean=None, intensity_allow_pickle: bool = False) -> dict:
     """Write the depth, intensity and thumbnail descriptors (float32 N x F .npy), frames.csv and meta.yaml.
 
     Args:
@@ -193,6 +193,8 @@ def extract(sequence_id: str, seq_dir, hha_frames, depth_model, out: dict, frame
         out: {"depth": path, "intensity": path, "thumbnail": path}.
         intensity_weights: a Places AlexNet weights file (`intensity_layout`, `intensity_mean` as in the config's
             intensity block), or None to use `rgb_model` on `rgb_frames`.
+        intensity_allow_pickle: unpickle fully a weights file the safe reader refuses (config
+            intensity.allow_pickle; unsafe, it runs code from the file).
     Returns the meta dict (also written to `meta_yaml`).
     """
     import torch
@@ -203,13 +205,14 @@ def extract(sequence_id: str, seq_dir, hha_frames, depth_model, out: dict, frame
     try:
         return _extract(sequence_id, Path(seq_dir), hha_frames, depth_model, out, frames_csv, meta_yaml, layer, l2,
                         batch_size, dev, intensity_weights, rgb_frames, rgb_model, intensity_layout,
-                        intensity_mean)
+                        intensity_mean, intensity_allow_pickle)
     finally:
         torch.use_deterministic_algorithms(previous)
 
 
 def _extract(sequence_id, seq_dir, hha_frames, depth_model, out, frames_csv, meta_yaml, layer, l2, batch_size, dev,
-             intensity_weights, rgb_frames, rgb_model, intensity_layout, intensity_mean) -> dict:
+             intensity_weights, rgb_frames, rgb_model, intensity_layout, intensity_mean,
+             intensity_allow_pickle) -> dict:
     import torch
     import yaml
 
@@ -226,7 +229,7 @@ def _extract(sequence_id, seq_dir, hha_frames, depth_model, out, frames_csv, met
         if not Path(intensity_weights).exists():
             raise SynthlocError(f"config key intensity.weights: {intensity_weights}: file not found")
         intensity, int_info = _places_descriptor(intensity_weights, seq, layer, dev, batch_size, intensity_layout,
-                                                 intensity_mean)
+                                                 intensity_mean, intensity_allow_pickle)
     else:
         if rgb_model is None or rgb_frames is None:
             raise SynthlocError("descriptors: no intensity.weights and no RGB Siamese model/frames given")

@@ -12,7 +12,8 @@ def main(smk):
         batch_size=int(smk.params.batch_size), device=smk.params.device, intensity_weights=places,
         rgb_frames=None if places else inp.rgb, rgb_model=None if places else inp.rgb_model,
         intensity_layout=smk.params.layout,
-        intensity_mean=inp.places_mean if "places_mean" in inp.keys() else None)
+        intensity_mean=inp.places_mean if "places_mean" in inp.keys() else None,
+        intensity_allow_pickle=bool(smk.params.allow_pickle))
 
 
 run(snakemake, main)

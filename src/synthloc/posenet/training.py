@@ -100,8 +100,11 @@ def iterations_for(n_frames: int, p: dict) -> tuple[int, int]:
 
 def train(kind: str, frames_npy: str | Path, table_tsv: str | Path, model_out: str | Path, log_out: str | Path,
           p: dict, seed: int, scene: str, device: str = "auto", init_weights: str | None = None,
-          threads: int = 1) -> dict:
-    """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta."""
+          threads: int = 1, allow_pickle: bool = False) -> dict:
+    """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta.
+
+    allow_pickle: unpickle fully an `init_weights` file the safe reader refuses (config posenet.allow_pickle;
+    unsafe, it runs code from the file)."""
     dev = resolve_device(device)
     frames = data.load_frames(frames_npy, kind)
     table = data.read_table(table_tsv)
@@ -117,7 +120,7 @@ def train(kind: str, frames_npy: str | Path, table_tsv: str | Path, model_out: s
     model = build_model(kind, p)
     init = None
     if init_weights:
-        init = load_googlenet_weights(model, init_weights)
+        init = load_googlenet_weights(model, init_weights, allow_pickle=allow_pickle)
     if p.get("init_pose_bias", True):
         model.init_pose_bias(y[:, :3].mean(axis=0), chordal_mean_quat(y[:, 3:]))
     norm = data.normalisation(frames, p.get("input_norm", "dataset"))
