@@ -161,10 +161,10 @@ def places_name(info: dict) -> str:
     return f"Places{n} AlexNet" if n in (205, 365) else f"Places AlexNet ({info.get('layout')} layout, {n} classes)"
 
 
-def _places_descriptor(weights, seq, layer, device, batch, layout="auto", mean=None):
+def _places_descriptor(weights, seq, layer, device, batch, layout="auto", mean=None, allow_pickle=False):
     from .nets.places import load_places_alexnet
 
-    model, pinfo = load_places_alexnet(weights, device, layout)
+    model, pinfo = load_places_alexnet(weights, device, layout, allow_pickle=allow_pickle)
     if pinfo["layout"] == "caffe" and not mean:
         raise SynthlocError(
             f"{weights}: Caffe-layout Places weights need the Places205 mean image: set config "
@@ -226,6 +226,7 @@ def extract(
     rgb_model=None,
     intensity_layout: str = "auto",
     intensity_mean=None,
+    intensity_allow_pickle: bool = False,
 ) -> dict:
     """Write the depth, intensity and thumbnail descriptors (float32 N x F .npy), frames.csv and meta.yaml.
 
@@ -236,6 +237,8 @@ def extract(
         out: {"depth": path, "intensity": path, "thumbnail": path}.
         intensity_weights: a Places AlexNet weights file (`intensity_layout`, `intensity_mean` as in the config's
             intensity block), or None to use `rgb_model` on `rgb_frames`.
+        intensity_allow_pickle: unpickle fully a weights file the safe reader refuses (config
+            intensity.allow_pickle; unsafe, it runs code from the file).
     Returns the meta dict (also written to `meta_yaml`).
     """
     import torch
@@ -261,6 +264,7 @@ def extract(
             rgb_model,
             intensity_layout,
             intensity_mean,
+            intensity_allow_pickle,
         )
     finally:
         torch.use_deterministic_algorithms(previous)
@@ -283,6 +287,7 @@ def _extract(
     rgb_model,
     intensity_layout,
     intensity_mean,
+    intensity_allow_pickle,
 ) -> dict:
     import torch
     import yaml
@@ -301,7 +306,7 @@ def _extract(
         if not Path(intensity_weights).exists():
             raise SynthlocError(f"config key intensity.weights: {intensity_weights}: file not found")
         intensity, int_info = _places_descriptor(
-            intensity_weights, seq, layer, dev, batch_size, intensity_layout, intensity_mean
+            intensity_weights, seq, layer, dev, batch_size, intensity_layout, intensity_mean, intensity_allow_pickle
         )
     else:
         if rgb_model is None or rgb_frames is None:

@@ -16,7 +16,7 @@ from .utils import SynthlocError, stable_seed
 ROLES = ("siamese_train", "siamese_val", "calibration", "evaluation", "posenet_train", "posenet_test")
 POSENET_ROLES = ("posenet_train", "posenet_test")
 # the PoseNet config keys that do not change training (nn_size or the test cap leave trained models alone)
-POSENET_NON_TRAINING_KEYS = ("scene", "volume", "inputs", "nn_size", "max_test_frames", "threads")
+POSENET_NON_TRAINING_KEYS = ("scene", "volume", "inputs", "nn_size", "max_test_frames", "threads", "allow_pickle")
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
-from synthloc import descriptors
 from synthloc.smk import run
+from synthloc import descriptors
 
 
 def main(smk):
@@ -22,6 +22,7 @@ def main(smk):
         rgb_model=None if places else inp.rgb_model,
         intensity_layout=smk.params.layout,
         intensity_mean=inp.places_mean if "places_mean" in inp.keys() else None,
+        intensity_allow_pickle=bool(smk.params.allow_pickle),
     )
 
 

@@ -1,5 +1,5 @@
-from synthloc import posenet
 from synthloc.smk import run
+from synthloc import posenet
 
 
 def main(smk):
@@ -16,6 +16,7 @@ def main(smk):
         device=smk.params.device,
         init_weights=weights,
         threads=smk.threads,
+        allow_pickle=bool(smk.params.allow_pickle),
     )
 
 

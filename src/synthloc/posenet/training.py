@@ -131,11 +131,13 @@ def train(
     device: str = "auto",
     init_weights: str | None = None,
     threads: int = 1,
+    allow_pickle: bool = False,
 ) -> dict:
     """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta.
 
     `p` holds the `posenet` keys that change training (`Plan.posenet_train_settings`); keys it leaves out take
-    the schema's defaults."""
+    the schema's defaults. allow_pickle: unpickle fully an `init_weights` file the safe reader refuses (config
+    posenet.allow_pickle; unsafe, it runs code from the file)."""
     p = training_settings(p)
     dev = resolve_device(device)
     frames = data.load_frames(frames_npy, kind)
@@ -152,7 +154,7 @@ def train(
     model = build_model(kind, p)
     init = None
     if init_weights:
-        init = load_googlenet_weights(model, init_weights)
+        init = load_googlenet_weights(model, init_weights, allow_pickle=allow_pickle)
     if p["init_pose_bias"]:
         model.init_pose_bias(y[:, :3].mean(axis=0), chordal_mean_quat(y[:, 3:]))
     norm = data.normalisation(frames, p["input_norm"])
