@@ -292,7 +292,8 @@ def test_short_training_run_loss_falls(room, tmp_path):
     assert len(log) == 12 and meta["iterations"] == 12 * 6
     first, last = log["loss"].iloc[:3].mean(), log["loss"].iloc[-3:].mean()
     assert last < 0.5 * first, (first, last)
-    assert meta["net"]["in_channels"] == 3 and meta["train_s"] > 0
+    assert meta["net"]["in_channels"] == 3 and "train_s" not in meta
+    assert json.loads((tmp_path / training.TRAIN_TIMING).read_text())["train_s"] > 0  # the side file beside model.pt
 
 
 def test_same_seed_same_model_and_evaluation_outputs(room, tmp_path):
@@ -310,7 +311,8 @@ def test_same_seed_same_model_and_evaluation_outputs(room, tmp_path):
         "single", tmp_path / "m1.pt", tnpy, ttsv, tmp_path / "pred.txt", tmp_path / "m.json", device="cpu"
     )
     saved = json.loads((tmp_path / "m.json").read_text())
-    assert saved["n_test"] == 12 and saved["infer_ms"] > 0 and saved["train_s"] > 0
+    timing = json.loads((tmp_path / evaluation.TIMING).read_text())
+    assert saved["n_test"] == 12 and timing["infer_ms"] > 0 and timing["train_s"] > 0
     assert m["median_t_m"] == pytest.approx(saved["median_t_m"])
     with pytest.raises(SynthlocError, match="trained on input"):
         evaluation.evaluate("jet", tmp_path / "m1.pt", tnpy, ttsv, tmp_path / "p2.txt", tmp_path / "m2.json")
@@ -374,6 +376,7 @@ def test_summary_writes_table2_figures_and_baselines(room, tmp_path):
     )
     csv = pd.read_csv(tmp_path / "table2.csv")
     assert list(csv.columns) == evaluation.TABLE_COLUMNS
+    assert list(pd.read_csv(tmp_path / "timing.csv").columns) == evaluation.TIMING_COLUMNS
     assert csv["method"].tolist() == ["PoseNet", "PoseNet", "nearest_neighbour", "mean_pose"]
     assert csv["input"].tolist() == ["single", "rgb", "depth", "none"]
     assert (csv["n_test"] == 12).all()
@@ -399,7 +402,7 @@ def test_summary_refuses_predictions_of_other_frames(room, tmp_path):
     encoded(room, "single", "train")
     encoded(room, "single", "test")
     evaluation.write_poses(tmp_path / "p.txt", np.arange(3.0), np.tile([0, 0, 0, 0, 0, 0, 1.0], (3, 1)), "x")
-    (tmp_path / "m.json").write_text(json.dumps({"train_s": 1.0, "infer_ms": 1.0}))
+    (tmp_path / "m.json").write_text(json.dumps({"input": "single"}))
     with pytest.raises(SynthlocError, match="do not match the test frames"):
         evaluation.summarise(
             ["single"],

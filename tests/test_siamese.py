@@ -156,6 +156,18 @@ def test_resume_after_kill_equals_uninterrupted(pano, tmp_path):
     pd.testing.assert_frame_equal(la[cols], lb[cols])
 
 
+def test_timings_of_an_older_checkpoint_move_out_of_the_log_rows():
+    rows = [{"iteration": 0, "val_auc": 0.5, "elapsed_s": 0.0, "images_per_s": float("nan")}]
+    rows.append({"iteration": 4, "val_auc": 0.7, "elapsed_s": 2.5, "images_per_s": 80.0})
+    s = siamese.TrainState(iteration=4, rows=rows)
+    s.split_timings()
+    assert s.rows == [{"iteration": 0, "val_auc": 0.5}, {"iteration": 4, "val_auc": 0.7}]
+    assert s.timing == [
+        {"iteration": 0, "elapsed_s": 0.0, "images_per_s": None},
+        {"iteration": 4, "elapsed_s": 2.5, "images_per_s": 80.0},
+    ]
+
+
 def test_corrupt_checkpoint_is_refused_with_a_clear_error(pano, tmp_path):
     _run(pano, tmp_path / "r", stop_after=3)
     ((it, path),) = siamese.checkpoints(tmp_path / "r" / "ckpt")

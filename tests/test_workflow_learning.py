@@ -60,6 +60,8 @@ def test_siamese_nets_learn(smoke_run, smoke_results):
         assert meta["modality"] == modality and meta["input_size"] == 64
         assert meta["final"]["val_auc"] == pytest.approx(log["val_auc"].iloc[-1])
         assert (d / "loss.png").read_bytes()[:4] == b"\x89PNG"
+        timing = json.loads((d / siamese.TIMING_FILE).read_text())  # the wall-clock times, out of model.pt
+        assert timing["train_seconds"] > 0 and len(timing["log"]) == len(log) and "train_seconds" not in meta
         assert siamese.checkpoints(d / "ckpt"), "checkpoints are kept (not a declared output)"
         assert (smoke_run / "logs" / "train_siamese" / f"{net}.log").read_text().count("val ROC-AUC") >= 2
     depth_auc = pd.read_csv(smoke_results / "models" / "siamese" / "depth" / "train_log.csv")["val_auc"].iloc[-1]

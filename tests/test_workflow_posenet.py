@@ -26,8 +26,6 @@ COLUMNS = [
     "p95_t_m",
     "p95_r_deg",
     "within_025m_5deg",
-    "train_s",
-    "infer_ms",
 ]
 
 
@@ -46,8 +44,18 @@ def test_table2_rows_and_columns(table):
     assert table["method"].tolist() == ["PoseNet"] * 5 + ["nearest_neighbour", "mean_pose"]
     assert table["input"].tolist()[:5] == INPUTS
     assert (table["n_test"] == 30).all()  # the smoke test trajectory's kept frames
-    assert (table["train_s"][:5] > 0).all() and (table["infer_ms"][:5] > 0).all()
     assert table[COLUMNS[3:]].notna().all().all()
+
+
+def test_timings_are_in_side_files(room, table):
+    times = pd.read_csv(room / "timing.csv")  # Table II's times, out of table2.csv
+    assert list(times.columns) == ["method", "input", "train_s", "infer_ms"]
+    assert times[["method", "input"]].equals(table[["method", "input"]])
+    assert (times["train_s"][:5] > 0).all() and (times["infer_ms"][:5] > 0).all()
+    for kind in INPUTS:
+        timing = json.loads((room / kind / "timing.json").read_text())
+        assert timing["train_s"] > 0 and timing["infer_ms"] > 0 and timing["images_per_s"] > 0
+        assert (room / kind / "train_timing.json").exists()
 
 
 def test_posenet_beats_the_mean_pose_on_depth(table):

@@ -106,6 +106,32 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def atomic_torch_save(obj, path: str | os.PathLike) -> None:
+    """`torch.save` `obj` onto `path` atomically, the same bytes for the same object.
+
+    torch names the zip archive's top folder after the file it writes to, so saving onto `atomic_path`'s
+    temporary (a random name) would put that name into the file; saved to memory, the folder is `archive`
+    (torch.load accepts any name), and the bytes depend only on the object.
+    """
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    with atomic_write(path, "wb") as fh:
+        fh.write(buf.getbuffer())
+
+
+def atomic_json(obj, path: str | os.PathLike) -> None:
+    """Write `obj` as indented JSON (a trailing newline, NaN refused: use None), atomically."""
+    import json
+
+    with atomic_write(path, "w") as fh:
+        json.dump(obj, fh, indent=2, allow_nan=False)
+        fh.write("\n")
+
+
 def source_hash(*modules: str) -> str:
     """SHA-256 (first 16 hex digits) of the source files of the named synthloc modules.
 

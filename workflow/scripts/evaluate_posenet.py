@@ -12,6 +12,8 @@ def main(smk):
         smk.output.metrics,
         device=smk.params.device,
         threads=smk.threads,
+        train_timing=smk.input.train_timing,
+        timing_out=smk.output.timing,
     )
 
 

@@ -19,6 +19,8 @@ def main(smk):
         nn_size=smk.params.nn_size,
         scene=smk.wildcards.scene,
         threads=smk.threads,
+        timing_paths=list(smk.input.timings),
+        timing_out=smk.output.timing,
     )
 
 

@@ -16,6 +16,7 @@ def main(smk):
         device=smk.params.device,
         init_weights=weights,
         threads=smk.threads,
+        timing_out=smk.output.timing,
     )
 
 

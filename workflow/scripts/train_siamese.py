@@ -17,6 +17,7 @@ def main(smk):
         seed=int(smk.params.seed),
         device=smk.params.device,
         config_for_meta={"seed": smk.params.seed, "device": smk.params.device},
+        timing_json=smk.output.timing,
     )
 
 

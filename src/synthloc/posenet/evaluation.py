@@ -6,6 +6,11 @@ Errors: translation ||x_hat - x|| (m); rotation 2 arccos |<q, q_hat>| (degrees) 
 - nearest neighbour: the pose of the training frame whose depth thumbnail (depth in metres clipped to 0-10 m,
   missing 0, area-downsampled to `nn_size`) is nearest (Euclidean) to the test frame's;
 - mean pose: the training-set mean position and chordal-mean rotation, predicted for every test frame.
+
+Timings stay out of the artefacts (metrics.json, the predictions, table2.csv), which a rerun with the same seed on
+the CPU writes byte for byte again: `evaluate` writes the input's timing.json (its training time from
+train_timing.json, its inference times), `summarise` the room's timing.csv (`TIMING_COLUMNS`: Table II's train and
+inference times of the PoseNets and the baselines).
 """
 
 from __future__ import annotations
@@ -20,9 +25,9 @@ import pandas as pd
 import torch
 
 from ..geometry import canonical_quat, poses_from_tum, poses_to_tum, rotation_error_deg
-from ..utils import SynthlocError, atomic_path, atomic_write, progress, resolve_device
+from ..utils import SynthlocError, atomic_json, atomic_path, atomic_write, progress, resolve_device
 from . import data
-from .training import chordal_mean_quat, load_model
+from .training import TRAIN_TIMING, chordal_mean_quat, load_model
 
 log = logging.getLogger("synthloc.posenet")
 
@@ -39,9 +44,10 @@ TABLE_COLUMNS = [
     "p95_t_m",
     "p95_r_deg",
     "within_025m_5deg",
-    "train_s",
-    "infer_ms",
 ]
+TIMING = "timing.json"  # an input's, beside its metrics.json
+TIMING_TABLE = "timing.csv"  # the room's, beside table2.csv
+TIMING_COLUMNS = ["method", "input", "train_s", "infer_ms"]
 PAPER_TABLE2 = {
     "rgb": (1.24, 29.10),
     "single": (0.58, 10.52),
@@ -147,8 +153,16 @@ def evaluate(
     metrics_out: str | Path,
     device: str = "auto",
     threads: int = 1,
+    train_timing: str | Path | None = None,
+    timing_out: str | Path | None = None,
 ) -> dict:
-    """Predict the test split with a trained model; write its TUM predictions and metrics.json; return metrics."""
+    """Predict the test split with a trained model; write its TUM predictions, metrics.json and timing.json;
+    return metrics.
+
+    train_timing: the training's timings (default: train_timing.json beside `model_path`; when it is missing the
+    training time is recorded as null, with a warning); timing_out: default timing.json beside `metrics_out`:
+    {"input", "device", "threads", "train_s", "images_per_s" (training), "data_wait_s", "infer_ms" (median
+    single-image latency), "infer_ms_batched" (ms an image in one batch), "timed_frames"}."""
     dev = resolve_device(device)
     model, meta = load_model(model_path, dev)
     if meta["input"] != kind:
@@ -163,12 +177,9 @@ def evaluate(
         "method": "PoseNet",
         "input": kind,
         **error_summary(t_err, r_err),
-        "train_s": meta["train_s"],
-        **time_inference(model, meta, frames, dev),
         "n_train": meta["n_train"],
         "iterations": meta["iterations"],
         "epochs": meta["epochs"],
-        "images_per_s_train": meta["images_per_s"],
         "device": str(dev),
         "threads": int(threads),
         "net": meta["net"],
@@ -185,15 +196,40 @@ def evaluate(
     )
     with atomic_write(metrics_out, "w") as fh:
         json.dump(metrics, fh, indent=2)
+    trained = read_timing(
+        Path(model_path).with_name(TRAIN_TIMING) if train_timing is None else train_timing,
+        "the training time is not recorded in this input's timing.json",
+    )
+    timing = {
+        "input": kind,
+        "device": str(dev),
+        "threads": int(threads),
+        **{k: trained.get(k) for k in ("train_s", "images_per_s", "data_wait_s")},
+        **time_inference(model, meta, frames, dev),
+    }
+    atomic_json(timing, Path(metrics_out).with_name(TIMING) if timing_out is None else timing_out)
     log.info(
         "PoseNet %s: median %.3f m / %.2f deg over %d test frames; %.2f ms an image",
         kind,
         metrics["median_t_m"],
         metrics["median_r_deg"],
         metrics["n_test"],
-        metrics["infer_ms"],
+        timing["infer_ms"],
     )
     return metrics
+
+
+def read_timing(path: str | Path, if_missing: str) -> dict:
+    """A timings side file (train_timing.json, timing.json), or {} with the warning "<path> missing:
+    <if_missing>" when there is none (an older run); a damaged one is an error."""
+    path = Path(path)
+    if not path.exists():
+        log.warning("%s missing: %s", path, if_missing)
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise SynthlocError(f"{path}: cannot read timings ({e})") from None
 
 
 # -- baselines ----------------------------------------------------------------------------------------------------
@@ -276,48 +312,47 @@ def summarise(
     nn_size=(32, 24),
     scene: str = "",
     threads: int = 1,
+    timing_paths: list[str] | None = None,
+    timing_out: str | Path | None = None,
 ) -> pd.DataFrame:
-    """Ground truth, baselines, Table II (CSV), error CDFs and the top view of Fig. 5 for one PoseNet room."""
+    """Ground truth, baselines, Table II (CSV), error CDFs and the top view of Fig. 5 for one PoseNet room.
+
+    Table II's times go to `timing_out` (default timing.csv beside `table_out`; `TIMING_COLUMNS`): the PoseNets'
+    from their timing.json (`timing_paths`, default beside each metrics.json; empty cells where one is missing),
+    the baselines' measured here."""
     train, test = data.read_table(train_tsv), data.read_table(test_tsv)
     gt = data.targets(test).astype(np.float64)
     stamps = test["stamp"].to_numpy()
     write_poses(gt_out, stamps, gt, f"PoseNet test ground truth of {scene}, camera-to-world")
-    rows, curves, tops = [], {}, {}
-    for kind, mp, pp in zip(inputs, metrics_paths, prediction_paths):
-        m = json.loads(Path(mp).read_text())
+    if timing_paths is None:
+        timing_paths = [str(Path(mp).with_name(TIMING)) for mp in metrics_paths]
+    rows, times, curves, tops = [], [], {}, {}
+    for kind, mp, pp, tp in zip(inputs, metrics_paths, prediction_paths, timing_paths):
+        if json.loads(Path(mp).read_text()).get("input") != kind:
+            raise SynthlocError(f"{mp}: not the metrics of PoseNet input {kind!r}")
         t_pred, pred = read_poses(pp)
         if len(t_pred) != len(stamps) or not np.allclose(t_pred, stamps, atol=1e-6):
             raise SynthlocError(f"{pp}: predictions do not match the test frames of {test_tsv}")
         t_err, r_err = pose_errors(gt, pred)
-        rows.append(
-            {
-                "method": "PoseNet",
-                "input": kind,
-                **error_summary(t_err, r_err),
-                "train_s": m["train_s"],
-                "infer_ms": m["infer_ms"],
-            }
-        )
+        rows.append({"method": "PoseNet", "input": kind, **error_summary(t_err, r_err)})
+        t = read_timing(tp, f"the PoseNet {kind} times are left empty in timing.csv")
+        times.append({"method": "PoseNet", "input": kind, "train_s": t.get("train_s"), "infer_ms": t.get("infer_ms")})
         curves[f"PoseNet {kind}"] = (t_err, r_err)
         tops[f"PoseNet {kind}"] = pred
     for name, (pred, train_s, infer_ms) in baselines(train, test, tuple(nn_size), threads).items():
         write_poses(Path(baseline_dir) / f"{name}.txt", stamps, pred, f"{name} baseline predictions")
         t_err, r_err = pose_errors(gt, pred)
-        rows.append(
-            {
-                "method": name,
-                "input": "depth" if name == "nearest_neighbour" else "none",
-                **error_summary(t_err, r_err),
-                "train_s": train_s,
-                "infer_ms": infer_ms,
-            }
-        )
+        what = {"method": name, "input": "depth" if name == "nearest_neighbour" else "none"}
+        rows.append({**what, **error_summary(t_err, r_err)})
+        times.append({**what, "train_s": train_s, "infer_ms": infer_ms})
         curves[name.replace("_", " ")] = (t_err, r_err)
         if name == "nearest_neighbour":
             tops["nearest neighbour (depth)"] = pred
     table = pd.DataFrame(rows, columns=TABLE_COLUMNS)
     with atomic_write(table_out, "w") as fh:
         table.to_csv(fh, index=False, float_format="%.6g")
+    with atomic_write(Path(table_out).with_name(TIMING_TABLE) if timing_out is None else timing_out, "w") as fh:
+        pd.DataFrame(times, columns=TIMING_COLUMNS).to_csv(fh, index=False, float_format="%.6g")
     plot_cdf(curves, cdf_out, scene)
     plot_top_view(data.targets(train), gt, tops, fig5_out, scene)
     return table

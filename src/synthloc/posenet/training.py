@@ -4,6 +4,10 @@ Loss (Li et al. 2016 eq. 1-2, Caffe's Euclidean loss): per head Ex + beta Eq wit
 Eq = 1/(2N) sum ||q_hat - q||^2, q_hat as the network outputs it (unnormalised), beta = 300; heads weighted
 0.3 / 0.3 / 1 (aux1, aux2, final). Every input of a run uses the same seed, so the same initial weights (up to
 the first layer's input channels), batch order, crops and learning-rate schedule.
+
+model.pt (weights and meta) and train_log.csv hold no wall-clock time, so a rerun with the same seed on the CPU
+writes them byte for byte again; the timings go to the side file train_timing.json beside them (`TRAIN_TIMING`),
+which evaluation folds into the input's timing.json.
 """
 
 from __future__ import annotations
@@ -18,10 +22,13 @@ import torch
 
 from .. import config as slconfig
 from ..nets.googlenet import PoseNet, load_googlenet_weights
-from ..utils import SynthlocError, atomic_path, atomic_write, progress, resolve_device, stable_seed
+from ..utils import SynthlocError, atomic_json, atomic_torch_save, atomic_write, progress, resolve_device, stable_seed
 from . import data
 
 log = logging.getLogger("synthloc.posenet")
+
+TRAIN_TIMING = "train_timing.json"  # beside model.pt
+LOG_HEADER = "iteration,epoch,lr,loss,final_ex,final_eq"
 
 
 def posenet_loss(
@@ -131,8 +138,10 @@ def train(
     device: str = "auto",
     init_weights: str | None = None,
     threads: int = 1,
+    timing_out: str | Path | None = None,
 ) -> dict:
-    """Train PoseNet on one input's encoded training split; write `model.pt` and `train_log.csv`; return meta.
+    """Train PoseNet on one input's encoded training split; write `model.pt`, `train_log.csv` and the timings
+    (`timing_out`, default train_timing.json beside `model_out`); return meta.
 
     `p` holds the `posenet` keys that change training (`Plan.posenet_train_settings`); keys it leaves out take
     the schema's defaults."""
@@ -166,7 +175,7 @@ def train(
     beta = float(p["beta"])
     use_amp = bool(p["amp"]) and dev.type == "cuda"
     scaler = torch.amp.GradScaler("cuda", enabled=use_amp and not torch.cuda.is_bf16_supported())
-    rows, t_data, t0 = [], 0.0, time.perf_counter()
+    rows, elapsed, t_data, t0 = [], [], 0.0, time.perf_counter()
     model.train()
     log_every = max(1, per_epoch)
     it = 0
@@ -192,7 +201,8 @@ def train(
                     f"PoseNet ({kind}): the loss became {value} at iteration {it}; lower posenet.lr (now {p['lr']})"
                 )
             ex, eq = parts[-1].tolist()
-            rows.append((it, it / per_epoch, opt.param_groups[0]["lr"], value, ex, eq, time.perf_counter() - t0))
+            rows.append((it, it / per_epoch, opt.param_groups[0]["lr"], value, ex, eq))
+            elapsed.append(time.perf_counter() - t0)
         t_wait = time.perf_counter()
     if dev.type == "cuda":
         torch.cuda.synchronize()
@@ -207,9 +217,6 @@ def train(
         "batch_size": batch,
         "iterations": iters,
         "epochs": iters / per_epoch,
-        "train_s": train_s,
-        "data_wait_s": t_data,
-        "images_per_s": iters * batch / max(train_s, 1e-9),
         "device": str(dev),
         "threads": int(threads),
         "amp": use_amp,
@@ -219,13 +226,25 @@ def train(
         "final_loss": rows[-1][3] if rows else None,
         "params": {k: v for k, v in p.items()},
     }
+    timing = {
+        "input": kind,
+        "scene": scene,
+        "device": str(dev),
+        "threads": int(threads),
+        "iterations": iters,
+        "batch_size": batch,
+        "train_s": train_s,
+        "data_wait_s": t_data,
+        "images_per_s": iters * batch / max(train_s, 1e-9),
+        "log": [{"iteration": r[0], "elapsed_s": round(e, 3)} for r, e in zip(rows, elapsed)],
+    }
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    with atomic_path(model_out) as tmp:
-        torch.save({"state_dict": state, "meta": meta}, tmp)
+    atomic_torch_save({"state_dict": state, "meta": meta}, model_out)
     with atomic_write(log_out, "w") as fh:
-        fh.write("iteration,epoch,lr,loss,final_ex,final_eq,elapsed_s\n")
+        fh.write(LOG_HEADER + "\n")
         for r in rows:
-            fh.write(f"{r[0]},{r[1]:.4f},{r[2]:.6g},{r[3]:.6g},{r[4]:.6g},{r[5]:.6g},{r[6]:.3f}\n")
+            fh.write(f"{r[0]},{r[1]:.4f},{r[2]:.6g},{r[3]:.6g},{r[4]:.6g},{r[5]:.6g}\n")
+    atomic_json(timing, Path(model_out).with_name(TRAIN_TIMING) if timing_out is None else timing_out)
     log.info(
         "PoseNet %s: %d iterations (%.1f epochs) of %d in %.1f s (%.1f images/s, data wait %.1f %%), final loss %.4g",
         kind,
@@ -233,7 +252,7 @@ def train(
         meta["epochs"],
         batch,
         train_s,
-        meta["images_per_s"],
+        timing["images_per_s"],
         100 * t_data / max(train_s, 1e-9),
         meta["final_loss"] or float("nan"),
     )

@@ -9,7 +9,8 @@ Reproducibility and restarts:
 - the batch of iteration t is a function of (seed, t) only (`IterationBatches`), dropout is reseeded from
   (seed, t) every step and augmentation is drawn from (seed, t); so training is a pure function of the
   configuration, and resuming from the checkpoint of iteration k gives the same weights as never stopping
-  (on the CPU, with the same threads and versions; on a GPU up to cuDNN's nondeterminism).
+  (on the CPU, with the same threads and versions; on a GPU up to cuDNN's nondeterminism). model.pt,
+  train_log.csv and loss.png hold no wall-clock time (that is in timing.json), so they repeat byte for byte.
 - checkpoints (`ckpt/iter_NNNNNNN.pt`, not a declared output) are written atomically and carry a SHA-256 of
   their payload: a damaged file is refused with a clear error, never half-loaded. A checkpoint from another
   configuration (different fingerprint) is discarded and training starts over.
@@ -23,7 +24,8 @@ The code is split by concern, each submodule importing only those before it in t
 - `data`: the seeded batch of every iteration and the DataLoader over the pair shards;
 - `validation`: pair distances, the best-accuracy threshold, ROC-AUC, the `Evaluator` of train_log.csv's rows;
 - `checkpoint`: the self-verifying checkpoint files and the configuration fingerprint;
-- `outputs`: model.pt (`save_model` / `load_model`), train_log.csv and loss.png;
+- `outputs`: model.pt (`save_model` / `load_model`), train_log.csv, loss.png and the timings' side file
+  timing.json (`write_timing`);
 - `trainer`: the training loop (`Trainer`) and its learning-rate schedule;
 - `stage`: the workflow's entry, `train`.
 Everything the workflow, descriptors, bench and tests use is re-exported here as `synthloc.siamese.<name>`, and no
@@ -47,7 +49,7 @@ from .model import (
     normalise,
     pair_forward,
 )
-from .outputs import LOG_COLUMNS, MODEL_FORMAT, load_model, plot_loss, save_model, write_log
+from .outputs import LOG_COLUMNS, MODEL_FORMAT, TIMING_FILE, load_model, plot_loss, save_model, write_log, write_timing
 from .settings import Settings, net_config
 from .stage import train
 from .trainer import Trainer, TrainState, lr_at
@@ -60,6 +62,7 @@ __all__ = [
     "MODEL_FORMAT",
     "NORM_MEAN",
     "NORM_SCALE",
+    "TIMING_FILE",
     "Evaluator",
     "Settings",
     "IterationBatches",
@@ -89,4 +92,5 @@ __all__ = [
     "save_model",
     "train",
     "write_log",
+    "write_timing",
 ]

@@ -1,8 +1,12 @@
-"""What a finished Siamese run leaves behind, and how later stages read it: model.pt, train_log.csv, loss.png.
+"""What a finished Siamese run leaves behind, and how later stages read it: model.pt, train_log.csv, loss.png and
+the side file timing.json.
 
 `model.pt` is {"format", "state_dict", "meta"}; the meta records the AlexNet constructor arguments, the modality
 and the input size, so `load_model` (the descriptors stage's way in) rebuilds the branch without the training
-configuration, and refuses a file of another format with a clear error. All three files are written atomically.
+configuration, and refuses a file of another format with a clear error. model.pt, train_log.csv and loss.png hold
+no wall-clock time, so a rerun with the same seed on the CPU writes them byte for byte again (and the descriptors'
+meta.yaml, which records model.pt's SHA-256, with them); the timings go to `timing.json` beside them
+(`write_timing`). All four files are written atomically.
 """
 
 from __future__ import annotations
@@ -10,7 +14,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from ..utils import SynthlocError, atomic_path, atomic_write
+from ..utils import SynthlocError, atomic_json, atomic_path, atomic_torch_save, atomic_write
 from .model import build_branch
 
 MODEL_FORMAT = "synthloc-siamese-1"
@@ -22,21 +26,18 @@ LOG_COLUMNS = (
     "val_threshold",
     "val_auc",
     "lr",
-    "elapsed_s",
-    "images_per_s",
 )
+TIMING_FILE = "timing.json"  # beside model.pt
 
 
 def save_model(path: str | Path, branch, meta: dict) -> None:
     """Write a trained branch as `model.pt`: {"format", "state_dict", "meta"} (meta must hold `arch_args`,
-    `modality` and `input_size`, which `load_model` rebuilds the network from), atomically."""
-    import torch
-
+    `modality` and `input_size`, which `load_model` rebuilds the network from), atomically and reproducibly
+    (`atomic_torch_save`)."""
     for k in ("arch_args", "modality", "input_size"):
         if k not in meta:
             raise ValueError(f"model meta lacks {k!r}")
-    with atomic_path(path) as tmp:
-        torch.save({"format": MODEL_FORMAT, "state_dict": branch.state_dict(), "meta": meta}, tmp)
+    atomic_torch_save({"format": MODEL_FORMAT, "state_dict": branch.state_dict(), "meta": meta}, path)
 
 
 def write_log(rows: list, path: str | Path) -> None:
@@ -45,6 +46,13 @@ def write_log(rows: list, path: str | Path) -> None:
         w.writeheader()
         for r in rows:
             w.writerow({k: r.get(k) for k in LOG_COLUMNS})
+
+
+def write_timing(timing: dict, path: str | Path) -> None:
+    """The run's wall-clock timings as `timing.json`: {"net", "device", "iterations", "train_seconds",
+    "images_per_s", "log": [{"iteration", "elapsed_s", "images_per_s"} per train_log.csv row]} (seconds of
+    training steps, validation excluded; images/s counts both images of a pair; None where undefined)."""
+    atomic_json(timing, path)
 
 
 def plot_loss(rows: list, path: str | Path, title: str) -> None:

@@ -2,17 +2,20 @@
 
 `train` reads the `siamese` block as `Settings` (schema defaults filled in), opens the train and validation pair
 sets, runs a `Trainer` to the configured number of iterations (resuming from checkpoints when there are some)
-and writes the outputs; it restores torch's deterministic-algorithms flag afterwards, since the trainer sets it
-for the run.
+and writes the outputs (model.pt, train_log.csv and loss.png, reproducible byte for byte on the CPU, and the
+wall-clock timings in timing.json beside them); it restores torch's deterministic-algorithms flag afterwards,
+since the trainer sets it for the run.
 """
 
 from __future__ import annotations
 
 import logging
 from contextlib import contextmanager
+from pathlib import Path
 
 from ..shards import PairSet
 from ..utils import resolve_device
+from .outputs import TIMING_FILE
 from .settings import Settings
 from .trainer import Trainer
 
@@ -34,12 +37,14 @@ def train(
     workers: int | None = None,
     config_for_meta: dict | None = None,
     stop_after: int | None = None,
+    timing_json=None,
 ) -> dict | None:
     """Train the `net` ("depth" on HHA frames, "rgb" on RGB frames) Siamese net; write model, log and plot.
 
     cfg: the `siamese` block as this net trains with it (`net_config`), or its `Settings`.
-    frames: trajectory id -> its frames file of the net's modality (both splits). Returns the final metrics,
-    or None when `stop_after` ended the run early (no outputs written).
+    frames: trajectory id -> its frames file of the net's modality (both splits). timing_json: where the
+    timings go (default: timing.json beside `model_path`). Returns the final metrics, or None when `stop_after`
+    ended the run early (no outputs written).
     """
     cfg = Settings.from_config(cfg)
     with _restoring_determinism():
@@ -59,7 +64,8 @@ def train(
         done = trainer.run(workers=int(cfg.workers if workers is None else workers), stop_after=stop_after)
         if not done:
             return None
-        trainer.write_outputs(model_path, log_csv, loss_png)
+        timing = Path(model_path).with_name(TIMING_FILE) if timing_json is None else timing_json
+        trainer.write_outputs(model_path, log_csv, loss_png, timing)
         final = trainer.state.rows[-1]
         log.info(
             "siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f",

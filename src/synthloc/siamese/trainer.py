@@ -8,7 +8,8 @@ Reproducibility and restarts: the initial weights are drawn from (seed, net), th
 drawn from (seed, t). Training is thus a pure function of the configuration, and since a checkpoint holds the
 weights, the optimiser, the grad scaler and the `TrainState`, resuming from the checkpoint of iteration k gives the
 same weights as never stopping (on the CPU, with the same threads and versions; on a GPU up to cuDNN's
-nondeterminism).
+nondeterminism). Wall-clock time is kept apart from the logged metrics (`TrainState.timing`, written to
+timing.json), so that the outputs of a rerun compare byte for byte.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from .model import (
     normalise,
     pair_forward,
 )
-from .outputs import MODEL_FORMAT, plot_loss, save_model, write_log
+from .outputs import MODEL_FORMAT, plot_loss, save_model, write_log, write_timing
 from .settings import Settings
 from .validation import Evaluator
 
@@ -66,13 +67,28 @@ def _set_determinism(device) -> None:
 
 @dataclass
 class TrainState:
-    """Everything that must survive a restart besides the weights and optimiser."""
+    """Everything that must survive a restart besides the weights and optimiser. `rows` are train_log.csv's
+    (deterministic), `timing` their wall-clock companions {"iteration", "elapsed_s", "images_per_s"}."""
 
     iteration: int = 0
     rows: list = field(default_factory=list)
     window: list = field(default_factory=list)
     images: int = 0
     seconds: float = 0.0
+    timing: list = field(default_factory=list)
+
+    def split_timings(self) -> None:
+        """Move the timings that checkpoints written before timing.json kept in the log rows into `timing`."""
+        if self.timing or not any("elapsed_s" in r for r in self.rows):
+            return
+        for r in self.rows:
+            elapsed, rate = r.pop("elapsed_s", None), r.pop("images_per_s", None)
+            self.timing.append({"iteration": r["iteration"], "elapsed_s": elapsed, "images_per_s": _finite(rate)})
+
+
+def _finite(x):
+    """x, or None when it is missing or not finite (JSON has no NaN)."""
+    return None if x is None or not np.isfinite(x) else x
 
 
 def _param_groups(branch, weight_decay: float) -> list:
@@ -192,6 +208,7 @@ class Trainer:
         except (KeyError, RuntimeError, ValueError) as e:
             raise SynthlocError(f"{path}: checkpoint does not fit the network ({e})") from None
         self.state = TrainState(**ck["state"])
+        self.state.split_timings()
         log.info("resumed from %s (iteration %d of %d)", path, self.state.iteration, self.iterations)
         return True
 
@@ -240,10 +257,10 @@ class Trainer:
             "train_loss": float(np.mean(s.window)) if s.window else float("nan"),
             **m,
             "lr": lr_at(max(t - 1, 0), self.cfg),
-            "elapsed_s": round(s.seconds, 2),
-            "images_per_s": round(s.images / s.seconds, 1) if s.seconds > 0 else float("nan"),
         }
         s.rows.append(row)
+        rate = round(s.images / s.seconds, 1) if s.seconds > 0 else None
+        s.timing.append({"iteration": t, "elapsed_s": round(s.seconds, 2), "images_per_s": rate})
         s.window = []
         log.info(
             "iteration %d: train loss %.4f, val loss %.4f, val accuracy %.3f, val ROC-AUC %.3f",
@@ -307,7 +324,6 @@ class Trainer:
                 "formula": "(uint8 HxWx3 -> CHW float - 128) / 64",
             },
             "iterations": self.state.iteration,
-            "train_seconds": round(self.state.seconds, 1),
             "device": self.device.type,
             "amp": self.device.type == "cuda",
             "fingerprint": self.fingerprint,
@@ -319,7 +335,20 @@ class Trainer:
             "torch": str(torch.__version__),
         }
 
-    def write_outputs(self, model_path, log_csv, loss_png) -> None:
+    def timing(self) -> dict:
+        """timing.json's content (`outputs.write_timing`): the wall-clock side of the run, out of model.pt."""
+        s = self.state
+        return {
+            "net": self.net,
+            "device": self.device.type,
+            "iterations": s.iteration,
+            "train_seconds": round(s.seconds, 1),
+            "images_per_s": round(s.images / s.seconds, 1) if s.seconds > 0 else None,
+            "log": list(s.timing),
+        }
+
+    def write_outputs(self, model_path, log_csv, loss_png, timing_json) -> None:
         save_model(model_path, self.branch, self.meta())
         write_log(self.state.rows, log_csv)
         plot_loss(self.state.rows, loss_png, f"Siamese {self.net} ({MODALITY_OF_NET[self.net]})")
+        write_timing(self.timing(), timing_json)
