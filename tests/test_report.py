@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -149,7 +150,10 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
             }
         ).to_csv(d / "train_log.csv", index=False)
         png(d / "loss.png")
+        timing = {"net": net, "train_seconds": 123.4, "images_per_s": 56.7, "log": []}
+        (d / "timing.json").write_text(json.dumps(timing))
     inp.train_logs = [str(R / f"models/siamese/{n}/train_log.csv") for n in inp.nets]
+    inp.siamese_timings = [str(R / f"models/siamese/{n}/timing.json") for n in inp.nets]
     inp.loss_pngs = [str(R / f"models/siamese/{n}/loss.png") for n in inp.nets]
     inp.meta = [str(R / "descriptors" / k / "meta.yaml") for k in ev_keys]
     if real:
@@ -175,9 +179,12 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
         t = pd.DataFrame(rows, columns=["method", "input", "n_test", "median_t_m", "median_r_deg"])
         for c in ("mean_t_m", "mean_r_deg", "p75_t_m", "p75_r_deg", "p95_t_m", "p95_r_deg"):
             t[c] = 1.0
-        t["within_025m_5deg"], t["train_s"], t["infer_ms"] = 0.2, 100.0, 5.0
+        t["within_025m_5deg"] = 0.2
         t.to_csv(p / "table2.csv", index=False)
+        times = t[["method", "input"]].assign(train_s=[100.0 + k for k in range(len(t))], infer_ms=5.25)
+        times.to_csv(p / "timing.csv", index=False)
         inp.posenet_rooms, inp.posenet_tables = ["room"], [str(p / "table2.csv")]
+        inp.posenet_timings = [str(p / "timing.csv")]
         inp.posenet_cdfs, inp.posenet_fig5s = [png(p / "cdf.png")], [png(p / "fig5.png")]
         inp.other_roles = {"room/t04": "posenet_train", "room/t05": "posenet_test"}
     b = tmp_path / "benchmarks"
@@ -251,6 +258,11 @@ def test_full_report(tmp_path, cfg):
     assert "12 of 20" in text and "4 of 20" in text
     assert "not* comparable" in text  # the intensity net is not PlacesNet
     assert "1.24 m / 29.10 deg" in text  # Li et al. Table II beside PoseNet rgb
+    # the times from the side files: Table II's train_s / infer_ms per row, the Siamese seconds and images/s
+    assert re.search(r"\| PoseNet \| triple \| 50 \|( [0-9.]+ \|){7} 101\.000 \| 5\.250 \| 0\.51 m", text)
+    assert re.search(r"\| nearest_neighbour \| depth \|.* \| 105\.000 \| 5\.250 \| - \|", text)
+    assert "| 123.400 | 56.700 |" in text and "timing not recorded" not in text
+    assert "posenet/room/timing.csv" in ls
     assert re.search(r"\| Joint-MM \(I \+ D:I\) \| \d of 2 \|", text)
     # findings with verdicts
     assert "intensity explains overlap better than depth" in text and "reproduced" in text
@@ -294,6 +306,23 @@ def test_report_without_posenet_real_data_or_joint(tmp_path, cfg):
     for p in links(text):
         assert (out.parent / p).exists(), p
     assert "Joint-MM" not in text
+
+
+def test_report_without_timing_side_files_says_so(tmp_path, cfg):
+    """A run from before the side files: times its artefacts still carry are shown, the others are "not recorded"."""
+    inp, R = fake_results(tmp_path, real=False, joint_on=False)
+    inp.siamese_timings, inp.posenet_timings = [inp.siamese_timings[0]], []
+    Path(inp.siamese_timings[0]).unlink()  # depth: neither timing.json nor elapsed_s in its log
+    old = pd.read_csv(inp.train_logs[1]).assign(elapsed_s=[5.0, 9.5], images_per_s=[30.0, 31.5])
+    old.to_csv(inp.train_logs[1], index=False)  # rgb: an old log that still holds its times
+    text = report.build(inp, cfg, str(R / "report.md"), digest="x", root=str(tmp_path), bench_dir="none")
+    assert "Training time of the depth net: timing not recorded" in text
+    assert "| 9.500 | 31.500 |" in text
+    assert "Training and inference times (train_s, infer_ms): timing not recorded" in text
+    table2 = pd.read_csv(inp.posenet_tables[0]).assign(train_s=7.0, infer_ms=2.0)  # an old Table II with its times
+    table2.to_csv(inp.posenet_tables[0], index=False)
+    text = report.build(inp, cfg, str(R / "report.md"), digest="x", root=str(tmp_path), bench_dir="none")
+    assert "| 7.000 | 2.000 |" in text and "(train_s, infer_ms): timing not recorded" not in text
 
 
 def test_departures_follow_config(cfg):

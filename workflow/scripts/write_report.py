@@ -26,6 +26,7 @@ def main(smk):
         nets=list(p.nets),
         train_logs=list(i.train_logs),
         loss_pngs=list(i.loss_pngs),
+        siamese_timings=list(i.siamese_timings),
         import_keys=list(p.import_keys),
         imports=[f"{d}/import.yaml" for d in i.imports],
         meta=list(i.meta),
@@ -33,6 +34,7 @@ def main(smk):
         posenet_tables=list(i.posenet_tables),
         posenet_cdfs=list(i.posenet_cdfs),
         posenet_fig5s=list(i.posenet_fig5s),
+        posenet_timings=list(i.posenet_timings),
         other_roles=dict(p.other_roles),
         per_sequence=list(i.per_sequence),
     )

@@ -1,12 +1,14 @@
 """What every report section shares: the inputs (`Inputs`), the Markdown being written (`Doc`), and tables.
 
 `Inputs` lists the paths the report reads, `Doc` collects Markdown lines with paths made relative to the
-report's folder, `fmt` / `md_table` turn numbers and DataFrames into Markdown, and `read_csv` / `read_yaml` read
-a stage's file or give None / {} when it is absent (optional stages). The section modules build on these.
+report's folder, `fmt` / `md_table` turn numbers and DataFrames into Markdown, and `read_csv` / `read_yaml` /
+`read_json` read a stage's file or give None / {} when it is absent (optional stages, or the timings' side files
+of a run from before they existed); `nth` picks a list's entry or None. The section modules build on these.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -58,6 +60,20 @@ def read_csv(path) -> pd.DataFrame | None:
         raise SynthlocError(f"{path}: cannot read table ({e})") from None
 
 
+def read_json(path) -> dict:
+    if not path or not Path(path).exists():
+        return {}
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise SynthlocError(f"{path}: cannot read JSON ({e})") from None
+
+
+def nth(paths: Sequence[str], k: int) -> str | None:
+    """paths[k], or None past the end (an input list the workflow does not pass)."""
+    return paths[k] if k < len(paths) else None
+
+
 def read_yaml(path) -> dict:
     if not path or not Path(path).exists():
         return {}
@@ -86,6 +102,7 @@ class Inputs:
     nets: Sequence[str] = ()
     train_logs: Sequence[str] = ()
     loss_pngs: Sequence[str] = ()
+    siamese_timings: Sequence[str] = ()  # models/siamese/<net>/timing.json, in the order of `nets`
     import_keys: Sequence[str] = ()
     imports: Sequence[str] = ()
     meta: Sequence[str] = ()
@@ -93,6 +110,7 @@ class Inputs:
     posenet_tables: Sequence[str] = ()
     posenet_cdfs: Sequence[str] = ()
     posenet_fig5s: Sequence[str] = ()
+    posenet_timings: Sequence[str] = ()  # posenet/<room>/timing.csv (Table II's times), in the order of the rooms
     other_roles: dict = field(default_factory=dict)  # key -> role of sequences without overlap (PoseNet)
     per_sequence: Sequence[str] = ()  # joint/per_sequence/<seq>.csv: the model comparison refitted per sequence
 

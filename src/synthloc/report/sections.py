@@ -3,6 +3,10 @@
 1 data sets and roles, 2 Siamese training, 3 the joint model (with the per-sequence refits), 4 place recognition,
 5 PoseNet. Each `section_*` writes its Markdown into the `Doc` and returns what `papers.findings` compares with
 the papers; an absent optional stage gets a sentence saying so instead of its tables.
+
+Wall-clock times come from the stages' side files (models/siamese/<net>/timing.json, posenet/<room>/timing.csv),
+not from the artefacts, which hold none; a run from before the side files existed shows the times its artefacts
+still carry, and where neither has them the report says "timing not recorded".
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .common import Doc, Inputs, fmt, md_table, read_csv, read_yaml
+from .common import Doc, Inputs, fmt, md_table, nth, read_csv, read_json, read_yaml
 
 # Li et al. 2016, Table II: median translation (m) / rotation (deg) error at night, by input.
 PAPER_POSENET = {
@@ -126,29 +130,63 @@ def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
         f"loss on pairs labelled by overlap >= {s['positive_overlap']:g}.",
         "",
     )
-    rows = []
-    for net, lp in zip(inp.nets, inp.train_logs):
+    rows, untimed = [], []
+    for k, (net, lp) in enumerate(zip(inp.nets, inp.train_logs)):
         t = read_csv(lp)
         if t is None or t.empty:
             rows.append({"net": net, "iterations": np.nan})
             continue
         last = t.iloc[-1]
         row = {"net": net, "iterations": int(last.get("iteration", len(t)))}
-        for c in ("train_loss", "val_loss", "val_acc", "val_auc"):
+        for c in ("train_loss", "val_loss", "val_acc", "val_accuracy", "val_auc"):
             if c in t:
                 row[f"final {c}"] = last[c]
         if "val_auc" in t and t["val_auc"].notna().any():
             row["best val_auc"] = t["val_auc"].max()
+        row["train s"], row["images/s"] = siamese_timing(nth(inp.siamese_timings, k), last)
+        if not np.isfinite(row["train s"]):
+            untimed.append(net)
         row["log"] = doc.link(lp)
         rows.append(row)
     if rows:
         doc.add(*md_table(pd.DataFrame(rows)), "")
+        doc.add(
+            "train s: seconds of the training steps (data loading included, validation and checkpoints not); "
+            "images/s: both images of a pair counted.",
+            "",
+        )
+    if untimed:
+        doc.add(f"Training time of the {', '.join(untimed)} net: timing not recorded (no timing.json).", "")
     for net, png in zip(inp.nets, inp.loss_pngs):
         doc.add(f"**{net}** net:", "")
         doc.img(png, f"{net} training curve", 480)
         doc.add("")
     if not inp.nets:
         doc.add("No Siamese training curves in this run.")
+
+
+def siamese_timing(path: str | None, last_row: pd.Series) -> tuple[float, float]:
+    """(training seconds, images/s) of a Siamese net from its timing.json, else from the last train_log.csv row
+    of a run from before timing.json (which logged elapsed_s, images_per_s), else NaN: not recorded."""
+    t = read_json(path)
+    if t:
+        return _num(t.get("train_seconds")), _num(t.get("images_per_s"))
+    return _num(last_row.get("elapsed_s")), _num(last_row.get("images_per_s"))
+
+
+def _num(x) -> float:
+    return np.nan if x is None else float(x)
+
+
+def posenet_times(t: pd.DataFrame, timing_csv: str | None) -> tuple[pd.DataFrame, bool]:
+    """Table II with its `train_s` / `infer_ms` columns from the room's timing.csv (by method and input), and
+    whether times were found: a table2.csv from before timing.csv carries them itself, otherwise not recorded."""
+    if {"train_s", "infer_ms"} <= set(t.columns):
+        return t, True
+    times = read_csv(timing_csv)
+    if times is None:
+        return t, False
+    return t.merge(times[["method", "input", "train_s", "infer_ms"]], on=["method", "input"], how="left"), True
 
 
 def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
@@ -355,12 +393,14 @@ def section_posenet(doc: Doc, inp: Inputs, config: dict) -> dict:
         )
         return {}
     tables = {}
-    for room, tp, cdf, fig5 in zip(inp.posenet_rooms, inp.posenet_tables, inp.posenet_cdfs, inp.posenet_fig5s):
+    rooms = zip(inp.posenet_rooms, inp.posenet_tables, inp.posenet_cdfs, inp.posenet_fig5s)
+    for k, (room, tp, cdf, fig5) in enumerate(rooms):
         t = read_csv(tp)
         if t is None:
             doc.add(f"Room {room}: no Table II ({tp} missing).")
             continue
-        t = t.copy()
+        timing_csv = nth(inp.posenet_timings, k)
+        t, timed = posenet_times(t.copy(), timing_csv)
         t["paper median t / r"] = [
             f"{PAPER_POSENET[i][1]:.2f} m / {PAPER_POSENET[i][2]:.2f} deg"
             if i in PAPER_POSENET and str(m).lower().startswith("posenet")
@@ -389,6 +429,10 @@ def section_posenet(doc: Doc, inp: Inputs, config: dict) -> dict:
         doc.h(3, f"Room {room}")
         doc.add(f"Errors on the night-time (dim) test frames ({doc.link(tp)}), beside the paper's Table II:", "")
         doc.add(*md_table(t[keep]), "")
+        if timed and timing_csv and Path(timing_csv).exists():
+            doc.add(f"train_s (training seconds) and infer_ms (ms an image) from {doc.link(timing_csv)}.", "")
+        elif not timed:
+            doc.add("Training and inference times (train_s, infer_ms): timing not recorded (no timing.csv).", "")
         doc.img(cdf, f"{room}: cumulative error distributions", 560)
         doc.add("")
         doc.img(fig5, f"{room}: Fig. 5, training, test and predicted positions", 560)
