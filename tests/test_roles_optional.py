@@ -5,8 +5,8 @@ import subprocess
 
 import pytest
 import yaml
-
 from conftest import ROOT, SHARED_DATA, SNAKEMAKE
+
 from synthloc import config
 from synthloc.plan import ROLES, Plan
 from synthloc.utils import SynthlocError

@@ -79,8 +79,9 @@ def check_depth(
     if not lo <= m <= hi:
         s = suggest_scale(m, scale, lo, hi, per_metre)
         hint = f": is {scale_key} {scale:g} meant to be {s:g}?" if s else f": check {scale_key} ({scale:g})"
+        shown = f"{m:,.0f}" if m >= 100 else f"{m:.3g}"
         raise SynthlocError(
-            f"{where}: median depth {f'{m:,.0f}' if m >= 100 else f'{m:.3g}'} m over {len(med)} frames, outside the plausible "
+            f"{where}: median depth {shown} m over {len(med)} frames, outside the plausible "
             f"{lo:g}-{hi:g} m (checks.median_depth_m){hint}"
         )
 

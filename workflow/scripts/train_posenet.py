@@ -1,5 +1,5 @@
-from synthloc.smk import run
 from synthloc import posenet
+from synthloc.smk import run
 
 
 def main(smk):
@@ -17,6 +17,7 @@ def main(smk):
         init_weights=weights,
         threads=smk.threads,
         allow_pickle=bool(smk.params.allow_pickle),
+        timing_out=smk.output.timing,
     )
 
 
