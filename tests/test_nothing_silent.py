@@ -254,3 +254,20 @@ def test_a_file_for_a_folder_and_an_empty_list_are_named(tmp_path):
     (seq / "depth.txt").write_text("0.0 depth/0.png\n")
     with pytest.raises(SynthlocError, match=r"depth\.txt: none of its 1 frames can be used \(1 missing depth file\)"):
         read_sequence(seq)
+
+
+# -- case 8: wrong-shaped weights are found when the DAG is built, not in extract_descriptors -------------------------
+def test_wrong_shaped_places_weights_fail_at_dag_time(tmp_path):
+    import torch
+
+    f = tmp_path / "places.pth"
+    torch.save({"features.0.weight": torch.zeros(64, 3, 5, 5), "features.0.bias": torch.zeros(64)}, f)
+    cfg = smoke(data_root=str(SHARED_DATA))
+    cfg["intensity"].update(weights=str(f), layout="torchvision")
+    with pytest.raises(SynthlocError, match=r"places\.pth"):
+        Plan(cfg, ROOT).check_weights()
+    run_cfg = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    run_cfg.update(data_root=str(SHARED_DATA), intensity={"weights": str(f), "layout": "torchvision"})
+    p = run_smk(tmp_path, run_cfg, "-n", "all")
+    assert p.returncode != 0 and "synthloc: invalid configuration:" in p.stderr and "places.pth" in p.stderr
+    assert len(p.stderr.splitlines()) < 10, p.stderr[-2000:]

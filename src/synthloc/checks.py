@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import config as slconfig
+from . import schema as slschema
 from .utils import SynthlocError
 
 log = logging.getLogger(__name__)
@@ -34,7 +34,7 @@ class Checks:
 
     @classmethod
     def from_config(cls, block: dict | None) -> Checks:
-        c = slconfig.complete(block, "checks")
+        c = slschema.complete(block, "checks")
         return cls(tuple(c["median_depth_m"]), float(c["min_valid_fraction"]), float(c["max_frames_without_points"]))
 
 

@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from .posenet.inputs import NON_TRAINING_KEYS as POSENET_NON_TRAINING_KEYS
 from .utils import SynthlocError, stable_seed
 
 ROLES = ("siamese_train", "siamese_val", "calibration", "evaluation", "posenet_train", "posenet_test")
 POSENET_ROLES = ("posenet_train", "posenet_test")
-# the PoseNet config keys that do not change training (nn_size or the test cap leave trained models alone)
-POSENET_NON_TRAINING_KEYS = ("scene", "volume", "inputs", "nn_size", "max_test_frames", "threads", "allow_pickle")
 
 
 @dataclass(frozen=True)
@@ -74,6 +73,29 @@ class Plan:
         if self.config["posenet"]["init_weights"]:
             out.append(("posenet.init_weights", self.path(self.config["posenet"]["init_weights"]), "file"))
         return out
+
+    def check_weights(self) -> None:
+        """Check the shapes of the configured Places and GoogLeNet weights from their file headers, at DAG time:
+        a wrong file fails before the run starts (not 20 minutes in), naming the file, key and shapes. Reads
+        no weights (cached by path, size and mtime), and refuses files that would run code unless allow_pickle."""
+        weights, _ = self.places_files()
+        if weights:
+            from .nets import places
+
+            cfg = self.config["intensity"]
+            places.check_file(weights, cfg["layout"], cfg["allow_pickle"])
+        if self.posenet_weights() and self.posenet_rooms():
+            from .nets import googlenet
+
+            pn = self.config["posenet"]
+            channels = sorted({1 if i == "single" else 3 for i in pn["inputs"]})
+            googlenet.check_file(
+                self.posenet_weights()[0],
+                width=pn["width"],
+                input_size=pn["crop"],
+                in_channels=channels,
+                allow_pickle=pn["allow_pickle"],
+            )
 
     def check_files(self) -> None:
         """Fail at DAG time, naming the config key, when a configured file or folder is missing or of the wrong

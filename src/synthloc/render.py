@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config as slconfig
+from . import schema as slschema
 from .depth_noise import DepthNoise, kinect_noise
 from .geometry import Intrinsics, camera_rays, write_camera_yaml
 from .utils import SynthlocError, atomic_dir, progress, stable_seed
@@ -86,7 +86,7 @@ class RenderConfig:
     @classmethod
     def from_dict(cls, d: dict | None) -> RenderConfig:
         """From a (possibly partial) `render` block; what it leaves out takes the schema's default."""
-        d = slconfig.complete(d, "render")
+        d = slschema.complete(d, "render")
         levels = {name: LightLevel(**d[f"lighting_{name}"]) for name in LIGHTINGS}
         shading = {**d["lights"], **d["sensor"], "background": d["background"]}
         return cls(noise=_from_dict(DepthNoise, d["noise"]), lights=_from_dict(Shading, shading), levels=levels)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config as slconfig
+from . import schema as slschema
 from .geometry import look_at, poses_to_tum
 from .io.poses import read_tum_poses, write_tum_poses
 from .scenes.free_space import FreeSpace
@@ -61,7 +61,7 @@ class Settings:
 
     @classmethod
     def from_config(cls, traj: dict | None, volume=None) -> Settings:
-        t = slconfig.complete(traj, "trajectory")
+        t = slschema.complete(traj, "trajectory")
         s = cls(
             int(t["n_poses"]),
             float(t["rate_hz"]),

@@ -12,6 +12,7 @@ from synthloc.utils import SynthlocError, source_hash
 try:
     PLAN = Plan(config, workflow.basedir)
     PLAN.check_files()  # every configured mesh, pose file, dataset folder and weights file, named by its key
+    PLAN.check_weights()  # shapes of the Places / GoogLeNet weights from their headers (no weights are read)
 except SynthlocError as e:
     sys.exit(f"synthloc: invalid configuration: {e}")
 

@@ -34,7 +34,8 @@ rule extract_descriptors:
         batch_size=config["descriptors"]["batch_size"],
         device=config["device"],
         layout=config["intensity"]["layout"],
-        code=code("descriptors", "siamese", "shards", "nets", "io"),
+        allow_pickle=config["intensity"]["allow_pickle"],
+        code=code("descriptors", "siamese", "shards", "nets", "io", "schema"),
     script:
         "../scripts/extract_descriptors.py"
 

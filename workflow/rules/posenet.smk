@@ -52,6 +52,7 @@ rule train_posenet:
     output:
         model=posenet_file("{input}/model.pt"),
         log=posenet_file("{input}/train_log.csv"),
+        timing=posenet_file("{input}/train_timing.json"),
     log:
         log_of("train_posenet", "{scene}/{input}"),
     benchmark:
@@ -69,7 +70,8 @@ rule train_posenet:
         posenet=PLAN.posenet_train_settings(),
         seed=config["seed"],
         device=config["device"],
-        code=code("posenet", "nets.googlenet"),
+        allow_pickle=config["posenet"]["allow_pickle"],
+        code=code("posenet", "schema", "nets.googlenet", "nets.weights_io"),
     script:
         "../scripts/train_posenet.py"
 
@@ -79,9 +81,11 @@ rule evaluate_posenet:
         model=posenet_file("{input}/model.pt"),
         frames=posenet_file("frames/test_{input}.npy"),
         table=posenet_file("frames/test_{input}.tsv"),
+        train_timing=posenet_file("{input}/train_timing.json"),
     output:
         predictions=posenet_file("{input}/predictions.txt"),
         metrics=posenet_file("{input}/metrics.json"),
+        timing=posenet_file("{input}/timing.json"),
     log:
         log_of("evaluate_posenet", "{scene}/{input}"),
     benchmark:
@@ -105,6 +109,7 @@ rule summarise_posenet:
     input:
         metrics=[posenet_file(f"{i}/metrics.json") for i in PN_INPUTS],
         predictions=[posenet_file(f"{i}/predictions.txt") for i in PN_INPUTS],
+        timings=[posenet_file(f"{i}/timing.json") for i in PN_INPUTS],
         train=posenet_file(f"frames/train_{PN_INPUTS[0]}.tsv") if PN_INPUTS else [],
         test=posenet_file(f"frames/test_{PN_INPUTS[0]}.tsv") if PN_INPUTS else [],
     output:
@@ -114,6 +119,7 @@ rule summarise_posenet:
         fig5=posenet_file("fig5.png"),
         nn=posenet_file("baselines/nearest_neighbour.txt"),
         mean=posenet_file("baselines/mean_pose.txt"),
+        timing=posenet_file("timing.csv"),
     log:
         log_of("summarise_posenet", "{scene}"),
     benchmark:

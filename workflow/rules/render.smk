@@ -35,7 +35,7 @@ rule render_sequence:
             "render",
             "depth_noise",
             "checks",
-            "config",
+            "schema",
             "geometry",
             "io.tum_folder",
             "io.images",

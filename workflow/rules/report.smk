@@ -17,12 +17,14 @@ REPORT_INPUTS = {
     "overlap_png": [overlap_file("overlap.png", k) for k in REPORT_OVERLAP],
     "train_logs": [siamese_file("train_log.csv", n) for n in REPORT_NETS],
     "loss_pngs": [siamese_file("loss.png", n) for n in REPORT_NETS],
+    "siamese_timings": [siamese_file("timing.json", n) for n in REPORT_NETS],
     "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
     "meta": [descriptor_file("meta.yaml", k) for k in PLAN.descriptor_sequences()],
     "per_sequence": [per_sequence_file(k) for k in PLAN.joint_per_sequence()],
     "posenet_tables": [f"{r}/table2.csv" for r in REPORT_POSENET],
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],
     "posenet_fig5s": [f"{r}/fig5.png" for r in REPORT_POSENET],
+    "posenet_timings": [f"{r}/timing.csv" for r in REPORT_POSENET],
     # every other stage's final files (read when the DAG is built, after every rule file is included): the report
     # is the last job of `all`
     "everything": targets_except("report"),

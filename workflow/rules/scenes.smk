@@ -26,7 +26,7 @@ rule make_scene:
         # the scene's config entry with its seed filled in; its trajectory count does not change the scene
         scene=lambda wc: {k: v for k, v in PLAN.scene(wc.scene).items() if k != "trajectories"},
         scene_gen=config["scene_gen"],
-        code=code("scenes", "io.mesh"),
+        code=code("scenes", "schema", "io.mesh"),
     script:
         "../scripts/make_scene.py"
 

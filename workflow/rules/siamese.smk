@@ -13,6 +13,7 @@ rule train_siamese:
         model=siamese_file("model.pt"),
         log=siamese_file("train_log.csv"),
         png=siamese_file("loss.png"),
+        timing=siamese_file("timing.json"),  # wall-clock figures, kept out of the model and log: reruns are byte-identical
     log:
         log_of("train_siamese", "{net}"),
     benchmark:
@@ -32,7 +33,7 @@ rule train_siamese:
         seed=config["seed"],
         device=config["device"],
         ckpt=lambda wc: siamese_file("ckpt", wc.net),
-        code=code("siamese", "shards", "nets.alexnet"),
+        code=code("siamese", "schema", "shards", "nets.alexnet"),
     script:
         "../scripts/train_siamese.py"
 

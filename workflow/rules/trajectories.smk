@@ -32,7 +32,7 @@ rule plan_trajectory:
         volume=lambda wc: PLAN.trajectory_volume(wc.scene, wc.traj),
         code=code(
             "trajectories",
-            "config",
+            "schema",
             "scenes.__init__",
             "scenes.free_space",
             "scenes.scene_file",

@@ -5,3 +5,5 @@ otherwise). Which rooms and sequences PoseNet trains on is the workflow plan's b
 """
 
 INPUTS = ("single", "triple", "normals", "jet", "rgb")
+# the `posenet` config keys that do not change training (nn_size or the test cap leave trained models alone)
+NON_TRAINING_KEYS = ("scene", "volume", "inputs", "nn_size", "max_test_frames", "threads", "allow_pickle")

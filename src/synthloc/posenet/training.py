@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .. import config as slconfig
+from .. import schema as slschema
 from ..nets.googlenet import PoseNet, load_googlenet_weights
 from ..utils import SynthlocError, atomic_json, atomic_torch_save, atomic_write, progress, resolve_device, stable_seed
 from . import data
+from .inputs import NON_TRAINING_KEYS
 
 log = logging.getLogger("synthloc.posenet")
 
@@ -54,10 +55,8 @@ def posenet_loss(
 def training_settings(p: dict) -> dict:
     """The `posenet` training keys of `p` with the schema's defaults for those it leaves out (the keys that do not
     change training are left out, so that model.pt's meta lists what trained the model)."""
-    from ..plan import POSENET_NON_TRAINING_KEYS
-
-    full = slconfig.complete(p, "posenet")
-    return {k: v for k, v in full.items() if k not in POSENET_NON_TRAINING_KEYS}
+    full = slschema.complete(p, "posenet")
+    return {k: v for k, v in full.items() if k not in NON_TRAINING_KEYS}
 
 
 def lr_at(epoch: float, p: dict) -> float:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import config as slconfig
+from .. import schema as slschema
 from ..io.mesh import load_mesh, make_trimesh, mesh_to_world, save_mesh_ply
 from ..utils import SynthlocError
 from ..utils import rng as make_rng
@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 def room_size(name: str, scene: dict, scene_gen: dict) -> np.ndarray:
     """Draw W, D, H from the scene's `room_size` ranges (per axis), else `scene_gen.room_size` (whose defaults are
     the schema's)."""
-    gen = slconfig.complete(scene_gen, "scene_gen")["room_size"]
+    gen = slschema.complete(scene_gen, "scene_gen")["room_size"]
     own = scene.get("room_size") or {}
     limits = {"x": (2.5, 30.0), "y": (2.5, 30.0), "z": (2.2, 6.0)}
     rng = make_rng("room-size", scene.get("type"), int(scene["seed"]))
@@ -61,8 +61,8 @@ def make_scene(name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_
     `mesh_path` the resolved path of `scene["mesh"]` for user meshes; keys either leaves out take the schema's
     defaults. Returns the scene.yaml content.
     """
-    scene = slconfig.complete({"name": name, **scene}, "scenes[]")
-    scene_gen = slconfig.complete(scene_gen, "scene_gen")
+    scene = slschema.complete({"name": name, **scene}, "scenes[]")
+    scene_gen = slschema.complete(scene_gen, "scene_gen")
     res = float(scene_gen["free_space_resolution"])
     z_range = tuple(scene_gen["obstacle_heights"])
     if not z_range[0] < z_range[1]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
-from .. import config as slconfig
+from .. import schema as slschema
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class Settings:
         """From a `siamese` block (as `net_config` gives it for one net); missing keys take the schema's default."""
         if isinstance(block, Settings):
             return block
-        c = slconfig.complete(block, "siamese")
+        c = slschema.complete(block, "siamese")
         return cls(**{f.name: c[f.name] for f in fields(cls)})
 
     def as_dict(self) -> dict:
