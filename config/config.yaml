@@ -85,3 +85,6 @@ posenet:
 datasets:
   - {dataset: tum, name: fr3_cabinet, format: tum, path: tum/fr3_cabinet_58keyframes, stride: 1, roles: [evaluation]}
   - {dataset: 7scenes, name: redkitchen, format: 7scenes, path: 7scenes/redkitchen, stride: 1, roles: [evaluation]}
+  # a benchmark the paper evaluated on: ICL-NUIM office kt0, every 10th frame (151 frames, 50 s, revisits,
+  # simulated Kinect noise): synthetic, but with a sensor model
+  - {dataset: icl, name: office_kt0, format: icl_nuim, path: icl_nuim/office_kt0_every10, stride: 1, roles: [evaluation]}

@@ -190,3 +190,11 @@ def test_povray_default_camera_and_mirrored_right_vector():
     assert np.allclose(icl.icl_to_opencv(icl.icl_to_opencv(T)), T)  # the conversion is its own inverse
     with pytest.raises(SynthlocError, match="cam_right .* is not along cam_up x cam_dir"):
         icl.povray_pose_icl(dict(cam, cam_right=-cam["cam_right"]), "cam.txt")
+
+
+def test_timestamps_follow_the_original_frame_numbers(shared_data):
+    """Every 10th frame of kt0 (numbers 2, 12, ..., 1502) spans 50 s at 30 Hz, not the 5 s of 151 renumbered frames."""
+    seq = icl.read_icl_nuim(shared_data / "icl_nuim" / "office_kt0_every10")
+    assert len(seq) == 151
+    assert seq.timestamps[0] == pytest.approx(2 / 30) and seq.timestamps[-1] - seq.timestamps[0] == pytest.approx(50.0)
+    assert np.allclose(np.diff(seq.timestamps), 1 / 3)

@@ -344,9 +344,27 @@ properties:
     properties:
       positive_overlap: {type: number, minimum: 0, maximum: 1, default: 0.3, description: "True positives are pairs with O >= this (paper 30 %, its 'less than' read as a slip); also the joint bootstrap's balance split."}
       thresholds: {type: integer, minimum: 2, default: 100, description: "Equally spaced thresholds between the smallest and largest score."}
-      exclude_window: {type: integer, minimum: 0, default: 5, description: "Recall@N: a query ignores frames within this many frames of itself."}
-      n_bootstrap: {type: integer, minimum: 0, default: 200, description: "Pair resamples for the confidence interval of the best F1 (0 = none)."}
-      ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the best-F1 interval."}
+      exclude_window: {type: integer, minimum: 0, default: 5, description: "Recall@N in the all-pairs protocol: a query ignores frames within this many frames of itself."}
+      revisit_gap_s:
+        type: ["number", "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: >
+          The revisit protocol judges only pairs more than this many seconds apart (and its Recall@N searches only
+          frames older than the query by more than this). null = chosen from data: per calibration and validation
+          sequence (never an evaluation one) the smallest lag at which the per-lag positive rate drops below the
+          sequence's overall positive rate, then the median (eval/revisit_gap.json).
+      block_s:
+        type: ["number", "null"]
+        exclusiveMinimum: 0
+        default: null
+        description: >
+          Length (s) of the blocks of consecutive frames the moving-block bootstrap draws; null = the revisit gap
+          (frames closer than it see the same place, so their pairs are dependent).
+      min_blocks: {type: integer, minimum: 2, default: 8, description: "A sequence shorter than this many blocks gets no interval (said in the tables)."}
+      n_bootstrap: {type: integer, minimum: 0, default: 200, description: "Moving-block bootstrap replicates over frames for every interval and paired difference (0 = none)."}
+      ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the intervals."}
+      max_floor: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.9, description: "Sequences whose all-positive F1 floor is above this are reported but not counted in wins (they cannot rank methods)."}
       recall_at:
         type: array
         items: {type: integer, minimum: 1}

@@ -133,11 +133,17 @@ def calibration_pairs(
 
 
 # -- bootstrap ---------------------------------------------------------------------------------------------------
-def bootstrap_indices(O: np.ndarray, n_bootstrap: int, n_pairs: int, threshold: float, seed: int) -> np.ndarray:
+def bootstrap_indices(
+    O: np.ndarray, n_bootstrap: int, n_pairs: int, threshold: float, seed: int, frames: FrameBlocks | None = None
+) -> np.ndarray:
     """(n_bootstrap, n_pairs) row indices into O: each row half overlapping (O >= threshold), half not.
 
     Drawn with replacement; iteration b uses the seed stable_seed(seed, 'joint', 'bootstrap', b), so the first k
-    samples do not depend on n_bootstrap and every model is fitted on the same samples.
+    samples do not depend on n_bootstrap and every model is fitted on the same samples. With `frames` the
+    sample respects how the pairs were drawn: replicate b first draws each sequence's frames by a moving-block
+    bootstrap (blocks of consecutive frames), then pairs with probability proportional to m_i m_j, how often
+    both their frames were drawn; so the spread of the fits reflects that ~7,000 pairs come from ~120
+    correlated frames, not from 7,000 independent draws.
     """
     O = np.asarray(O)
     pos = np.flatnonzero(O >= threshold)
@@ -151,9 +157,68 @@ def bootstrap_indices(O: np.ndarray, n_bootstrap: int, n_pairs: int, threshold: 
     out = np.empty((n_bootstrap, n_pairs), dtype=np.int64)
     for b in range(n_bootstrap):
         g = np.random.default_rng(stable_seed(seed, "joint", "bootstrap", b))
-        out[b, :n_pos] = g.choice(pos, n_pos, replace=True)
-        out[b, n_pos:] = g.choice(neg, n_pairs - n_pos, replace=True)
+        w = frames.weights(g) if frames is not None else None
+        out[b, :n_pos] = _choice(g, pos, n_pos, w)
+        out[b, n_pos:] = _choice(g, neg, n_pairs - n_pos, w)
     return out
+
+
+def _choice(g: np.random.Generator, rows: np.ndarray, k: int, w: np.ndarray | None) -> np.ndarray:
+    if w is None:
+        return g.choice(rows, k, replace=True)
+    p = w[rows]
+    if p.sum() <= 0:  # no frame of this half was drawn: fall back to the half's pairs alike
+        return g.choice(rows, k, replace=True)
+    return g.choice(rows, k, replace=True, p=p / p.sum())
+
+
+@dataclass(frozen=True)
+class FrameBlocks:
+    """Which sequence and frames each calibration pair joins, and each sequence's bootstrap block length."""
+
+    seq: np.ndarray  # (P,) sequence number of each pair
+    i: np.ndarray
+    j: np.ndarray
+    n_frames: tuple  # per sequence
+    block: tuple  # per sequence, frames
+
+    def weights(self, g: np.random.Generator) -> np.ndarray:
+        """Pair weights m_i m_j of one replicate: each sequence's frames drawn by a moving-block bootstrap."""
+        from .blockboot import block_multiplicities
+
+        w = np.empty(len(self.seq), dtype=np.float64)
+        for s, (n, L) in enumerate(zip(self.n_frames, self.block)):
+            m = block_multiplicities(int(n), int(L), 1, g)[0].astype(np.float64)
+            rows = self.seq == s
+            w[rows] = m[self.i[rows]] * m[self.j[rows]]
+        return w
+
+
+def frame_blocks(pairs: pd.DataFrame, frames_csvs: Sequence[str], block_s: float) -> FrameBlocks:
+    """The FrameBlocks of calibration pairs, block lengths from each sequence's timestamps (frames.csv)."""
+    names = list(dict.fromkeys(pairs["sequence"]))
+    if len(names) != len(frames_csvs):
+        raise SynthlocError(f"joint model: {len(frames_csvs)} frames.csv files for {len(names)} sequences")
+    n_frames, block = [], []
+    for name, f in zip(names, frames_csvs):
+        t = pd.read_csv(f)["timestamp"].to_numpy(dtype=np.float64)
+        if len(t) <= int(pairs.loc[pairs["sequence"] == name, "j"].max()):
+            raise SynthlocError(f"{f}: {len(t)} frames, fewer than the overlap matrix of {name}")
+        dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+        n_frames.append(len(t))
+        block.append(max(1, int(round(block_s / dt))))
+    code = pairs["sequence"].map({n: k for k, n in enumerate(names)}).to_numpy()
+    return FrameBlocks(code, pairs["i"].to_numpy(), pairs["j"].to_numpy(), tuple(n_frames), tuple(block))
+
+
+def block_seconds(gap_json: str | Path, block_s: float | None) -> float:
+    """The bootstrap block length (s): eval.block_s, or the revisit gap chosen on calibration/validation data."""
+    if block_s is not None:
+        return float(block_s)
+    try:
+        return float(json.loads(Path(gap_json).read_text())["gap_s"])
+    except (OSError, KeyError, ValueError, TypeError) as e:
+        raise SynthlocError(f"{gap_json}: cannot read the revisit gap for the bootstrap blocks ({e})") from None
 
 
 # -- bootstrap fits ---------------------------------------------------------------------------------------------
@@ -294,11 +359,17 @@ def fit_model_job(
     seed: int,
     efficiency: float = 0.95,
     breakdown_point: float = 0.5,
+    frames: Sequence[str] | None = None,
+    block_s: float | None = None,
 ) -> pd.DataFrame:
-    """Rule fit_joint_model: all bootstrap fits (OLS and MM) of one model, written as a long CSV."""
+    """Rule fit_joint_model: all bootstrap fits (OLS and MM) of one model, written as a long CSV.
+
+    frames / block_s: the calibration sequences' frames.csv and the block length (s) of the moving-block
+    bootstrap over frames (None: pairs are drawn as if independent)."""
     formula = parse_formula(formula_text)
     pairs = calibration_pairs(depth, intensity, overlap, names)
-    idx = bootstrap_indices(pairs["O"].to_numpy(), n_bootstrap, bootstrap_pairs, positive_overlap, seed)
+    fb = frame_blocks(pairs, frames, block_s) if frames is not None and block_s is not None else None
+    idx = bootstrap_indices(pairs["O"].to_numpy(), n_bootstrap, bootstrap_pairs, positive_overlap, seed, fb)
     log.info(
         "model O ~ %s: %d bootstrap samples of %d pairs from %d calibration pairs (%d overlapping)",
         formula.text,
@@ -386,6 +457,8 @@ def per_sequence_job(
     seed: int,
     efficiency: float = 0.95,
     breakdown_point: float = 0.5,
+    frames: str | None = None,
+    block_s: float | None = None,
 ) -> pd.DataFrame:
     """Rule fit_joint_per_sequence: the model comparison refitted on one evaluated sequence alone.
 
@@ -403,8 +476,9 @@ def per_sequence_job(
         "n_pairs": len(pairs),
         "positive_rate": float((O >= positive_overlap).mean()) if len(O) else np.nan,
     }
+    fb = frame_blocks(pairs, [frames], block_s) if frames is not None and block_s is not None else None
     try:
-        idx = bootstrap_indices(O, n_bootstrap, bootstrap_pairs, positive_overlap, seed)
+        idx = bootstrap_indices(O, n_bootstrap, bootstrap_pairs, positive_overlap, seed, fb)
     except SynthlocError as e:
         log.warning("%s: %s", key, e)
         out = pd.DataFrame(

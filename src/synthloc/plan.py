@@ -274,6 +274,19 @@ class Plan:
     def eval_sequences(self) -> list[SeqKey]:
         return self.sequences("evaluation", "calibration")
 
+    def kind_of(self, k: SeqKey) -> str:
+        """What a sequence is, for the report: procedural synthetic, a benchmark's synthetic frames with a sensor
+        model (ICL-NUIM), or a real sensor's (TUM, 7-Scenes, SUN3D)."""
+        if k.synthetic:
+            return "procedural synthetic"
+        fmt = self.dataset(k.dataset, k.sequence)["format"]
+        return "benchmark synthetic (simulated sensor noise)" if fmt.startswith("icl_nuim") else "real sensor"
+
+    def gap_sequences(self) -> list[SeqKey]:
+        """The sequences that choose the revisit gap and the bootstrap block length: calibration and Siamese
+        validation, never evaluation ones."""
+        return self.sequences("calibration", "siamese_val")
+
     def role_label(self, k: SeqKey) -> str:
         """A sequence's role(s) as the report prints them: one role, or a real dataset's comma-joined roles."""
         if k.synthetic:
@@ -313,6 +326,13 @@ class Plan:
     def siamese_enabled(self) -> bool:
         """The Siamese branch runs when roles name training and validation trajectories (both or neither)."""
         return bool(self.siamese_train())
+
+    def descriptor_files(self) -> dict[str, str]:
+        """Evaluation method -> the descriptor file stem extract_descriptors writes (none without the Siamese
+        branch): the learned ones and the baselines a sceptic asks for."""
+        from .descriptors import FILES
+
+        return dict(FILES) if self.siamese_enabled() else {}
 
     def descriptor_sequences(self) -> list[SeqKey]:
         """The sequences that get descriptors and are scored: the evaluated ones, when there are nets to use."""

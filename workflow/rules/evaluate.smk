@@ -1,12 +1,59 @@
-# evaluate stage: best-F-score place recognition (Sizikova et al. 2016, section 4 and Fig. 2) of Depth,
-# Intensity, a learning-free thumbnail baseline and the joint models, on every evaluation and calibration sequence.
+# evaluate stage: place recognition that tells a useful method from a trivial one (Sizikova et al. 2016, section 4
+# and Fig. 2, plus a revisit protocol): Depth, Depth-untrained, HHA-thumbnail, Thumbnail, Intensity, ORB-BoW,
+# Time and the joint models on every evaluation and calibration sequence, with moving-block bootstrap intervals
+# over frames and paired differences. The revisit gap is chosen on calibration and validation sequences only.
 
 EVAL_SEQS = PLAN.descriptor_sequences()
-EVAL_INPUTS = {m: [descriptor_file(f"{m}.npy", k) for k in EVAL_SEQS] for m in ("depth", "intensity", "thumbnail")}
-EVAL_INPUTS["meta"] = [descriptor_file("meta.yaml", k) for k in EVAL_SEQS]
-EVAL_INPUTS["overlap"] = [overlap_file(k=k) for k in EVAL_SEQS]
+EVAL_METHODS = PLAN.descriptor_files()  # method -> descriptor file stem
+GAP_SEQS = PLAN.gap_sequences()
+
+
+rule choose_revisit_gap:
+    input:
+        overlap=[overlap_file(k=k) for k in GAP_SEQS],
+        seqs=[seq_dir(k.dataset, k.sequence) for k in GAP_SEQS],
+    output:
+        gap=res("eval/revisit_gap.json"),
+    log:
+        log_of("choose_revisit_gap", "all"),
+    benchmark:
+        bench_of("choose_revisit_gap", "all")
+    conda:
+        "../../envs/stats.yaml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        keys=[k.id for k in GAP_SEQS],
+        positive_overlap=config["eval"]["positive_overlap"],
+        fixed=config["eval"]["revisit_gap_s"],
+        code=code("protocols", "pairs", "io.tum_folder"),
+    script:
+        "../scripts/choose_revisit_gap.py"
+
+
+EVAL_INPUTS = {m: [descriptor_file(f"{stem}.npy", k) for k in EVAL_SEQS] for m, stem in EVAL_METHODS.items()}
+EVAL_INPUTS.update(
+    meta=[descriptor_file("meta.yaml", k) for k in EVAL_SEQS],
+    frames=[descriptor_file("frames.csv", k) for k in EVAL_SEQS],
+    overlap=[overlap_file(k=k) for k in EVAL_SEQS],
+    seqs=[seq_dir(k.dataset, k.sequence) for k in EVAL_SEQS],
+    gap=res("eval/revisit_gap.json"),
+)
 if PLAN.joint_enabled():
     EVAL_INPUTS["models"] = res("joint/models.json")
+EVAL_FILES = {
+    "fscores": "fscores.csv",
+    "differences": "differences.csv",
+    "summary": "summary.csv",
+    "gap_curve": "gap_curve.csv",
+    "pr": "pr_curves.csv",
+    "pr_png": "pr_curves.png",
+    "fig2": "fig2.png",
+    "fig2_all": "fig2_all_pairs.png",
+    "gap_png": "gap_curve.png",
+}
 
 
 rule evaluate_place_recognition:
@@ -14,9 +61,16 @@ rule evaluate_place_recognition:
         **EVAL_INPUTS,
     output:
         fscores=report(res("eval/fscores.csv"), caption="../report/fscores.rst", category="Place recognition"),
+        differences=report(
+            res("eval/differences.csv"), caption="../report/differences.rst", category="Place recognition"
+        ),
+        summary=res("eval/summary.csv"),
+        gap_curve=res("eval/gap_curve.csv"),
         pr=res("eval/pr_curves.csv"),
         pr_png=report(res("eval/pr_curves.png"), caption="../report/pr_curves.rst", category="Place recognition"),
         fig2=report(res("eval/fig2.png"), caption="../report/fig2.rst", category="Place recognition"),
+        fig2_all=res("eval/fig2_all_pairs.png"),
+        gap_png=report(res("eval/gap_curve.png"), caption="../report/gap_curve.rst", category="Place recognition"),
     log:
         log_of("evaluate_place_recognition", "all"),
     benchmark:
@@ -25,26 +79,21 @@ rule evaluate_place_recognition:
         "../../envs/stats.yaml"
     threads: 1
     resources:
-        mem_mb=2000,
-        runtime=10,
+        mem_mb=4000,
+        runtime=15,
     params:
         sequences=[k.id for k in EVAL_SEQS],
         roles=[PLAN.eval_role(k.id) for k in EVAL_SEQS],
-        positive_overlap=config["eval"]["positive_overlap"],
-        thresholds=config["eval"]["thresholds"],
-        exclude_window=config["eval"]["exclude_window"],
-        n_bootstrap=config["eval"]["n_bootstrap"],
-        ci=config["eval"]["ci"],
-        recall_at=config["eval"]["recall_at"],
+        kinds=[PLAN.kind_of(k) for k in EVAL_SEQS],
+        methods=list(EVAL_METHODS),
+        eval=config["eval"],
         seed=config["seed"],
-        code=code("evaluate", "joint", "pairs"),
+        code=code("evaluate", "metrics", "blockboot", "protocols", "eval_figures", "joint", "pairs", "schema"),
     script:
         "../scripts/evaluate_place_recognition.py"
 
 
-TARGETS["evaluate"] = (
-    [res(f"eval/{f}") for f in ("fscores.csv", "pr_curves.csv", "pr_curves.png", "fig2.png")] if EVAL_SEQS else []
-)
+TARGETS["evaluate"] = [res(f"eval/{f}") for f in EVAL_FILES.values()] + [res("eval/revisit_gap.json")] if EVAL_SEQS else []
 
 
 rule evaluate:

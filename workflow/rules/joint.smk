@@ -14,6 +14,8 @@ rule fit_joint_model:
         depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
         intensity=[descriptor_file("intensity.npy", k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
+        frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
+        gap=res("eval/revisit_gap.json"),
     output:
         fits=res("joint/fits/{model}.csv"),
     log:
@@ -36,8 +38,9 @@ rule fit_joint_model:
         positive_overlap=config["eval"]["positive_overlap"],
         efficiency=config["joint"]["efficiency"],
         breakdown_point=config["joint"]["breakdown_point"],
+        block_s=config["eval"]["block_s"],
         seed=config["seed"],
-        code=code("joint", "pairs", "robust"),
+        code=code("joint", "pairs", "robust", "blockboot"),
     script:
         "../scripts/fit_joint_model.py"
 
@@ -72,7 +75,7 @@ rule summarise_joint:
         positive_overlap=config["eval"]["positive_overlap"],
         seed=config["seed"],
         sequences=[k.id for k in JOINT_CAL],
-        code=code("joint", "pairs", "robust"),
+        code=code("joint", "pairs", "robust", "blockboot"),
     script:
         "../scripts/summarise_joint.py"
 
@@ -86,6 +89,8 @@ rule fit_joint_per_sequence:
         depth=descriptor_file("depth.npy"),
         intensity=descriptor_file("intensity.npy"),
         overlap=overlap_file(),
+        frames=descriptor_file("frames.csv"),
+        gap=res("eval/revisit_gap.json"),
     output:
         table=per_sequence_file(),
     log:
@@ -106,8 +111,9 @@ rule fit_joint_per_sequence:
         positive_overlap=config["eval"]["positive_overlap"],
         efficiency=config["joint"]["efficiency"],
         breakdown_point=config["joint"]["breakdown_point"],
+        block_s=config["eval"]["block_s"],
         seed=config["seed"],
-        code=code("joint", "pairs", "robust"),
+        code=code("joint", "pairs", "robust", "blockboot"),
     script:
         "../scripts/fit_joint_per_sequence.py"
 

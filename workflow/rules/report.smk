@@ -32,7 +32,16 @@ REPORT_INPUTS = {
 if PLAN.siamese_enabled():
     REPORT_INPUTS.update(shards_summary=res("shards/summary.csv"), overlap_hist=res("shards/overlap_hist.png"))
 if PLAN.descriptor_sequences():
-    REPORT_INPUTS.update(fscores=res("eval/fscores.csv"), fig2=res("eval/fig2.png"), pr_png=res("eval/pr_curves.png"))
+    REPORT_INPUTS.update(
+        fscores=res("eval/fscores.csv"),
+        fig2=res("eval/fig2.png"),
+        pr_png=res("eval/pr_curves.png"),
+        differences=res("eval/differences.csv"),
+        eval_summary=res("eval/summary.csv"),
+        revisit_gap=res("eval/revisit_gap.json"),
+        fig2_all=res("eval/fig2_all_pairs.png"),
+        gap_png=res("eval/gap_curve.png"),
+    )
 if PLAN.joint_enabled():
     REPORT_INPUTS.update(
         coefficients=res("joint/coefficients.csv"),

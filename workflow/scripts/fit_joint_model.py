@@ -17,6 +17,8 @@ def main(smk):
         seed=int(p.seed),
         efficiency=float(p.efficiency),
         breakdown_point=float(p.breakdown_point),
+        frames=list(smk.input.frames),
+        block_s=joint.block_seconds(smk.input.gap, p.block_s),
     )
 
 

@@ -18,6 +18,8 @@ def main(smk):
         seed=int(p.seed),
         efficiency=float(p.efficiency),
         breakdown_point=float(p.breakdown_point),
+        frames=i.frames,
+        block_s=joint.block_seconds(i.gap, p.block_s),
     )
 
 

@@ -61,6 +61,12 @@ def _numbered(folder: Path, pattern: str) -> list[Path]:
     return sorted(files, key=lambda p: (int(_NUM.findall(p.stem)[-1]), p.name))
 
 
+def frame_times(files: list[Path]) -> np.ndarray:
+    """Timestamps (s) from the frames' original numbers at ICL-NUIM's 30 Hz: a subsampled copy (every 10th
+    frame, numbers 2, 12, 22, ...) keeps its real time axis, so gaps in seconds mean the same as in any sequence."""
+    return np.array([int(_NUM.findall(p.stem)[-1]) for p in files], dtype=np.float64) / RATE_HZ
+
+
 def _pose_file(path: Path) -> Path:
     for n in POSE_FILES:
         if (path / n).is_file():
@@ -120,7 +126,7 @@ def read_icl_nuim(path: str | Path, camera=None, depth_scale: float = 5000.0, gr
     n = len(depth)
     return Sequence(
         name=path.name,
-        timestamps=np.arange(n) / RATE_HZ,
+        timestamps=frame_times(depth),
         rgb_paths=[str(p) for p in rgb] or [None] * n,
         depth_paths=[str(p) for p in depth],
         poses=icl_to_opencv(T),
@@ -137,7 +143,7 @@ def read_icl_nuim(path: str | Path, camera=None, depth_scale: float = 5000.0, gr
             "notes": [
                 "ICL-NUIM poses converted from ICL's convention (fy < 0, y-up camera, left-handed world) "
                 "to OpenCV with positive fy: T' = F T F, F = diag(1,-1,1,1) (the world mirrored in y)",
-                f"timestamps = frame index / {RATE_HZ:g} Hz",
+                f"timestamps = the original frame number / {RATE_HZ:g} Hz",
             ],
         },
     )
@@ -278,10 +284,9 @@ def read_icl_povray(path: str | Path, depth_scale: float = 1.0, gravity=None) ->
     T[:, :3, 3] /= float(depth_scale)
     check_rotations(T[:, :3, :3], [str(p.with_suffix(".txt")) for p in keep])
     g, g_src, g_kind = _gravity(gravity, path)
-    n = len(keep)
     return PovraySequence(
         name=path.name,
-        timestamps=np.arange(n) / RATE_HZ,
+        timestamps=frame_times(keep),
         rgb_paths=rgb,
         depth_paths=[str(p) for p in keep],
         poses=icl_to_opencv(T),
@@ -299,7 +304,7 @@ def read_icl_povray(path: str | Path, depth_scale: float = 1.0, gravity=None) ->
                 "POV-Ray depth (distance along the ray) converted to z-depth",
                 "poses from cam_dir/cam_up/cam_pos, converted from ICL's y-up camera and left-handed world "
                 "to OpenCV: T' = F T F, F = diag(1,-1,1,1)",
-                f"timestamps = frame index / {RATE_HZ:g} Hz",
+                f"timestamps = the original frame number / {RATE_HZ:g} Hz",
             ],
         },
     )

@@ -23,7 +23,8 @@ from ..utils import atomic_write
 from .common import Doc, Inputs
 from .papers import declared_departures, departures, findings, section_departures, section_findings
 from .provenance import section_provenance, seeds_used
-from .sections import section_data, section_eval, section_joint, section_posenet, section_training
+from .recognition import section_eval
+from .sections import section_data, section_joint, section_posenet, section_training
 
 log = logging.getLogger("synthloc.report")
 

@@ -90,6 +90,11 @@ class Inputs:
     fscores: str | None = None
     fig2: str | None = None
     pr_png: str | None = None
+    differences: str | None = None  # eval/differences.csv: paired differences with block-bootstrap intervals
+    eval_summary: str | None = None  # eval/summary.csv: wins per comparison and group of sequences
+    revisit_gap: str | None = None  # eval/revisit_gap.json: the gap and the sequences that chose it
+    fig2_all: str | None = None
+    gap_png: str | None = None
     coefficients: str | None = None
     comparison: str | None = None
     models: str | None = None

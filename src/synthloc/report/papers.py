@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .common import Doc, Inputs, md_table, read_yaml
+from .recognition import verdicts
 
 # The paper's adjusted R^2 (section 4); the findings below quote these values in their text, this list is not read.
 PAPER_R2 = [
@@ -92,30 +93,15 @@ def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
             )
     fs = eval_res.get("fscores")
     if fs is not None:
-        places = eval_res.get("places", False)
-        suffix = "" if places else " (intensity is not PlacesNet: not comparable in size)"
-        for m, (k, n) in eval_res["counts"].items():
-            if m == "Depth":
-                add(
-                    "depth alone beats intensity on a minority of sequences" + suffix,
-                    "4 of 20",
-                    f"{k} of {n}",
-                    (0 < k < n / 2) if n else None,
-                )
-            elif m.startswith("Joint-MM"):
-                add(
-                    f"{m} beats intensity on most sequences" + suffix,
-                    "12 of 20",
-                    f"{k} of {n}",
-                    (k > n / 2) if n else None,
-                )
-        ev = fs[fs["role"] == "evaluation"]
+        for v in verdicts(eval_res):
+            add(v["claim"], v["paper"], v["this run"], v["verdict"] in ("reproduced", "supported"))
+        ev = fs[(fs["role"] == "evaluation") & (fs["protocol"] == "revisit")]
         for model in sorted({m.split("(", 1)[1].rstrip(")") for m in ev["method"] if m.startswith("Joint-")}):
             mm = ev.loc[ev["method"] == f"Joint-MM ({model})", "best_f1"].mean()
             ols = ev.loc[ev["method"] == f"Joint-OLS ({model})", "best_f1"].mean()
             if np.isfinite(mm) and np.isfinite(ols):
                 add(
-                    f"robust (MM) coefficients of {model} score better than OLS ones (mean best F1)",
+                    f"robust (MM) coefficients of {model} score better than OLS ones (mean best F1, revisit)",
                     "MM good, OLS substantially worse",
                     f"{mm:.3f} vs {ols:.3f}",
                     bool(mm >= ols),

@@ -1,0 +1,142 @@
+"""Figures of the place-recognition evaluation: best F1 per method (the paper's Fig. 2), precision-recall curves,
+and best F1 against the revisit gap. Written atomically with matplotlib's Agg backend."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .utils import atomic_path
+
+
+def plot_fig2(
+    fscores: pd.DataFrame, path: str | Path, title: str = "Best F-score per method (Fig. 2)", protocol: str = "revisit"
+) -> None:
+    """Grouped bars of best F1 per method for each sequence; bootstrap intervals; the all-positive floor dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    df = fscores[fscores["role"] == "evaluation"]
+    if "protocol" in df:
+        df = df[df["protocol"] == protocol]
+    if df.empty:
+        df = fscores
+    keys = list(dict.fromkeys(df["key"]))
+    methods = list(dict.fromkeys(df["method"]))
+    labels = {m: df.loc[df["method"] == m, "label"].iloc[0] for m in methods}
+    width = 0.8 / max(1, len(methods))
+    fig, ax = plt.subplots(figsize=(min(20.0, max(6.0, 0.25 * len(keys) * len(methods) + 3.5)), 4.2))
+    cmap = plt.get_cmap("tab10")
+    x = np.arange(len(keys))
+    for k, m in enumerate(methods):
+        sub = df[df["method"] == m].set_index("key").reindex(keys)
+        y = sub["best_f1"].to_numpy(dtype=float)
+        err = np.vstack([y - sub["best_f1_low"].to_numpy(float), sub["best_f1_high"].to_numpy(float) - y])
+        err = np.where(np.isfinite(err), np.maximum(err, 0), 0)
+        ax.bar(
+            x - 0.4 + width * (k + 0.5),
+            np.nan_to_num(y),
+            width,
+            yerr=err,
+            capsize=2,
+            color=cmap(k % 10),
+            label=labels[m],
+            error_kw={"lw": 0.8},
+        )
+    floors = df.drop_duplicates("key").set_index("key").reindex(keys)["floor_f1"].to_numpy(float)
+    for xi, f in zip(x, floors):
+        ax.hlines(f, xi - 0.45, xi + 0.45, colors="k", linestyles="--", lw=1.2)
+    ax.plot([], [], "k--", lw=1.2, label="all-positive floor 2p/(1+p)")
+    ax.set_xticks(x)
+    ax.set_xticklabels(keys, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("best F1")
+    ax.set_ylim(0, 1.05)
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path, protocol: str = "revisit") -> None:
+    """Precision-recall curves, one panel per sequence, one line per method (the best-F1 point marked)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fscores = fscores[fscores["protocol"] == protocol]
+    curves = curves[curves["protocol"] == protocol]
+    keys = list(dict.fromkeys(fscores["key"]))
+    methods = list(dict.fromkeys(fscores["method"]))
+    cols = min(4, max(1, len(keys)))
+    rows = int(np.ceil(len(keys) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.0 * rows), squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for a, key in zip(axes.ravel(), keys):
+        for k, m in enumerate(methods):
+            c = curves[(curves["key"] == key) & (curves["method"] == m)].sort_values("recall")
+            if c.empty:
+                continue
+            a.plot(c["recall"], c["precision"], color=cmap(k % 10), lw=1, label=m)
+            r = fscores[(fscores["key"] == key) & (fscores["method"] == m)].iloc[0]
+            a.plot([r["best_recall"]], [r["best_precision"]], "o", color=cmap(k % 10), ms=3)
+        role = fscores.loc[fscores["key"] == key, "role"].iloc[0]
+        p = fscores.loc[fscores["key"] == key, "positive_rate"].iloc[0]
+        a.axhline(p, color="0.6", lw=0.8, ls=":")
+        a.set_title(f"{key} ({role}, {protocol})", fontsize=8)
+        a.set_xlim(0, 1)
+        a.set_ylim(0, 1.02)
+        a.set_xlabel("recall", fontsize=7)
+        a.set_ylabel("precision", fontsize=7)
+        a.tick_params(labelsize=6)
+    for a in axes.ravel()[len(keys) :]:
+        a.axis("off")
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)))
+    fig.tight_layout(rect=(0, 0.08 + 0.02 * (len(labels) // 4), 1, 1))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def plot_gap_curve(curve: pd.DataFrame, gap_s: float, path: str | Path) -> None:
+    """Best F1 against the revisit gap, one panel per sequence, one line per method, the floor dashed and the
+    chosen gap marked: how each method holds up as the pairs it gets for free are taken away."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = list(dict.fromkeys(curve["key"]))
+    methods = list(dict.fromkeys(curve["method"]))
+    cols = min(4, max(1, len(keys)))
+    rows = max(1, int(np.ceil(len(keys) / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 2.9 * rows), squeeze=False)
+    cmap = plt.get_cmap("tab20")
+    for a, key in zip(axes.ravel(), keys):
+        c = curve[curve["key"] == key]
+        for k, m in enumerate(methods):
+            cm = c[c["method"] == m].sort_values("gap_s")
+            a.plot(cm["gap_s"], cm["best_f1"], color=cmap(k % 20), lw=1, label=m)
+        fl = c.drop_duplicates("gap_s").sort_values("gap_s")
+        a.plot(fl["gap_s"], fl["floor_f1"], "k--", lw=1, label="all-positive floor")
+        a.axvline(gap_s, color="0.5", lw=0.8, ls=":")
+        a.set_title(key, fontsize=8)
+        a.set_xlabel("revisit gap (s)", fontsize=7)
+        a.set_ylabel("best F1", fontsize=7)
+        a.set_ylim(0, 1.02)
+        a.tick_params(labelsize=6)
+    for a in axes.ravel()[len(keys) :]:
+        a.axis("off")
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(5, len(labels)))
+    fig.tight_layout(rect=(0, 0.1 + 0.02 * (len(labels) // 5), 1, 1))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

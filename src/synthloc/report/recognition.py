@@ -1,0 +1,203 @@
+"""Report section 4: place recognition, led by the revisit protocol, with block-bootstrap intervals, the paired
+differences against the baselines a sceptic asks for, and wins counted only where an interval excludes 0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .common import Doc, Inputs, fmt, md_table, read_csv, read_json
+
+HEADLINE = ("best_f1", "average_precision", "recall_at_1")
+NAMES = {"best_f1": "best F1", "average_precision": "AP", "recall_at_1": "Recall@1", "recall_at_5": "Recall@5"}
+
+
+def _cell(v, lo, hi, mark: bool = False) -> str:
+    text = fmt(v) if not np.isfinite(lo) else f"{v:.3f} [{lo:.2f}, {hi:.2f}]"
+    return f"**{text}**" if mark else text
+
+
+def wide(fs: pd.DataFrame, metric: str) -> pd.DataFrame:
+    """Sequences x methods of 'value [interval]' for one protocol's rows; the best of each row in bold."""
+    fs = fs.copy()
+    top = fs.groupby("key")[metric].transform("max")
+    fs["cell"] = [
+        _cell(v, lo, hi, bool(np.isfinite(v) and v == t))
+        for v, lo, hi, t in zip(fs[metric], fs[f"{metric}_low"], fs[f"{metric}_high"], top)
+    ]
+    methods = list(dict.fromkeys(fs["method"]))
+    w = fs.pivot_table(index="key", columns="method", values="cell", aggfunc="first", sort=False)[methods]
+    base = fs.drop_duplicates("key").set_index("key")
+    out = w.reset_index().rename(columns={"key": "sequence"})
+    out.insert(1, "kind", [base.loc[k, "kind"] for k in w.index])
+    out.insert(2, "role", [base.loc[k, "role"] for k in w.index])
+    if metric == "best_f1":
+        out.insert(3, "p", [base.loc[k, "positive_rate"] for k in w.index])
+        out.insert(4, "floor", [base.loc[k, "floor_f1"] for k in w.index])
+    elif metric == "average_precision":
+        out.insert(3, "p (= AP of chance)", [base.loc[k, "positive_rate"] for k in w.index])
+    return out
+
+
+def diff_table(diffs: pd.DataFrame, metric: str) -> pd.DataFrame:
+    """Sequences x comparisons of 'difference [interval]' for one protocol and measure; a win (the interval
+    excludes 0 above) is marked +, a loss -, a sequence that cannot rank methods (floor too high) '(not counted)'."""
+    d = diffs[diffs["metric"] == metric].copy()
+    if d.empty:
+        return pd.DataFrame()
+
+    def cell(r):
+        if not np.isfinite(r["low"]):
+            return f"{r['diff']:+.3f} (no interval)"
+        mark = " +" if r["win"] else (" -" if r["loss"] else "")
+        return f"{r['diff']:+.3f} [{r['low']:+.2f}, {r['high']:+.2f}]{mark}"
+
+    d["cell"] = d.apply(cell, axis=1)
+    comps = list(dict.fromkeys(d["comparison"]))
+    w = d.pivot_table(index="key", columns="comparison", values="cell", aggfunc="first", sort=False)[comps]
+    counted = d.drop_duplicates("key").set_index("key")["counted"]
+    out = w.reset_index().rename(columns={"key": "sequence"})
+    out.insert(1, "counted", [bool(counted[k]) for k in w.index])
+    return out
+
+
+def summary_table(summary: pd.DataFrame, protocol: str, metric: str) -> pd.DataFrame:
+    s = summary[(summary["protocol"] == protocol) & (summary["metric"] == metric)]
+    if s.empty:
+        return pd.DataFrame()
+    return s.assign(**{"wins / sequences": [f"{int(w)} of {int(n)}" for w, n in zip(s["wins"], s["sequences"])]})[
+        ["comparison", "group", "wins / sequences", "losses", "median_diff", "expected_false_wins"]
+    ].rename(columns={"median_diff": "median difference", "expected_false_wins": "false wins expected by chance"})
+
+
+def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
+    doc.h(2, "4. Place recognition")
+    fs, diffs, summary = read_csv(inp.fscores), read_csv(inp.differences), read_csv(inp.eval_summary)
+    if fs is None or fs.empty:
+        doc.add("No sequence was evaluated (no evaluation or calibration role, or no Siamese branch).")
+        return {}
+    gap = read_json(inp.revisit_gap)
+    e = config["eval"]
+    first = fs.iloc[0]
+    chosen = [r["sequence"] for r in gap.get("sequences", []) if r.get("gap_s") is not None]
+    doc.add(
+        f"Positives: O >= {e['positive_overlap']:g}. **Revisit protocol** (the headline): only pairs more than "
+        f"{first['gap_s']:.2f} s apart, so a match must come from recognising a place the camera comes back to; "
+        f"Recall@N is causal (a query searches frames older than it by more than the gap). The gap was chosen "
+        f"on the calibration and validation sequences ({', '.join(chosen) or 'none'}; {gap.get('source', '?')}), "
+        f"never on evaluation ones; in camera path it is a median "
+        + ", ".join(
+            f"{k} {m:.2f} m"
+            for k, m in fs.drop_duplicates("key")[["key", "gap_m"]].itertuples(index=False)
+            if np.isfinite(m)
+        )
+        + ". **All-pairs protocol** (the paper's): every pair with |i - j| >= 2, where neighbouring frames are "
+        "positives every method gets for free.",
+        "",
+        f"Intervals: {e['ci']:.0%} moving-block bootstrap over frames ({e['n_bootstrap']} replicates, blocks of "
+        f"{first['block_s']:.2f} s, pairs weighted by how often both frames were drawn, the same draws for every "
+        f"method so differences are paired); a sequence of fewer than {e['min_blocks']} blocks gets none. "
+        f"Baselines: Time (-|t_i - t_j|, no image), Depth-untrained (the Siamese net at its seeded "
+        f"initialisation: what training adds), HHA-thumbnail and Thumbnail (no learning), ORB-BoW (the "
+        f"DBoW2-style loop-closure score of SLAM systems: a baseline users know, not a substitute for PlacesNet).",
+        "",
+    )
+    out = {"fscores": fs, "differences": diffs, "summary": summary}
+    for protocol, title in (("revisit", "Revisit protocol"), ("all_pairs", "All-pairs protocol (the paper's)")):
+        p = fs[fs["protocol"] == protocol]
+        doc.h(3, f"4.{1 if protocol == 'revisit' else 2} {title}")
+        if protocol == "revisit":
+            doc.img(inp.fig2, "Best F1 per method, revisit protocol")
+        else:
+            doc.img(inp.fig2_all, "Best F1 per method, all pairs (the paper's Fig. 2)")
+        for metric in HEADLINE if protocol == "revisit" else ("best_f1", "average_precision"):
+            doc.add("", f"{NAMES[metric]} [interval] per sequence (best of each row in bold):", "")
+            doc.add(*md_table(wide(p, metric)))
+        if diffs is not None and not diffs.empty:
+            d = diffs[diffs["protocol"] == protocol]
+            for metric in ("best_f1", "average_precision"):
+                doc.add(
+                    "",
+                    f"Paired differences of {NAMES[metric]} (method minus baseline [interval]; + a win, - a loss: "
+                    f"the interval excludes 0; rows not counted have a floor above {e['max_floor']:g} or are "
+                    "calibration sequences):",
+                    "",
+                )
+                doc.add(*md_table(diff_table(d, metric)))
+        if summary is not None and not summary.empty:
+            doc.add(
+                "",
+                f"Wins across sequences ({NAMES['best_f1']}; synthetic and benchmark / real sequences apart; chance "
+                f"alone gives about (1 - {e['ci']:g}) / 2 false wins a sequence with an interval):",
+                "",
+            )
+            doc.add(*md_table(summary_table(summary, protocol, "best_f1")))
+    doc.add("", "Best F1 against the revisit gap (the chosen gap dotted, the all-positive floor dashed):", "")
+    doc.img(inp.gap_png, "best F1 against the revisit gap")
+    doc.add(
+        "",
+        f"Full tables: {doc.link(inp.fscores)}, {doc.link(inp.differences)}. Precision-recall curves "
+        "(revisit protocol):",
+        "",
+    )
+    doc.img(inp.pr_png, "precision-recall curves")
+    nets = sorted(set(fs["network"].dropna()))
+    out["places"] = any("places" in n.lower() for n in nets)
+    if not out["places"]:
+        doc.add(
+            "",
+            f"The intensity descriptor is {', '.join(nets)}, not the Places205 AlexNet (set `intensity.weights` "
+            "to a Places file): comparisons with Intensity are not the paper's.",
+        )
+    rankable = fs[(fs["protocol"] == "revisit") & ~fs["counted"].astype(bool) & (fs["role"] == "evaluation")]
+    if not rankable.empty:
+        doc.add(
+            "",
+            "Reported but not counted (their all-positive floor is above "
+            f"{e['max_floor']:g}, so they cannot rank methods): {', '.join(sorted(set(rankable['key'])))}.",
+        )
+    return out
+
+
+def verdicts(res: dict) -> list[dict]:
+    """The findings the evaluation supports, computed from the paired differences (revisit protocol, best F1)."""
+    d = res.get("differences")
+    if d is None or d.empty:
+        return []
+    d = d[(d["protocol"] == "revisit") & (d["metric"] == "best_f1") & d["counted"].astype(bool)]
+    out = []
+    for comp, paper in (
+        ("Depth - Time", "not tested in the paper"),
+        ("Depth - Depth-untrained", "not tested in the paper"),
+        ("Intensity - Time", "not tested in the paper"),
+    ):
+        x = d[d["comparison"] == comp]
+        if x.empty:
+            continue
+        for group, g in x.groupby(
+            x["kind"].eq("procedural synthetic").map({True: "synthetic", False: "benchmark/real"})
+        ):
+            w, n = int(g["win"].sum()), len(g)
+            out.append(
+                {
+                    "claim": f"{comp.split(' - ')[0]} beats {comp.split(' - ')[1]} "
+                    f"({group} sequences, revisit, best F1)",
+                    "paper": paper,
+                    "this run": f"wins {w} of {n} (losses {int(g['loss'].sum())}; ~{n * 0.025:.1f} by chance)",
+                    "verdict": "supported" if w > n / 2 else "not supported",
+                }
+            )
+    joints = [c for c in dict.fromkeys(d["comparison"]) if c.startswith("Joint-MM") and c.endswith("- Intensity")]
+    for comp in joints:
+        g = d[d["comparison"] == comp]
+        w, n = int(g["win"].sum()), len(g)
+        out.append(
+            {
+                "claim": f"{comp.split(' - ')[0]} beats intensity on most sequences "
+                "(revisit, best F1, interval excludes 0)",
+                "paper": "12 of 20 (against PlacesNet)",
+                "this run": f"{w} of {n} (losses {int(g['loss'].sum())})",
+                "verdict": "reproduced" if w > n / 2 else "not reproduced",
+            }
+        )
+    return out
