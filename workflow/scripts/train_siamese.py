@@ -18,6 +18,7 @@ def main(smk):
         device=smk.params.device,
         config_for_meta={"seed": smk.params.seed, "device": smk.params.device},
         timing_json=smk.output.timing,
+        init_path=smk.output.get("init"),  # None: init.pt beside model.pt
     )
 
 

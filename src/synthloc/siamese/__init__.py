@@ -24,9 +24,10 @@ The code is split by concern, each submodule importing only those before it in t
 - `data`: the seeded batch of every iteration and the DataLoader over the pair shards;
 - `validation`: pair distances, the best-accuracy threshold, ROC-AUC, the `Evaluator` of train_log.csv's rows;
 - `checkpoint`: the self-verifying checkpoint files and the configuration fingerprint;
-- `outputs`: model.pt (`save_model` / `load_model`), train_log.csv, loss.png and the timings' side file
-  timing.json (`write_timing`);
-- `trainer`: the training loop (`Trainer`) and its learning-rate schedule;
+- `outputs`: model.pt (`save_model` / `load_model`), train_log.csv, loss.png, the timings' side file
+  timing.json (`write_timing`) and init.pt (model.pt's format: the seeded initial weights, `INIT_FILE`);
+- `trainer`: the training loop (`Trainer`), its learning-rate schedule and the seeded initial branch
+  (`initial_branch`);
 - `stage`: the workflow's entry, `train`.
 Everything the workflow, descriptors, bench and tests use is re-exported here as `synthloc.siamese.<name>`, and no
 submodule imports this package back. torch is imported inside the functions, so importing the package (the
@@ -49,14 +50,25 @@ from .model import (
     normalise,
     pair_forward,
 )
-from .outputs import LOG_COLUMNS, MODEL_FORMAT, TIMING_FILE, load_model, plot_loss, save_model, write_log, write_timing
+from .outputs import (
+    INIT_FILE,
+    LOG_COLUMNS,
+    MODEL_FORMAT,
+    TIMING_FILE,
+    load_model,
+    plot_loss,
+    save_model,
+    write_log,
+    write_timing,
+)
 from .settings import Settings, net_config
 from .stage import train
-from .trainer import Trainer, TrainState, lr_at
+from .trainer import Trainer, TrainState, initial_branch, lr_at
 from .validation import Evaluator, best_threshold, embed_frames, pair_distances, roc_auc
 
 __all__ = [
     "CKPT_MAGIC",
+    "INIT_FILE",
     "LOG_COLUMNS",
     "MODALITY_OF_NET",
     "MODEL_FORMAT",
@@ -77,6 +89,7 @@ __all__ = [
     "embed_frames",
     "fingerprint",
     "init_weights",
+    "initial_branch",
     "load_checkpoint",
     "load_model",
     "lr_at",

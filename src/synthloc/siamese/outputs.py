@@ -1,12 +1,14 @@
-"""What a finished Siamese run leaves behind, and how later stages read it: model.pt, train_log.csv, loss.png and
-the side file timing.json.
+"""What a finished Siamese run leaves behind, and how later stages read it: model.pt, train_log.csv, loss.png,
+the side file timing.json, and init.pt (the same branch at its seeded initialisation, for the Depth-untrained
+baseline).
 
 `model.pt` is {"format", "state_dict", "meta"}; the meta records the AlexNet constructor arguments, the modality
 and the input size, so `load_model` (the descriptors stage's way in) rebuilds the branch without the training
-configuration, and refuses a file of another format with a clear error. model.pt, train_log.csv and loss.png hold
-no wall-clock time, so a rerun with the same seed on the CPU writes them byte for byte again (and the descriptors'
-meta.yaml, which records model.pt's SHA-256, with them); the timings go to `timing.json` beside them
-(`write_timing`). All four files are written atomically.
+configuration, and refuses a file of another format with a clear error. `init.pt` has model.pt's format; its
+meta is model.pt's with `iterations: 0`, `untrained: true` and, as `final`, the validation row of iteration 0.
+model.pt, init.pt, train_log.csv and loss.png hold no wall-clock time, so a rerun with the same seed on the CPU
+writes them byte for byte again (and the descriptors' meta.yaml, which records model.pt's SHA-256, with them);
+the timings go to `timing.json` beside them (`write_timing`). All five files are written atomically.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ LOG_COLUMNS = (
     "lr",
 )
 TIMING_FILE = "timing.json"  # beside model.pt
+INIT_FILE = "init.pt"  # beside model.pt: the untrained (seeded initial) weights
 
 
 def save_model(path: str | Path, branch, meta: dict) -> None:

@@ -2,9 +2,9 @@
 
 `train` reads the `siamese` block as `Settings` (schema defaults filled in), opens the train and validation pair
 sets, runs a `Trainer` to the configured number of iterations (resuming from checkpoints when there are some)
-and writes the outputs (model.pt, train_log.csv and loss.png, reproducible byte for byte on the CPU, and the
-wall-clock timings in timing.json beside them); it restores torch's deterministic-algorithms flag afterwards,
-since the trainer sets it for the run.
+and writes the outputs (model.pt, train_log.csv and loss.png, reproducible byte for byte on the CPU, the
+wall-clock timings in timing.json beside them, and init.pt: the branch at its seeded initialisation); it
+restores torch's deterministic-algorithms flag afterwards, since the trainer sets it for the run.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..shards import PairSet
 from ..utils import resolve_device
-from .outputs import TIMING_FILE
+from .outputs import INIT_FILE, TIMING_FILE
 from .settings import Settings
 from .trainer import Trainer
 
@@ -38,13 +38,15 @@ def train(
     config_for_meta: dict | None = None,
     stop_after: int | None = None,
     timing_json=None,
+    init_path=None,
 ) -> dict | None:
     """Train the `net` ("depth" on HHA frames, "rgb" on RGB frames) Siamese net; write model, log and plot.
 
     cfg: the `siamese` block as this net trains with it (`net_config`), or its `Settings`.
     frames: trajectory id -> its frames file of the net's modality (both splits). timing_json: where the
-    timings go (default: timing.json beside `model_path`). Returns the final metrics, or None when `stop_after`
-    ended the run early (no outputs written).
+    timings go (default: timing.json beside `model_path`). init_path: where the branch at its seeded
+    initialisation goes, in model.pt's format (default: init.pt beside `model_path`). Returns the final
+    metrics, or None when `stop_after` ended the run early (no outputs written).
     """
     cfg = Settings.from_config(cfg)
     with _restoring_determinism():
@@ -65,7 +67,8 @@ def train(
         if not done:
             return None
         timing = Path(model_path).with_name(TIMING_FILE) if timing_json is None else timing_json
-        trainer.write_outputs(model_path, log_csv, loss_png, timing)
+        init = Path(model_path).with_name(INIT_FILE) if init_path is None else init_path
+        trainer.write_outputs(model_path, log_csv, loss_png, timing, init)
         final = trainer.state.rows[-1]
         log.info(
             "siamese %s done: %d iterations in %.0f s, val ROC-AUC %.3f, val accuracy %.3f",

@@ -9,7 +9,8 @@ drawn from (seed, t). Training is thus a pure function of the configuration, and
 weights, the optimiser, the grad scaler and the `TrainState`, resuming from the checkpoint of iteration k gives the
 same weights as never stopping (on the CPU, with the same threads and versions; on a GPU up to cuDNN's
 nondeterminism). Wall-clock time is kept apart from the logged metrics (`TrainState.timing`, written to
-timing.json), so that the outputs of a rerun compare byte for byte.
+timing.json), so that the outputs of a rerun compare byte for byte. init.pt, the untrained baseline, holds the
+weights of `initial_branch` (rebuilt from (seed, net) at the end, in a forked generator: training is untouched).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from .model import (
     normalise,
     pair_forward,
 )
-from .outputs import MODEL_FORMAT, plot_loss, save_model, write_log, write_timing
+from .outputs import INIT_FILE, MODEL_FORMAT, plot_loss, save_model, write_log, write_timing
 from .settings import Settings
 from .validation import Evaluator
 
@@ -55,6 +56,20 @@ def lr_at(t: int, cfg: Settings) -> float:
         if t >= int(round(f * cfg.iterations)):
             lr *= float(cfg.lr_gamma)
     return lr
+
+
+def initial_branch(arch: dict, seed: int, net: str):
+    """The branch at its seeded initialisation, a pure function of (arch, seed, net): what training starts from.
+
+    Seeds torch's global generator from (seed, net) and draws the weights from it (`init_weights`); `Trainer`
+    builds its branch with it, and `Trainer.write_outputs` rebuilds the same weights for init.pt.
+    """
+    import torch
+
+    torch.manual_seed(stable_seed(seed, "siamese", net, "init"))
+    branch = build_branch(arch)
+    init_weights(branch)
+    return branch
 
 
 def _set_determinism(device) -> None:
@@ -122,9 +137,7 @@ class Trainer:
         self.iterations = int(cfg.iterations)
         self.arch = arch_args(cfg)
         _set_determinism(self.device)
-        torch.manual_seed(stable_seed(self.seed, "siamese", net, "init"))
-        self.branch = build_branch(self.arch)
-        init_weights(self.branch)
+        self.branch = initial_branch(self.arch, self.seed, net)
         self.branch.to(self.device)
         self.opt = torch.optim.SGD(
             _param_groups(self.branch, float(cfg.weight_decay)), lr=float(cfg.lr), momentum=float(cfg.momentum)
@@ -347,8 +360,33 @@ class Trainer:
             "log": list(s.timing),
         }
 
-    def write_outputs(self, model_path, log_csv, loss_png, timing_json) -> None:
+    def init_meta(self) -> dict:
+        """init.pt's meta: model.pt's with `iterations: 0`, `untrained: true` and, as `final`, train_log.csv's
+        row 0 (the validation of these very weights)."""
+        return {
+            **self.meta(),
+            "iterations": 0,
+            "untrained": True,
+            "final": self.state.rows[0] if self.state.rows else {},
+        }
+
+    def write_init(self, path) -> None:
+        """Write the branch at its seeded initialisation as `path` (model.pt's format, `init_meta`): the
+        Depth-untrained baseline, what training adds is measured against it.
+
+        The weights are rebuilt from (seed, net) (`initial_branch`) inside a forked generator, so neither the
+        trained branch nor the caller's torch generator is touched: model.pt is the same with or without it.
+        """
+        import torch
+
+        with torch.random.fork_rng(devices=[]):
+            branch = initial_branch(self.arch, self.seed, self.net)
+        save_model(path, branch, self.init_meta())
+
+    def write_outputs(self, model_path, log_csv, loss_png, timing_json, init_path=None) -> None:
+        """model.pt, train_log.csv, loss.png, timing.json and init.pt (default: `INIT_FILE` beside model.pt)."""
         save_model(model_path, self.branch, self.meta())
         write_log(self.state.rows, log_csv)
         plot_loss(self.state.rows, loss_png, f"Siamese {self.net} ({MODALITY_OF_NET[self.net]})")
         write_timing(self.timing(), timing_json)
+        self.write_init(Path(model_path).with_name(INIT_FILE) if init_path is None else init_path)
