@@ -311,6 +311,23 @@ properties:
       l2_normalise: {type: boolean, default: true, description: "L2-normalise descriptors (a departure from the paper)."}
       batch_size: {type: integer, minimum: 1, default: 64, description: "Frames per inference batch (fixed, so descriptors are byte-reproducible)."}
 
+  baselines:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Baselines the paper's descriptors are compared with besides the grey thumbnail (Depth-untrained, HHA-thumbnail, ORB-BoW).
+    properties:
+      bow_words: {type: integer, minimum: 2, default: 500, description: "ORB-BoW: visual words, the k of the flat k-means vocabulary learnt on the training renders."}
+      bow_features: {type: integer, minimum: 10, maximum: 100000, default: 500, description: "ORB-BoW: ORB features per image (OpenCV nfeatures), for the vocabulary and, recorded in it, the descriptors."}
+      bow_max_descriptors: {type: integer, minimum: 1000, default: 100000, description: "ORB-BoW: training descriptors k-means clusters (a seeded subsample; all of them count for the IDF)."}
+      hha_thumbnail_size:
+        type: array
+        items: {type: integer, minimum: 2, maximum: 640}
+        minItems: 2
+        maxItems: 2
+        default: [16, 12]
+        description: "HHA-thumbnail: width and height (px) the HHA frame is area-resized to (all three channels)."
+
   joint:
     type: object
     additionalProperties: false

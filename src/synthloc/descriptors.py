@@ -1,5 +1,5 @@
 """Per-frame place descriptors of an RGB-D sequence: depth (Siamese fc6), intensity (Places or Siamese RGB fc6)
-and a learning-free thumbnail baseline (Sizikova et al. 2016, sec. 3.2-3.3).
+and a learning-free thumbnail baseline (Sizikova et al. 2016, sec. 3.2-3.3), plus the baselines a sceptic asks for.
 
 - depth: `descriptors.layer` (default fc6: after its ReLU, before dropout) of the depth-trained Siamese branch
   applied to the sequence's HHA frames (the `encode_frames` output at the training input size).
@@ -7,6 +7,17 @@ and a learning-free thumbnail baseline (Sizikova et al. 2016, sec. 3.2-3.3).
   loaded by `nets.places`), otherwise of the Siamese branch trained on the synthetic RGB renders.
 - thumbnail: the RGB frame as a 32 x 24 grey image, zero-mean and unit-norm (a classic global-appearance
   baseline that learns nothing).
+
+Baselines (`BASELINES`), each written when asked for:
+- depth_untrained: the same layer of the depth Siamese branch at its seeded initialisation (`init.pt`, which
+  training writes beside model.pt) on the same HHA frames, normalised alike: what training adds.
+- hha_thumbnail: the HHA frame (from the same frames file) area-resized to a small image (default 16 x 12, all
+  three channels), zero-mean and unit-norm like the grey thumbnail (`small_image`): a learning-free depth
+  descriptor. The frames file holds square S x S frames (the 4:3 frame resized without keeping its aspect), so
+  a 4:3 thumbnail restores the aspect.
+- orb_bow: ORB bag of visual words with a vocabulary learnt on the training renders (`synthloc.bow`): the
+  SLAM loop-closure baseline. A frame without ORB features gets the zero row (distance 1 to frames with
+  features, 0 to other featureless frames); meta.yaml counts them.
 
 `descriptors.l2_normalise` (default true) L2-normalises depth and intensity descriptors; the paper compared raw
 fc6 distances, so this is recorded as a departure in `meta.yaml`. Inference is in eval mode in fixed batches, so
@@ -26,10 +37,16 @@ from .utils import SynthlocError, atomic_path, atomic_write, progress, resolve_d
 log = logging.getLogger("synthloc.descriptors")
 
 THUMB_SIZE = (32, 24)  # width, height
+HHA_THUMB_SIZE = (16, 12)  # width, height (config baselines.hha_thumbnail_size)
+FLAT = 1e-3  # RMS (in grey levels) below which a thumbnail counts as constant
 NAME_SIAMESE_DEPTH = "Siamese depth (synthetic HHA)"
+NAME_SIAMESE_UNTRAINED = "Siamese depth, untrained (seeded initialisation)"
 NAME_SIAMESE_RGB = "Siamese RGB (synthetic)"
 NAME_PLACES = "Places205 AlexNet"
-METHODS = ("depth", "intensity", "thumbnail")
+METHODS = ("depth", "intensity", "thumbnail")  # always written
+BASELINES = ("depth_untrained", "hha_thumbnail", "orb_bow")  # written when asked for (see `extract`)
+ALL_METHODS = METHODS + BASELINES
+BOW_VOCABULARY = "models/bow/vocabulary.npz"  # under results: the train_bow rule's output
 L2_DEPARTURE = (
     "depth and intensity descriptors are L2-normalised (descriptors.l2_normalise: true); the paper "
     "compares raw fc6 distances"
@@ -37,16 +54,25 @@ L2_DEPARTURE = (
 
 
 def rule_inputs(
-    key: str, seq_dir: str, results: str, places_weights: str | None = None, places_mean: str | None = None
+    key: str,
+    seq_dir: str,
+    results: str,
+    places_weights: str | None = None,
+    places_mean: str | None = None,
+    baselines: bool = False,
 ) -> dict:
     """Named inputs of the extract_descriptors rule for sequence `key` ("dataset/sequence"): its TUM folder,
     HHA frames and the depth model, plus the Places weights (and mean image) when given, else its RGB frames
-    and the RGB Siamese model."""
+    and the RGB Siamese model; with `baselines`, also the depth net's init.pt (`untrained_model`) and the
+    ORB-BoW vocabulary (`bow_vocabulary`)."""
     d = {
         "seq": seq_dir,
         "hha": f"{results}/shards/frames/{key}/hha.npy",
         "depth_model": f"{results}/models/siamese/depth/model.pt",
     }
+    if baselines:
+        d["untrained_model"] = f"{results}/models/siamese/depth/init.pt"
+        d["bow_vocabulary"] = f"{results}/{BOW_VOCABULARY}"
     if places_weights:
         d["places"] = places_weights
         if places_mean:
@@ -66,18 +92,33 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
-def thumbnail(rgb: np.ndarray, size: tuple[int, int] = THUMB_SIZE) -> np.ndarray:
-    """A uint8 RGB frame as a `size` (width, height) grey thumbnail, zero-mean and unit-norm, flattened float32.
-
-    A constant image (zero norm after removing the mean) gives the zero vector.
-    """
+def small_image(img: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """An image (H x W, or H x W x C: every channel) area-resized to `size` (width, height), flattened (pixel by
+    pixel, channels interleaved), zero-mean and unit-norm over all its values, float32: the learning-free
+    thumbnail descriptors. A constant image gives the zero vector: one whose values after removing the mean are
+    below `FLAT` in RMS (the float32 rounding of the resize, which normalised would be noise)."""
     import cv2
 
-    grey = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY).astype(np.float32)
-    v = cv2.resize(grey, size, interpolation=cv2.INTER_AREA).astype(np.float64).ravel()
+    small = cv2.resize(np.asarray(img, np.float32), tuple(int(x) for x in size), interpolation=cv2.INTER_AREA)
+    v = small.astype(np.float64).ravel()
     v -= v.mean()
     n = np.linalg.norm(v)
-    return (v / n if n > 1e-12 else np.zeros_like(v)).astype(np.float32)
+    return (v / n if n > FLAT * np.sqrt(v.size) else np.zeros_like(v)).astype(np.float32)
+
+
+def thumbnail(rgb: np.ndarray, size: tuple[int, int] = THUMB_SIZE) -> np.ndarray:
+    """A uint8 RGB frame as a `size` (width, height) grey thumbnail, zero-mean and unit-norm, flattened float32
+    (`small_image`)."""
+    import cv2
+
+    return small_image(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY), size)
+
+
+def hha_thumbnail(hha: np.ndarray, size: tuple[int, int] = HHA_THUMB_SIZE) -> np.ndarray:
+    """A uint8 HHA frame as a `size` (width, height) thumbnail of all three channels, zero-mean and unit-norm
+    over its 3 x width x height values, flattened float32 (`small_image`). Pixels without depth (0 in every
+    channel) are averaged in as 0."""
+    return small_image(np.asarray(hha), size)
 
 
 def l2_normalise(x: np.ndarray) -> np.ndarray:
@@ -152,7 +193,22 @@ def _siamese_descriptor(model_path, frames_path, n, seq_dir, layer, device, batc
         "val_auc": float(meta.get("final", {}).get("val_auc", float("nan"))),
         "frames": str(frames_path),
     }
-    return x, info
+    return x, info, meta
+
+
+def _check_untrained(untrained_model, umeta: dict, depth_model, dmeta: dict) -> None:
+    """The untrained model must be init.pt (meta `untrained: true`) of the same run as the depth model."""
+    if not umeta.get("untrained"):
+        raise SynthlocError(
+            f"{untrained_model}: not an untrained Siamese model (its meta has no `untrained: true`; expected the "
+            f"init.pt that training writes beside model.pt)"
+        )
+    fu, fd = umeta.get("fingerprint"), dmeta.get("fingerprint")
+    if fu is not None and fd is not None and fu != fd:
+        raise SynthlocError(
+            f"{untrained_model}: the initialisation of another training run than {depth_model} "
+            f"(configuration fingerprints differ: retrain, or pass the init.pt beside that model.pt)"
+        )
 
 
 def places_name(info: dict) -> str:
@@ -227,21 +283,44 @@ def extract(
     intensity_layout: str = "auto",
     intensity_mean=None,
     intensity_allow_pickle: bool = False,
+    untrained_model=None,
+    bow_vocabulary=None,
+    hha_thumbnail_size=HHA_THUMB_SIZE,
 ) -> dict:
-    """Write the depth, intensity and thumbnail descriptors (float32 N x F .npy), frames.csv and meta.yaml.
+    """Write the descriptors (float32 N x F .npy) of `METHODS` and of the baselines, frames.csv and meta.yaml.
 
     Args:
         sequence_id: "dataset/sequence", for messages and meta.
-        seq_dir: the sequence's TUM folder (frame list, timestamps, RGB for thumbnails / Places).
+        seq_dir: the sequence's TUM folder (frame list, timestamps, RGB for thumbnails / Places / ORB-BoW).
         hha_frames: its HHA frames file (`encode_frames`, hha); depth_model: the depth Siamese `model.pt`.
-        out: {"depth": path, "intensity": path, "thumbnail": path}.
+        out: {method: path} for "depth", "intensity", "thumbnail" (required) and the `BASELINES` written:
+            "hha_thumbnail" always, "depth_untrained" when `untrained_model` is given, "orb_bow" when
+            `bow_vocabulary` is given; a baseline's path defaults to `<method>.npy` beside out["depth"].
         intensity_weights: a Places AlexNet weights file (`intensity_layout`, `intensity_mean` as in the config's
             intensity block), or None to use `rgb_model` on `rgb_frames`.
         intensity_allow_pickle: unpickle fully a weights file the safe reader refuses (config
             intensity.allow_pickle; unsafe, it runs code from the file).
+        untrained_model: the depth net's `init.pt` (its seeded initialisation): the Depth-untrained baseline,
+            the same layer, normalisation and batches as depth.
+        bow_vocabulary: an ORB-BoW vocabulary `.npz` (`bow.train_bow_job`): the ORB-BoW baseline.
+        hha_thumbnail_size: (width, height) of the HHA thumbnail (config baselines.hha_thumbnail_size).
     Returns the meta dict (also written to `meta_yaml`).
     """
     import torch
+
+    missing = [m for m in METHODS if m not in out]
+    if missing:
+        raise SynthlocError(f"descriptors: no output path for {missing}")
+    unknown = set(out) - set(ALL_METHODS)
+    if unknown:
+        raise SynthlocError(f"descriptors: unknown methods {sorted(unknown)} (known: {list(ALL_METHODS)})")
+    wanted = {"hha_thumbnail": True, "depth_untrained": untrained_model is not None, "orb_bow": bool(bow_vocabulary)}
+    needs = {"depth_untrained": "untrained_model (init.pt)", "orb_bow": "bow_vocabulary"}
+    for m, given in wanted.items():
+        if m in out and not given:
+            raise SynthlocError(f"descriptors: an output path for {m} but no {needs[m]} given")
+    here = Path(out["depth"]).parent
+    paths = {m: Path(out.get(m, here / f"{m}.npy")) for m in ALL_METHODS if m in METHODS or wanted[m]}
 
     previous = torch.are_deterministic_algorithms_enabled()
     dev = resolve_device(device)
@@ -252,19 +331,22 @@ def extract(
             Path(seq_dir),
             hha_frames,
             depth_model,
-            out,
+            paths,
             frames_csv,
             meta_yaml,
-            layer,
-            l2,
-            batch_size,
-            dev,
-            intensity_weights,
-            rgb_frames,
-            rgb_model,
-            intensity_layout,
-            intensity_mean,
-            intensity_allow_pickle,
+            layer=layer,
+            l2=l2,
+            batch_size=batch_size,
+            dev=dev,
+            intensity_weights=intensity_weights,
+            rgb_frames=rgb_frames,
+            rgb_model=rgb_model,
+            intensity_layout=intensity_layout,
+            intensity_mean=intensity_mean,
+            intensity_allow_pickle=intensity_allow_pickle,
+            untrained_model=untrained_model,
+            bow_vocabulary=bow_vocabulary,
+            hha_thumbnail_size=tuple(int(x) for x in hha_thumbnail_size),
         )
     finally:
         torch.use_deterministic_algorithms(previous)
@@ -278,6 +360,7 @@ def _extract(
     out,
     frames_csv,
     meta_yaml,
+    *,
     layer,
     l2,
     batch_size,
@@ -288,10 +371,16 @@ def _extract(
     intensity_layout,
     intensity_mean,
     intensity_allow_pickle,
+    untrained_model,
+    bow_vocabulary,
+    hha_thumbnail_size,
 ) -> dict:
+    import contextlib
+
     import torch
     import yaml
 
+    from . import bow
     from .io.tum_folder import read_sequence
 
     seq = read_sequence(seq_dir)
@@ -299,29 +388,87 @@ def _extract(
     if n == 0:
         raise SynthlocError(f"{seq_dir}: sequence has no frames")
 
-    depth, depth_info = _siamese_descriptor(
+    # first: a missing or unreadable vocabulary fails before the nets run
+    vocab = bow.Vocabulary.load(bow_vocabulary) if bow_vocabulary else None
+
+    x, depth_info, depth_meta = _siamese_descriptor(
         depth_model, hha_frames, n, seq_dir, layer, dev, batch_size, "hha", NAME_SIAMESE_DEPTH
     )
+    desc = {"depth": x}
+    methods = {"depth": depth_info}
+    if untrained_model is not None:
+        x, info, umeta = _siamese_descriptor(
+            untrained_model, hha_frames, n, seq_dir, layer, dev, batch_size, "hha", NAME_SIAMESE_UNTRAINED
+        )
+        _check_untrained(untrained_model, umeta, depth_model, depth_meta)
+        desc["depth_untrained"], methods["depth_untrained"] = x, {**info, "untrained": True}
     if intensity_weights:
         if not Path(intensity_weights).exists():
             raise SynthlocError(f"config key intensity.weights: {intensity_weights}: file not found")
-        intensity, int_info = _places_descriptor(
+        x, int_info = _places_descriptor(
             intensity_weights, seq, layer, dev, batch_size, intensity_layout, intensity_mean, intensity_allow_pickle
         )
     else:
         if rgb_model is None or rgb_frames is None:
             raise SynthlocError("descriptors: no intensity.weights and no RGB Siamese model/frames given")
-        intensity, int_info = _siamese_descriptor(
+        x, int_info, _ = _siamese_descriptor(
             rgb_model, rgb_frames, n, seq_dir, layer, dev, batch_size, "rgb", NAME_SIAMESE_RGB
         )
+    desc["intensity"], methods["intensity"] = x, int_info
     log.info("%s: intensity network: %s", sequence_id, int_info["network"])
-    thumbs = np.stack([thumbnail(seq.rgb(i)) for i in progress(range(n), desc="thumbnail")])
     if l2:
-        depth, intensity = l2_normalise(depth), l2_normalise(intensity)
+        for m in ("depth", "depth_untrained", "intensity"):
+            if m in desc:
+                desc[m] = l2_normalise(desc[m])
 
-    _save_npy(out["depth"], depth)
-    _save_npy(out["intensity"], intensity)
-    _save_npy(out["thumbnail"], thumbs)
+    # the learning-free descriptors of the colour frames, each frame decoded once
+    thumbs, bows = [], []
+    det = bow.detector(vocab.orb) if vocab is not None else None
+    with bow.one_blas_thread() if vocab is not None else contextlib.nullcontext():
+        for i in progress(range(n), desc="thumbnail" + (" + ORB-BoW" if vocab is not None else "")):
+            rgb = seq.rgb(i)
+            thumbs.append(thumbnail(rgb))
+            if vocab is not None:
+                bows.append(vocab.describe(rgb, det))
+    desc["thumbnail"] = np.stack(thumbs)
+    methods["thumbnail"] = {
+        "network": "none (learning-free)",
+        "size": list(THUMB_SIZE),
+        "definition": "grey RGB frame, area-resized to 32x24, zero-mean, unit-norm",
+    }
+    if "hha_thumbnail" in out:
+        w, h = hha_thumbnail_size
+        hha = _check_frames(hha_frames, n, depth_info["input_size"], seq_dir)
+        desc["hha_thumbnail"] = np.stack([hha_thumbnail(hha[i], hha_thumbnail_size) for i in range(n)])
+        methods["hha_thumbnail"] = {
+            "network": "none (learning-free)",
+            "size": [w, h],
+            "frames": str(hha_frames),
+            "definition": f"HHA frame (all three channels), area-resized to {w}x{h}, zero-mean, unit-norm",
+        }
+    if vocab is not None:
+        desc["orb_bow"] = np.stack(bows)
+        empty = int((np.abs(desc["orb_bow"]).sum(axis=1) == 0).sum())
+        if empty:
+            log.warning(
+                "%s: %d of %d frames have no ORB features (or only words of IDF 0): their ORB-BoW rows are zero "
+                "(distance 1 to every frame with features, 0 to each other)",
+                sequence_id,
+                empty,
+                n,
+            )
+        methods["orb_bow"] = {
+            "network": "ORB bag of words (flat vocabulary, TF-IDF, L2)",
+            "vocabulary": str(bow_vocabulary),
+            "sha256": file_sha256(bow_vocabulary),
+            "words": vocab.k,
+            "orb": vocab.orb,
+            "training_images": int(vocab.meta.get("n_images", 0)),
+            "frames_without_features": empty,
+        }
+
+    for m, path in out.items():
+        _save_npy(path, desc[m])
     with atomic_write(frames_csv, "w") as fh:
         _frames_table(seq, seq_dir).to_csv(fh, index=False, lineterminator="\n")
     meta = {
@@ -332,28 +479,16 @@ def _extract(
         "l2_normalise": bool(l2),
         "departures": [L2_DEPARTURE] if l2 else [],
         "intensity_network": int_info["network"],
-        "methods": {
-            "depth": {**depth_info, "dim": int(depth.shape[1])},
-            "intensity": {**int_info, "dim": int(intensity.shape[1])},
-            "thumbnail": {
-                "network": "none (learning-free)",
-                "size": list(THUMB_SIZE),
-                "dim": int(thumbs.shape[1]),
-                "definition": "grey RGB frame, area-resized to 32x24, zero-mean, unit-norm",
-            },
-        },
+        "methods": {m: {**methods[m], "dim": int(desc[m].shape[1])} for m in ALL_METHODS if m in out},
         "device": dev.type,
         "torch": str(torch.__version__),
     }
     with atomic_write(meta_yaml, "w") as fh:
         yaml.safe_dump(meta, fh, sort_keys=False)
     log.info(
-        "%s: %d frames; depth %d-D, intensity %d-D (%s), thumbnail %d-D",
+        "%s: %d frames; %s",
         sequence_id,
         n,
-        depth.shape[1],
-        intensity.shape[1],
-        int_info["network"],
-        thumbs.shape[1],
+        ", ".join(f"{m} {desc[m].shape[1]}-D" + (f" ({int_info['network']})" if m == "intensity" else "") for m in out),
     )
     return meta

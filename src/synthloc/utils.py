@@ -123,6 +123,24 @@ def atomic_torch_save(obj, path: str | os.PathLike) -> None:
         fh.write(buf.getbuffer())
 
 
+def atomic_npz(arrays: dict, path: str | os.PathLike) -> None:
+    """Write numpy arrays as an uncompressed `.npz` (what `np.load` reads, without pickle) atomically, the same
+    bytes for the same arrays: `np.savez` stamps every member with the current time, this writes a fixed one.
+
+    Object arrays are refused (a file that needs pickle to load is not written).
+    """
+    import zipfile
+
+    import numpy as np
+
+    with atomic_write(path, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_STORED) as zf:
+        for name, arr in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(arr), allow_pickle=False)
+
+
 def atomic_json(obj, path: str | os.PathLike) -> None:
     """Write `obj` as indented JSON (a trailing newline, NaN refused: use None), atomically."""
     import json

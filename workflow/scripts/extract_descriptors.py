@@ -10,7 +10,7 @@ def main(smk):
         inp.seq,
         inp.hha,
         inp.depth_model,
-        {"depth": smk.output.depth, "intensity": smk.output.intensity, "thumbnail": smk.output.thumbnail},
+        {m: smk.output[m] for m in descriptors.ALL_METHODS if m in smk.output.keys()},
         smk.output.frames,
         smk.output.meta,
         layer=smk.params.layer,
@@ -23,6 +23,9 @@ def main(smk):
         intensity_layout=smk.params.layout,
         intensity_mean=inp.places_mean if "places_mean" in inp.keys() else None,
         intensity_allow_pickle=bool(smk.params.allow_pickle),
+        untrained_model=inp.get("untrained_model"),
+        bow_vocabulary=inp.get("bow_vocabulary"),
+        hha_thumbnail_size=smk.params.get("hha_thumbnail_size", descriptors.HHA_THUMB_SIZE),
     )
 
 
