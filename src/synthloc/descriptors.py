@@ -46,6 +46,15 @@ NAME_PLACES = "Places205 AlexNet"
 METHODS = ("depth", "intensity", "thumbnail")  # always written
 BASELINES = ("depth_untrained", "hha_thumbnail", "orb_bow")  # written when asked for (see `extract`)
 ALL_METHODS = METHODS + BASELINES
+# the evaluation's method names -> their descriptor file stems (<stem>.npy per sequence)
+FILES = {
+    "Depth": "depth",
+    "Depth-untrained": "depth_untrained",
+    "HHA-thumbnail": "hha_thumbnail",
+    "Thumbnail": "thumbnail",
+    "Intensity": "intensity",
+    "ORB-BoW": "orb_bow",
+}
 BOW_VOCABULARY = "models/bow/vocabulary.npz"  # under results: the train_bow rule's output
 L2_DEPARTURE = (
     "depth and intensity descriptors are L2-normalised (descriptors.l2_normalise: true); the paper "

@@ -28,6 +28,7 @@ import yaml
 
 from . import joint, pairs
 from .blockboot import FrameBootstrap
+from .descriptors import FILES
 from .metrics import (
     allowed_all_pairs,
     allowed_causal,
@@ -46,14 +47,7 @@ from .utils import SynthlocError, atomic_write, stable_seed
 log = logging.getLogger("synthloc.evaluate")
 
 # method -> descriptor file stem (extract_descriptors); Time needs none
-DESCRIPTORS = {
-    "Depth": "depth",
-    "Depth-untrained": "depth_untrained",
-    "HHA-thumbnail": "hha_thumbnail",
-    "Thumbnail": "thumbnail",
-    "Intensity": "intensity",
-    "ORB-BoW": "orb_bow",
-}
+DESCRIPTORS = FILES
 BASE_METHODS = (*DESCRIPTORS, "Time")
 LABELS = {
     "Depth": "Depth (Siamese HHA)",
@@ -265,8 +259,10 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
         n_pairs, n_pos = int(len(labels)), int(labels.sum())
         p = n_pos / n_pairs if n_pairs else np.nan
         floor = 2 * p / (1 + p) if n_pairs else np.nan
-        allowed = allowed_causal(seq.timestamps, st.gap_s) if protocol == "revisit" else allowed_all_pairs(
-            n, st.exclude_window
+        allowed = (
+            allowed_causal(seq.timestamps, st.gap_s)
+            if protocol == "revisit"
+            else allowed_all_pairs(n, st.exclude_window)
         )
         reps = {}
         for m in methods:
@@ -279,7 +275,10 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
             measured = {
                 "best_f1": float(best["f1"]),
                 "average_precision": average_precision(sc, labels) if n_pos else np.nan,
-                **{f"recall_at_{k}": recall_from_hits(valid, hits, st.recall_at)[f"recall_at_{k}"] for k in st.recall_at},
+                **{
+                    f"recall_at_{k}": recall_from_hits(valid, hits, st.recall_at)[f"recall_at_{k}"]
+                    for k in st.recall_at
+                },
             }
             r = {}
             if boot.ok and n_pos:
@@ -396,8 +395,17 @@ def gap_curve(seq: SequenceData, methods, models, st: EvalSettings, gaps: np.nda
         for name, s in sims.items():
             sc = s[keep]
             f = best_f1(pr_at(sc, lb, thresholds(sc, st.thresholds)))["f1"]
-            rows.append({"key": seq.key, "method": name, "gap_s": float(g), "best_f1": float(f),
-                         "positive_rate": float(p), "floor_f1": 2 * p / (1 + p), "n_pairs": int(keep.sum())})
+            rows.append(
+                {
+                    "key": seq.key,
+                    "method": name,
+                    "gap_s": float(g),
+                    "best_f1": float(f),
+                    "positive_rate": float(p),
+                    "floor_f1": 2 * p / (1 + p),
+                    "n_pairs": int(keep.sum()),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -412,13 +420,22 @@ def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings
         curves += c
         diffs += d
         span = float(s.timestamps[-1] - s.timestamps[0]) if s.n_frames > 1 else 0.0
-        gaps.append(gap_curve(s, methods, models, st, np.linspace(0.0, max(st.gap_s * 3, 1e-6), 13)[:-1]
-                              if span > 0 else np.zeros(1)))
+        gaps.append(
+            gap_curve(
+                s, methods, models, st, np.linspace(0.0, max(st.gap_s * 3, 1e-6), 13)[:-1] if span > 0 else np.zeros(1)
+            )
+        )
         head = [x for x in r if x["protocol"] == "revisit"]
         best = max(head, key=lambda x: -1 if not np.isfinite(x["best_f1"]) else x["best_f1"])
         log.info(
             "%s (%s, %s): %d frames, revisit p %.3f, best %s F1 %.3f; intervals: %s",
-            s.key, s.role, s.kind, s.n_frames, head[0]["positive_rate"], best["method"], best["best_f1"],
+            s.key,
+            s.role,
+            s.kind,
+            s.n_frames,
+            head[0]["positive_rate"],
+            best["method"],
+            best["best_f1"],
             head[0]["interval"],
         )
     fscores = pd.DataFrame(rows)
@@ -472,13 +489,26 @@ def run_job(
     st = EvalSettings.from_config(eval_config, gap, seed)
     models = joint.load_models(models_json)["models"] if models_json else None
     seqs = [
-        load_sequence(keys[k], roles[k], kinds[k], {m: files[k] for m, files in descriptors.items()}, overlap[k],
-                      frames[k], meta[k], seq_dirs[k])
+        load_sequence(
+            keys[k],
+            roles[k],
+            kinds[k],
+            {m: files[k] for m, files in descriptors.items()},
+            overlap[k],
+            frames[k],
+            meta[k],
+            seq_dirs[k],
+        )
         for k in range(n)
     ]
     fscores, curves, diffs, summary, gaps = evaluate(seqs, models, st)
-    for name, table in (("fscores", fscores), ("differences", diffs), ("summary", summary), ("gap_curve", gaps),
-                        ("pr", curves)):
+    for name, table in (
+        ("fscores", fscores),
+        ("differences", diffs),
+        ("summary", summary),
+        ("gap_curve", gaps),
+        ("pr", curves),
+    ):
         with atomic_write(out[name], "w") as fh:
             table.to_csv(fh, index=False, float_format="%.8g")
     plot_pr(curves, fscores, out["pr_png"])

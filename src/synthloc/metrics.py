@@ -109,53 +109,16 @@ def recall_at_full_precision(scores: np.ndarray, labels: np.ndarray) -> float:
     return float(tp[ok].max() / srt.n_pos) if ok.any() else 0.0
 
 
-def retrieval_hits(
-    S: np.ndarray, allowed: np.ndarray, positive: np.ndarray, ns: Sequence[int]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Retrieval of every frame as a query over the frames `allowed` for it (N x N masks), ranked by similarity S.
-
-    Returns (valid (N,): the query has a positive among its allowed frames; hits (N, len(ns)): one of its N
-    best-ranked allowed frames is positive). Recall@N = mean of hits over valid queries; a bootstrap reweights
-    the queries without reranking (the ranking does not depend on which frames were drawn).
-    """
-    S = np.asarray(S, dtype=np.float64)
-    pos = np.asarray(positive, dtype=bool) & np.asarray(allowed, dtype=bool)
-    valid = pos.any(axis=1)
-    kmax = max(ns) if len(ns) else 0
-    hits = np.zeros((S.shape[0], len(ns)), dtype=bool)
-    if kmax == 0 or not valid.any():
-        return valid, hits
-    masked = np.where(allowed, S, -np.inf)
-    top = np.argsort(-masked, axis=1, kind="stable")[:, :kmax]
-    first = np.cumsum(np.take_along_axis(pos, top, axis=1), axis=1) > 0
-    for c, k in enumerate(ns):
-        hits[:, c] = first[:, min(k, first.shape[1]) - 1]
-    return valid, hits
-
-
-def allowed_all_pairs(n: int, window: int) -> np.ndarray:
-    """Queries may retrieve any frame more than `window` frames away (the all-pairs protocol, not causal)."""
-    idx = np.arange(n)
-    return np.abs(idx[:, None] - idx[None, :]) > window
-
-
-def allowed_causal(t: np.ndarray, gap_s: float) -> np.ndarray:
-    """Queries may retrieve only frames older than themselves by more than `gap_s` (a loop-closing SLAM system)."""
-    t = np.asarray(t, dtype=np.float64)
-    return (t[:, None] - t[None, :]) > gap_s
-
-
 def recall_at_n(S: np.ndarray, O: np.ndarray, ns: Sequence[int], window: int, positive: float) -> dict:
     """Recall@N when each frame queries all frames more than `window` frames away (the all-pairs protocol).
 
     A hit at N: one of the N best-ranked frames has O >= positive. Queries without any positive outside the
     window are excluded (and counted). Returns {'recall_at_N': ..., 'n_queries': ..., 'n_queries_excluded': ...}.
     """
+    from .blockboot import retrieval_hits, window_allowed
+
     O = np.asarray(O, dtype=np.float64)
-    return recall_from_hits(*retrieval_hits(S, allowed_all_pairs(O.shape[0], window), O >= positive, ns), ns)
-
-
-def recall_from_hits(valid: np.ndarray, hits: np.ndarray, ns: Sequence[int]) -> dict:
+    hits, valid = retrieval_hits(S, O, ns, positive, window_allowed(O.shape[0], window))
     out = {"n_queries": int(valid.sum()), "n_queries_excluded": int((~valid).sum())}
     for c, k in enumerate(ns):
         out[f"recall_at_{k}"] = float(hits[valid, c].mean()) if valid.any() else np.nan

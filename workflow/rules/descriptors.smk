@@ -1,21 +1,56 @@
 # descriptors stage: per-frame depth (Siamese fc6 on HHA), intensity (Places AlexNet fc6 when
-# intensity.weights names a file, else the RGB Siamese net) and thumbnail descriptors of every evaluated sequence.
+# intensity.weights names a file, else the RGB Siamese net) and the baselines' descriptors (Depth-untrained,
+# HHA-thumbnail, grey thumbnail, ORB-BoW with a vocabulary learnt on the Siamese training trajectories' RGB) of
+# every evaluated sequence.
 
-from synthloc.descriptors import METHODS as DESCRIPTOR_METHODS
+from synthloc.descriptors import ALL_METHODS as DESCRIPTOR_METHODS
+from synthloc.descriptors import BOW_VOCABULARY
 from synthloc.descriptors import rule_inputs as descriptor_inputs
+
+
+rule train_bow:
+    input:
+        seqs=[seq_dir(k.dataset, k.sequence) for k in PLAN.siamese_train()],
+    output:
+        vocabulary=res(BOW_VOCABULARY),
+    log:
+        log_of("train_bow", "vocabulary"),
+    benchmark:
+        bench_of("train_bow", "vocabulary")
+    conda:
+        "../../envs/learning.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        words=config["baselines"]["bow_words"],
+        features=config["baselines"]["bow_features"],
+        max_descriptors=config["baselines"]["bow_max_descriptors"],
+        seed=config["seed"],
+        code=code("bow", "io", "utils"),
+    script:
+        "../scripts/train_bow.py"
 
 
 rule extract_descriptors:
     input:
         unpack(
             lambda wc: descriptor_inputs(
-                f"{wc.dataset}/{wc.sequence}", seq_dir(wc.dataset, wc.sequence), R, *PLAN.places_files()
+                f"{wc.dataset}/{wc.sequence}",
+                seq_dir(wc.dataset, wc.sequence),
+                R,
+                *PLAN.places_files(),
+                baselines=True,
             )
         ),
     output:
         depth=descriptor_file("depth.npy"),
         intensity=descriptor_file("intensity.npy"),
         thumbnail=descriptor_file("thumbnail.npy"),
+        depth_untrained=descriptor_file("depth_untrained.npy"),
+        hha_thumbnail=descriptor_file("hha_thumbnail.npy"),
+        orb_bow=descriptor_file("orb_bow.npy"),
         frames=descriptor_file("frames.csv"),
         meta=descriptor_file("meta.yaml"),
     log:
@@ -35,7 +70,8 @@ rule extract_descriptors:
         device=config["device"],
         layout=config["intensity"]["layout"],
         allow_pickle=config["intensity"]["allow_pickle"],
-        code=code("descriptors", "siamese", "shards", "nets", "io", "schema"),
+        hha_thumbnail_size=config["baselines"]["hha_thumbnail_size"],
+        code=code("descriptors", "siamese", "shards", "nets", "io", "schema", "bow"),
     script:
         "../scripts/extract_descriptors.py"
 

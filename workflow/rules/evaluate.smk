@@ -93,7 +93,9 @@ rule evaluate_place_recognition:
         "../scripts/evaluate_place_recognition.py"
 
 
-TARGETS["evaluate"] = [res(f"eval/{f}") for f in EVAL_FILES.values()] + [res("eval/revisit_gap.json")] if EVAL_SEQS else []
+TARGETS["evaluate"] = (
+    [res(f"eval/{f}") for f in EVAL_FILES.values()] + [res("eval/revisit_gap.json")] if EVAL_SEQS else []
+)
 
 
 rule evaluate:

@@ -13,7 +13,8 @@ rule train_siamese:
         model=siamese_file("model.pt"),
         log=siamese_file("train_log.csv"),
         png=siamese_file("loss.png"),
-        timing=siamese_file("timing.json"),  # wall-clock figures, kept out of the model and log: reruns are byte-identical
+        timing=siamese_file("timing.json"),
+        init=siamese_file("init.pt"),  # the weights at the seeded initialisation: the Depth-untrained baseline  # wall-clock figures, kept out of the model and log: reruns are byte-identical
     log:
         log_of("train_siamese", "{net}"),
     benchmark:
