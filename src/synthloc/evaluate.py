@@ -27,20 +27,9 @@ import pandas as pd
 import yaml
 
 from . import joint, pairs
-from .blockboot import FrameBootstrap
+from .blockboot import FrameBootstrap, causal_allowed, retrieval_hits, window_allowed
 from .descriptors import FILES
-from .metrics import (
-    allowed_all_pairs,
-    allowed_causal,
-    average_precision,
-    best_f1,
-    f1_at_threshold,
-    pr_at,
-    recall_at_full_precision,
-    recall_from_hits,
-    retrieval_hits,
-    thresholds,
-)
+from .metrics import best_f1, f1_at_threshold, pr_at, recall_at_full_precision, thresholds
 from .protocols import PROTOCOLS, check_timestamps, pair_index, pair_mask, path_length
 from .utils import SynthlocError, atomic_write, stable_seed
 
@@ -234,20 +223,15 @@ def calibration_thresholds(seqs, methods_of, models, st: EvalSettings) -> dict:
     return out
 
 
-def _interval(point: float, reps: np.ndarray | None, ci: float) -> tuple[float, float]:
-    if reps is None or not np.isfinite(reps).any():
-        return np.nan, np.nan
-    lo, hi = np.nanquantile(reps, [(1 - ci) / 2, 1 - (1 - ci) / 2])
-    return float(lo), float(hi)
-
-
 def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_t: dict):
     """Rows of fscores.csv, PR curves and paired-difference rows of one sequence, both protocols."""
     n = seq.n_frames
     i, j = pair_index(n)
     dt = np.median(np.diff(seq.timestamps)) if n > 1 else 1.0
     block = max(1, int(round(st.block_s / dt)))
-    boot = FrameBootstrap(n, block, st.n_bootstrap, stable_seed(st.seed, "eval", "blocks", seq.key), st.min_blocks)
+    boot = FrameBootstrap(
+        n, block, st.n_bootstrap, stable_seed(st.seed, "eval", "blocks", seq.key), ci=st.ci, min_blocks=st.min_blocks
+    )
     sims = {m.name: similarity(seq, m, models) for m in methods}
     O = seq.overlap
     gap_m = path_length(seq.positions, seq.timestamps, st.gap_s) if seq.positions is not None else np.nan
@@ -259,34 +243,22 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
         n_pairs, n_pos = int(len(labels)), int(labels.sum())
         p = n_pos / n_pairs if n_pairs else np.nan
         floor = 2 * p / (1 + p) if n_pairs else np.nan
-        allowed = (
-            allowed_causal(seq.timestamps, st.gap_s)
-            if protocol == "revisit"
-            else allowed_all_pairs(n, st.exclude_window)
-        )
-        reps = {}
+        counted = bool(np.isfinite(floor) and floor <= st.max_floor and seq.role == "evaluation")
+        if protocol == "revisit":
+            allowed = causal_allowed(seq.timestamps, st.gap_s)
+        else:
+            allowed = window_allowed(n, st.exclude_window)
+        estimates = {}
         for m in methods:
             S = sims[m.name]
             sc = S[pi, pj]
             grid = thresholds(sc, st.thresholds) if n_pairs else np.zeros(0)
             curve = pr_at(sc, labels, grid)
             best = best_f1(curve)
-            valid, hits = retrieval_hits(S, allowed, O >= st.positive_overlap, st.recall_at)
-            measured = {
-                "best_f1": float(best["f1"]),
-                "average_precision": average_precision(sc, labels) if n_pos else np.nan,
-                **{
-                    f"recall_at_{k}": recall_from_hits(valid, hits, st.recall_at)[f"recall_at_{k}"]
-                    for k in st.recall_at
-                },
-            }
-            r = {}
-            if boot.ok and n_pos:
-                r["best_f1"] = boot.best_f1(sc, labels, pi, pj, grid)
-                r["average_precision"] = boot.average_precision(sc, labels, pi, pj)
-                rec = boot.recall(valid, hits)
-                r.update({f"recall_at_{k}": rec[:, c] for c, k in enumerate(st.recall_at)})
-            reps[m.name] = (measured, r)
+            est = boot.pair_metrics(sc, labels, pi, pj, t_grid=grid)
+            hits, valid = retrieval_hits(S, O, st.recall_at, st.positive_overlap, allowed)
+            est.update(boot.recall(hits, valid, st.recall_at))
+            estimates[m.name] = est
             t_cal = cal_t.get((protocol, m.name))
             row = {
                 "dataset": seq.key.split("/")[0],
@@ -303,7 +275,7 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
                 "n_positive": n_pos,
                 "positive_rate": p,
                 "floor_f1": floor,
-                "counted": bool(np.isfinite(floor) and floor <= st.max_floor and seq.role == "evaluation"),
+                "counted": counted,
                 "best_precision": best["precision"],
                 "best_recall": best["recall"],
                 "best_threshold": to_natural(m, best["threshold"]) if np.isfinite(best["threshold"]) else np.nan,
@@ -316,23 +288,18 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
                 "block_s": st.block_s,
                 "block_frames": block,
                 "n_blocks": n / block,
-                "interval": "block bootstrap" if boot.ok else boot.reason,
                 "ci": st.ci,
             }
-            for name, value in measured.items():
-                lo, hi = _interval(value, r.get(name), st.ci)
-                row.update({name: value, f"{name}_low": lo, f"{name}_high": hi})
+            for name, e in est.items():
+                row.update({name: e.point, f"{name}_low": e.low, f"{name}_high": e.high, f"{name}_note": e.reason})
             rows.append(row)
             c = curve.assign(key=seq.key, role=seq.role, protocol=protocol, method=m.name)
             c["threshold"] = c["threshold"].map(lambda t, m=m: to_natural(m, t))
             curves.append(c)
         for a, b in comparisons(methods):
-            for name in reps[a][0]:
-                d = reps[a][0][name] - reps[b][0][name]
-                ra, rb = reps[a][1].get(name), reps[b][1].get(name)
-                lo, hi = _interval(d, None if ra is None or rb is None else ra - rb, st.ci)
-                ok = bool(np.isfinite(lo) and (lo > 0 or hi < 0))
-                counted = bool(np.isfinite(floor) and floor <= st.max_floor and seq.role == "evaluation")
+            for name in ("best_f1", "average_precision", "roc_auc", *(f"recall_at_{k}" for k in st.recall_at)):
+                d = boot.difference(estimates[a][name], estimates[b][name])
+                ok = bool(d["excludes_zero"]) and bool(np.isfinite(d["low"]))
                 diffs.append(
                     {
                         "key": seq.key,
@@ -343,13 +310,13 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
                         "method": a,
                         "baseline": b,
                         "metric": name,
-                        "diff": d,
-                        "low": lo,
-                        "high": hi,
+                        "diff": d["diff"],
+                        "low": d["low"],
+                        "high": d["high"],
                         "excludes_zero": ok,
                         "counted": counted,
-                        "win": ok and d > 0 and counted,
-                        "loss": ok and d < 0 and counted,
+                        "win": ok and d["diff"] > 0 and counted,
+                        "loss": ok and d["diff"] < 0 and counted,
                     }
                 )
     return rows, curves, diffs
@@ -436,7 +403,7 @@ def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings
             head[0]["positive_rate"],
             best["method"],
             best["best_f1"],
-            head[0]["interval"],
+            head[0]["best_f1_note"] or "block bootstrap",
         )
     fscores = pd.DataFrame(rows)
     diff = pd.DataFrame(diffs)
