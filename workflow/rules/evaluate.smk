@@ -25,7 +25,7 @@ rule choose_revisit_gap:
         mem_mb=1000,
         runtime=5,
     params:
-        keys=[k.id for k in GAP_SEQS],
+        sequences=[k.id for k in GAP_SEQS],
         positive_overlap=config["eval"]["positive_overlap"],
         fixed=config["eval"]["revisit_gap_s"],
         code=code("protocols", "pairs", "io.tum_folder"),

@@ -5,7 +5,7 @@ from synthloc.smk import run
 def main(smk):
     p = smk.params
     protocols.gap_job(
-        list(p.keys),
+        list(p.sequences),
         list(smk.input.overlap),
         list(smk.input.seqs),
         float(p.positive_overlap),
