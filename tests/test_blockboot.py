@@ -11,7 +11,7 @@ import pytest
 from sklearn.metrics import average_precision_score, roc_auc_score
 
 from synthloc import blockboot as bb
-from synthloc import evaluate as ev
+from synthloc import metrics as ev
 from synthloc.pairs import pair_index
 from synthloc.utils import SynthlocError
 

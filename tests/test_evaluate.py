@@ -1,5 +1,6 @@
 """Place-recognition evaluation: PR/F1 against scikit-learn and by hand, AP, full-precision recall, Recall@N,
-bootstrap intervals, joint scoring, and the job end to end on synthetic sequences."""
+oracle scores in both protocols, joint scoring, and the job end to end (block-bootstrap intervals, paired
+differences, baselines) on synthetic sequences."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from conftest import loop_sequence
 from sklearn.metrics import average_precision_score, f1_score, precision_score, recall_score
 
 from synthloc import evaluate as ev
-from synthloc import pairs
+from synthloc import metrics as mt
+from synthloc import pairs, protocols
 from synthloc.utils import SynthlocError
 
 
@@ -25,47 +27,47 @@ def random_case(n=400, seed=0):
 
 def test_pr_matches_sklearn_at_the_same_thresholds():
     s, y = random_case()
-    t = ev.thresholds(s, 25)
+    t = mt.thresholds(s, 25)
     assert t[0] == s.min() and t[-1] == s.max() and len(t) == 25
-    curve = ev.pr_at(s, y, t)
+    curve = mt.pr_at(s, y, t)
     for _, r in curve.iterrows():
         pred = s >= r["threshold"]
         assert r["n_predicted"] == pred.sum()
         assert r["precision"] == pytest.approx(precision_score(y, pred))
         assert r["recall"] == pytest.approx(recall_score(y, pred))
         assert r["f1"] == pytest.approx(f1_score(y, pred))
-    assert ev.average_precision(s, y) == pytest.approx(average_precision_score(y, s))
+    assert mt.average_precision(s, y) == pytest.approx(average_precision_score(y, s))
 
 
 def test_hand_computed_case():
     # scores 0.9 0.8 0.7 0.6 0.5 with labels 1 0 1 1 0; P = 3
     s = np.array([0.5, 0.9, 0.6, 0.8, 0.7])
     y = np.array([0, 1, 1, 0, 1], bool)
-    c = ev.pr_at(s, y, np.array([1.0, 0.85, 0.65, 0.55]))
+    c = mt.pr_at(s, y, np.array([1.0, 0.85, 0.65, 0.55]))
     assert c["threshold"].tolist() == [0.85, 0.65, 0.55]  # t = 1.0 predicts nothing: skipped
     np.testing.assert_allclose(c["precision"], [1, 2 / 3, 3 / 4])
     np.testing.assert_allclose(c["recall"], [1 / 3, 2 / 3, 1])
     np.testing.assert_allclose(c["f1"], [0.5, 2 / 3, 6 / 7])
-    best = ev.best_f1(c)
+    best = mt.best_f1(c)
     assert best["threshold"] == 0.55 and best["f1"] == pytest.approx(6 / 7)
     # AP = 1/3 * 1 + 1/3 * 2/3 + 1/3 * 3/4
-    assert ev.average_precision(s, y) == pytest.approx((1 + 2 / 3 + 3 / 4) / 3)
+    assert mt.average_precision(s, y) == pytest.approx((1 + 2 / 3 + 3 / 4) / 3)
     # only the top score is surely positive: recall 1/3 at 100 % precision
-    assert ev.recall_at_full_precision(s, y) == pytest.approx(1 / 3)
-    assert ev.f1_at_threshold(s, y, 0.55) == pytest.approx(6 / 7)
-    assert ev.f1_at_threshold(s, y, 2.0) == 0.0
+    assert mt.recall_at_full_precision(s, y) == pytest.approx(1 / 3)
+    assert mt.f1_at_threshold(s, y, 0.55) == pytest.approx(6 / 7)
+    assert mt.f1_at_threshold(s, y, 2.0) == 0.0
 
 
 def test_recall_at_full_precision_exact_over_distinct_scores():
     # a tie between the top positive and a negative: no threshold gives precision 1 above it
     s = np.array([0.9, 0.9, 0.8, 0.7])
     y = np.array([1, 0, 1, 1], bool)
-    assert ev.recall_at_full_precision(s, y) == 0.0
+    assert mt.recall_at_full_precision(s, y) == 0.0
     y2 = np.array([1, 1, 1, 0], bool)
-    assert ev.recall_at_full_precision(s, y2) == 1.0
+    assert mt.recall_at_full_precision(s, y2) == 1.0
     # all pairs positive: the floor is 1 and everything is precise
-    assert ev.recall_at_full_precision(s, np.ones(4, bool)) == 1.0
-    assert np.isnan(ev.recall_at_full_precision(s, np.zeros(4, bool)))
+    assert mt.recall_at_full_precision(s, np.ones(4, bool)) == 1.0
+    assert np.isnan(mt.recall_at_full_precision(s, np.zeros(4, bool)))
 
 
 def test_recall_at_n_hand_made():
@@ -77,13 +79,13 @@ def test_recall_at_n_hand_made():
     S[0, 7] = S[7, 0] = -100.0  # the true revisit ranks last for frame 0 ...
     S[0, 4] = S[4, 0] = 5.0  # ... behind a false match
     S[1, 7] = S[7, 1] = 10.0
-    r = ev.recall_at_n(S, O, [1, 2], window=2, positive=0.3)
+    r = mt.recall_at_n(S, O, [1, 2], window=2, positive=0.3)
     # queries with a positive beyond 2 frames: 0 (7), 1 (7), 7 (0 and 1); the rest excluded
     assert r["n_queries"] == 3 and r["n_queries_excluded"] == 5
     # 0: candidates 3..7, best 4 (miss), then 3 (miss) -> miss at 1 and 2; 1: best 7 -> hit
     # 7: candidates 0..4, best 1 (hit)
     assert r["recall_at_1"] == pytest.approx(2 / 3) and r["recall_at_2"] == pytest.approx(2 / 3)
-    r = ev.recall_at_n(S, O, [5], window=2, positive=0.3)
+    r = mt.recall_at_n(S, O, [5], window=2, positive=0.3)
     assert r["recall_at_5"] == 1.0  # frame 0's five candidates include 7
 
 
@@ -92,162 +94,164 @@ def test_scoring_monotone_in_predicted_overlap():
     D, I = g.uniform(0, 1.4, (12, 12)), g.uniform(0, 1.4, (12, 12))
     D, I = (D + D.T) / 2, (I + I.T) / 2
     model = {"terms": ["Intercept", "I", "D:I"], "MM": {"Intercept": 0.9, "I": -0.5, "D:I": -0.1}}
-    seq = ev.SequenceData("a/b", "evaluation", {"Depth": D, "Intensity": I, "Thumbnail": I}, np.eye(12))
+    seq = ev.SequenceData(
+        "a/b", "evaluation", "procedural synthetic", {"Depth": D, "Intensity": I}, np.eye(12), np.arange(12) / 3.0
+    )
     m = ev.Method("Joint-MM (I + D:I)", "overlap", model="I + D:I", estimator="MM")
     S = ev.similarity(seq, m, {"I + D:I": model})
-    pred = 0.9 - 0.5 * I - 0.1 * D * I
-    np.testing.assert_allclose(S, pred)
-    # a pair with higher predicted overlap is positive at every threshold where a lower one is
+    np.testing.assert_allclose(S, 0.9 - 0.5 * I - 0.1 * D * I)
     i, j = pairs.pair_index(12)
     sc = S[i, j]
-    for t in ev.thresholds(sc, 20):
+    for t in mt.thresholds(sc, 20):
         pos = sc >= t
         assert pos[np.argmax(sc)] and (not pos.any() or sc[pos].min() >= sc[~pos].max(initial=-np.inf))
-    # distance methods: smaller distance = more similar, thresholds reported as distances
-    md = ev.Method("Depth", "distance", base="Depth")
+    md = ev.Method("Depth", "distance")
     np.testing.assert_array_equal(ev.similarity(seq, md, None), -D)
     assert ev.to_natural(md, -0.25) == 0.25 and ev.to_natural(m, 0.4) == 0.4
+    # Time: the frame-index baseline, in seconds
+    T = ev.similarity(seq, ev.Method("Time", "time"), None)
+    assert T[0, 3] == pytest.approx(-1.0) and T[5, 5] == 0
 
 
-def test_bootstrap_interval_seeded_and_brackets_best():
-    s, y = random_case(600, 2)
-    t = ev.thresholds(s, 50)
-    lo, hi, reps = ev.bootstrap_best_f1(s, y, t, 300, seed=9, chunk_elems=50_000)  # several chunks
-    best = ev.best_f1(ev.pr_at(s, y, t))["f1"]
-    assert lo < best < hi and hi - lo < 0.2 and len(reps) == 300
-    lo2, hi2, reps2 = ev.bootstrap_best_f1(s, y, t, 300, seed=9)
-    np.testing.assert_array_equal(reps, reps2)  # chunking does not change the draws' result
-    # one replicate by hand: resample with the same generator and recompute
-    g = np.random.default_rng(9)
-    srt = ev.Sorted.of(s, y)
-    draw = g.integers(0, len(s), size=(300, len(s)))[0]
-    rs, ry = srt.scores[draw], srt.labels[draw]
-    assert reps[0] == pytest.approx(ev.best_f1(ev.pr_at(rs, ry, t))["f1"])
+@pytest.mark.parametrize("protocol", protocols.PROTOCOLS)
+def test_an_oracle_score_is_perfect_in_both_protocols(protocol):
+    """The overlap itself as the score: best F1 = 1 with thresholds at every distinct score, >= 0.99 on the grid."""
+    s = loop_sequence(60, 0)
+    O, t = s["overlap"].astype(np.float64), np.arange(60) / 3.0
+    i, j = protocols.pair_index(60)
+    keep = protocols.pair_mask(protocol, i, j, t, 2.0)
+    sc, y = O[i[keep], j[keep]], O[i[keep], j[keep]] >= 0.3
+    assert 0 < y.mean() < 1
+    exact = mt.best_f1(mt.pr_at(sc, y, np.unique(sc)))["f1"]
+    grid = mt.best_f1(mt.pr_at(sc, y, mt.thresholds(sc, 100)))["f1"]
+    assert exact == 1.0 and grid >= 0.99
+    assert mt.average_precision(sc, y) == pytest.approx(1.0)
 
 
-def write(tmp_path, key, seed, n=36):
+def write(tmp_path, key, seed, n=48):
+    """A looping sequence's descriptors (every method of the evaluation), overlap, meta and frames.csv."""
     folder = tmp_path / key
     folder.mkdir(parents=True)
     out = {}
-    for k, v in loop_sequence(n, seed).items():
+    data = loop_sequence(n, seed)
+    g = np.random.default_rng(seed + 100)
+    data.update(
+        depth_untrained=g.normal(size=(n, 16)).astype(np.float32),
+        hha_thumbnail=data["thumbnail"] + g.normal(0, 0.5, data["thumbnail"].shape).astype(np.float32),
+        orb_bow=data["intensity"],
+    )
+    for k, v in data.items():
         out[k] = str(folder / f"{k}.npy")
         np.save(out[k], v)
     out["meta"] = str(folder / "meta.yaml")
     (folder / "meta.yaml").write_text("intensity_network: Siamese RGB (synthetic)\n")
+    out["frames"] = str(folder / "frames.csv")
+    pd.DataFrame({"index": range(n), "timestamp": np.arange(n) / 3.0}).to_csv(out["frames"], index=False)
+    return out
+
+
+MODELS = {
+    "models": {
+        "I + D:I": {
+            "slug": "I_DxI",
+            "terms": ["Intercept", "I", "D:I"],
+            "OLS": {"Intercept": 1.0, "I": -0.6, "D:I": -0.1},
+            "MM": {"Intercept": 1.1, "I": -0.7, "D:I": -0.05},
+        }
+    }
+}
+
+
+def run(tmp_path, seqs, gap=2.0, models=True, **eval_cfg):
+    keys = list(seqs)
+    mj = tmp_path / "models.json"
+    mj.write_text(json.dumps(MODELS))
+    gj = tmp_path / "gap.json"
+    gj.write_text(json.dumps({"gap_s": gap}))
+    desc = {m: [seqs[k][1][stem] for k in keys] for m, stem in ev.DESCRIPTORS.items()}
+    names = ("fscores", "differences", "summary", "gap_curve", "pr", "pr_png", "fig2", "fig2_all", "gap_png")
+    out = {k: str(tmp_path / "eval" / f"{k}.{'png' if k.endswith(('png', '2', 'all')) else 'csv'}") for k in names}
+    cfg = {"thresholds": 30, "n_bootstrap": 60, "block_s": 1.0, **eval_cfg}
+    ev.run_job(
+        keys,
+        [seqs[k][0] for k in keys],
+        [seqs[k][2] for k in keys],
+        desc,
+        [seqs[k][1]["overlap"] for k in keys],
+        [seqs[k][1]["frames"] for k in keys],
+        [seqs[k][1]["meta"] for k in keys],
+        [None] * len(keys),
+        str(mj) if models else None,
+        str(gj),
+        cfg,
+        3,
+        out,
+    )
     return out
 
 
 def test_evaluation_job_end_to_end(tmp_path):
     seqs = {
-        "room/t00": ("calibration", write(tmp_path, "room/t00", 1)),
-        "room/t01": ("evaluation", write(tmp_path, "room/t01", 2)),
-        "tum/cab": ("evaluation", write(tmp_path, "tum/cab", 3, n=30)),
+        "room/t00": ("calibration", write(tmp_path, "room/t00", 1), "procedural synthetic"),
+        "room/t01": ("evaluation", write(tmp_path, "room/t01", 2), "procedural synthetic"),
+        "icl/kt0": ("evaluation", write(tmp_path, "icl/kt0", 3, n=40), "benchmark synthetic (simulated sensor noise)"),
     }
-    models = {
-        "models": {
-            "I + D:I": {
-                "slug": "I_DxI",
-                "terms": ["Intercept", "I", "D:I"],
-                "OLS": {"Intercept": 1.0, "I": -0.6, "D:I": -0.1},
-                "MM": {"Intercept": 1.1, "I": -0.7, "D:I": -0.05},
-            }
-        }
-    }
-    mj = tmp_path / "models.json"
-    mj.write_text(json.dumps(models))
-    keys = list(seqs)
-    files = {k: [seqs[key][1][k] for key in keys] for k in ("depth", "intensity", "thumbnail", "overlap", "meta")}
-    out = {
-        k: str(tmp_path / "eval" / f)
-        for k, f in (("fs", "fscores.csv"), ("pr", "pr_curves.csv"), ("prp", "pr_curves.png"), ("f2", "fig2.png"))
-    }
-    st = ev.EvalSettings(thresholds=30, n_bootstrap=50, seed=3)
-    ev.run_job(
-        keys,
-        [seqs[k][0] for k in keys],
-        files["depth"],
-        files["intensity"],
-        files["thumbnail"],
-        files["overlap"],
-        files["meta"],
-        str(mj),
-        out["fs"],
-        out["pr"],
-        out["prp"],
-        out["f2"],
-        st,
-    )
-    fs = pd.read_csv(out["fs"])
-    assert len(fs) == 3 * 5
-    assert set(fs["method"]) == {"Depth", "Intensity", "Thumbnail", "Joint-OLS (I + D:I)", "Joint-MM (I + D:I)"}
-    assert (fs.loc[fs["method"] == "Intensity", "label"] == "Intensity (Siamese RGB (synthetic))").all()
+    out = run(tmp_path, seqs)
+    fs = pd.read_csv(out["fscores"])
+    methods = set(ev.DESCRIPTORS) | {"Time", "Joint-OLS (I + D:I)", "Joint-MM (I + D:I)"}
+    assert set(fs["method"]) == methods and len(fs) == 3 * 2 * len(methods)
+    assert set(fs["protocol"]) == {"revisit", "all_pairs"}
+    # the revisit protocol keeps exactly the pairs more than the gap apart (2 s = 6 frames at 3 Hz)
+    n = 48
+    i, j = protocols.pair_index(n)
+    rv = fs[(fs["key"] == "room/t01") & (fs["protocol"] == "revisit")]
+    ap = fs[(fs["key"] == "room/t01") & (fs["protocol"] == "all_pairs")]
+    assert (rv["n_pairs"] == int(((j - i) / 3.0 > 2.0).sum())).all() and (
+        ap["n_pairs"] == int(((j - i) >= 2).sum())
+    ).all()
     p = fs["positive_rate"]
     np.testing.assert_allclose(fs["floor_f1"], 2 * p / (1 + p), rtol=1e-6)
-    assert (fs["best_f1"] >= fs["floor_f1"] - 1e-9).all()  # the lowest threshold is all-positive
-    assert (fs["f1_ci_low"] <= fs["best_f1"] + 1e-9).all() and (fs["best_f1"] <= fs["f1_ci_high"] + 1e-9).all()
-    assert fs["calibration_threshold"].notna().all()
+    # intervals from the block bootstrap (48 frames, 1 s blocks = 3 frames: 16 blocks) bracket the estimate
+    ok = fs["best_f1_low"].notna()
+    assert (
+        ok.all()
+        and (fs["best_f1_low"] <= fs["best_f1"] + 1e-9).all()
+        and (fs["best_f1"] <= fs["best_f1_high"] + 1e-9).all()
+    )
+    assert (fs["block_frames"] == 3).all()
     cal = fs[fs["role"] == "calibration"]
-    np.testing.assert_allclose(cal["f1_at_calibration_threshold"], cal["best_f1"], rtol=1e-6)  # chosen there
-    assert (fs["best_threshold"][fs["kind"] == "distance"] > 0).all()  # reported as distances
-    assert fs["recall_at_1"].between(0, 1).all() and (fs["recall_at_5"] >= fs["recall_at_1"]).all()
-    # the descriptors embed the loop: intensity is far above the floor
-    ev_int = fs[(fs["method"] == "Intensity") & (fs["role"] == "evaluation")]
-    assert (ev_int["best_f1"] > ev_int["floor_f1"] + 0.2).all()
-    for f in ("prp", "f2"):
+    np.testing.assert_allclose(cal["f1_at_calibration_threshold"], cal["best_f1"], rtol=1e-6)
+    # the descriptors embed the loop: intensity beats Time in the revisit protocol, with an interval above 0
+    d = pd.read_csv(out["differences"])
+    it = d[(d["comparison"] == "Intensity - Time") & (d["protocol"] == "revisit") & (d["metric"] == "best_f1")]
+    assert (it["diff"] > 0).all() and it.loc[it["role"] == "evaluation", "win"].all()
+    # a random descriptor (Depth-untrained here) does not beat the loop-aware Depth
+    du = d[(d["comparison"] == "Depth - Depth-untrained") & (d["metric"] == "average_precision")]
+    assert (du["diff"] > 0).all()
+    sm = pd.read_csv(out["summary"])
+    row = sm[(sm["comparison"] == "Intensity - Time") & (sm["metric"] == "best_f1") & (sm["protocol"] == "revisit")]
+    assert set(row["group"]) == {"synthetic", "benchmark / real"} and (row["wins"] == 1).all()
+    assert np.allclose(row["expected_false_wins"], 0.025)
+    gc = pd.read_csv(out["gap_curve"])
+    assert set(gc["method"]) == methods and gc["gap_s"].min() == 0
+    for f in ("pr_png", "fig2", "fig2_all", "gap_png"):
         assert open(out[f], "rb").read(8) == b"\x89PNG\r\n\x1a\n"
-    curves = pd.read_csv(out["pr"])
-    assert set(curves["key"]) == set(keys) and curves["precision"].between(0, 1).all()
-    # rerun: identical table (seeded bootstrap)
-    fs1 = open(out["fs"]).read()
-    ev.run_job(
-        keys,
-        [seqs[k][0] for k in keys],
-        files["depth"],
-        files["intensity"],
-        files["thumbnail"],
-        files["overlap"],
-        files["meta"],
-        str(mj),
-        out["fs"],
-        out["pr"],
-        out["prp"],
-        out["f2"],
-        st,
-    )
-    assert open(out["fs"]).read() == fs1
+    first = open(out["fscores"]).read() + open(out["differences"]).read()
+    run(tmp_path, seqs)  # rerun: identical tables (seeded block bootstrap)
+    assert open(out["fscores"]).read() + open(out["differences"]).read() == first
 
 
-def test_evaluation_without_joint_models_and_bad_inputs(tmp_path):
+def test_short_sequences_get_no_interval_and_say_why(tmp_path):
+    seqs = {"a/b": ("evaluation", write(tmp_path, "a/b", 1, n=30), "real sensor")}
+    fs = pd.read_csv(run(tmp_path, seqs, models=False, block_s=2.0)["fscores"])  # 30 frames / 6 = 5 blocks
+    assert fs["best_f1_low"].isna().all() and fs["best_f1_note"].str.contains("< 8 blocks").all()
+    assert not any(m.startswith("Joint") for m in fs["method"])
+
+
+def test_bad_inputs_are_named(tmp_path):
     s = write(tmp_path, "a/b", 1)
-    out = [str(tmp_path / f) for f in ("f.csv", "p.csv", "p.png", "f2.png")]
-    ev.run_job(
-        ["a/b"],
-        ["evaluation"],
-        [s["depth"]],
-        [s["intensity"]],
-        [s["thumbnail"]],
-        [s["overlap"]],
-        [s["meta"]],
-        None,
-        *out,
-        ev.EvalSettings(thresholds=10, n_bootstrap=5),
-    )
-    fs = pd.read_csv(out[0])
-    assert fs["method"].tolist() == ["Depth", "Intensity", "Thumbnail"]
-    assert fs["calibration_threshold"].isna().all()  # no calibration sequence
-    np.save(s["thumbnail"], np.zeros((35, 12), np.float32))
-    with pytest.raises(SynthlocError, match="thumbnail.npy: 35 descriptor rows"):
-        ev.run_job(
-            ["a/b"],
-            ["evaluation"],
-            [s["depth"]],
-            [s["intensity"]],
-            [s["thumbnail"]],
-            [s["overlap"]],
-            [s["meta"]],
-            None,
-            *out,
-            ev.EvalSettings(),
-        )
     with pytest.raises(SynthlocError, match="none or mismatched"):
-        ev.run_job([], [], [], [], [], [], [], None, *out, ev.EvalSettings())
+        ev.run_job([], [], [], {}, [], [], [], [], None, "g.json", {}, 0, {})
+    pd.DataFrame({"index": range(10), "timestamp": np.arange(10.0)}).to_csv(s["frames"], index=False)
+    with pytest.raises(SynthlocError, match=r"frames\.csv: 10 frames, but the overlap matrix has 48"):
+        ev.read_frame_times(s["frames"], 48)

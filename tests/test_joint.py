@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from synthloc import joint, pairs, robust
-from synthloc.utils import SynthlocError
+from synthloc.utils import SynthlocError, stable_seed
 
 
 def synthetic_sequence(n=40, seed=0, loops=2.0):
@@ -252,3 +252,22 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
     )
     assert (bad["n_fits"] == 0).all() and bad["note"].str.contains("balanced bootstrap needs both").all()
     assert (tmp_path / "full.csv").exists()
+
+
+def test_the_block_bootstrap_draws_only_pairs_of_drawn_frames():
+    """With frame blocks, a replicate's pairs come from frames the moving-block bootstrap drew, in proportion to
+    m_i m_j; every sample stays balanced."""
+    n = 40
+    i, j = np.triu_indices(n, k=1)
+    pairs = pd.DataFrame({"sequence": "s", "i": i, "j": j})
+    O = np.where(np.abs(i - j) < 5, 0.9, 0.1)
+    fb = joint.FrameBlocks(np.zeros(len(i), dtype=int), i, j, (n,), (5,))
+    idx = joint.bootstrap_indices(O, 20, 200, 0.3, seed=3, frames=fb)
+    assert (O[idx[:, :100]] >= 0.3).all() and (O[idx[:, 100:]] < 0.3).all()
+    for b in range(20):
+        g = np.random.default_rng(stable_seed(3, "joint", "bootstrap", b))
+        w = fb.weights(g)
+        assert (w[idx[b]] > 0).all()  # never a pair with an undrawn frame
+    assert len(np.unique(idx)) < len(np.unique(joint.bootstrap_indices(O, 20, 200, 0.3, seed=3)))
+    with pytest.raises(SynthlocError, match="frames.csv"):
+        joint.frame_blocks(pairs, [], 1.0)

@@ -148,3 +148,16 @@ def test_real_tum_keyframes_overlap(shared_data):
     assert O[0, 1] > 0.2  # neighbouring keyframes overlap
     assert O[0, -1] > 0.2  # the loop closes
     assert np.median(O[np.triu_indices(len(seq), 1)]) < O[0, 1]
+
+
+def test_the_run_measures_the_fast_overlap_against_the_exact_one(tmp_path, shared_data):
+    import pandas as pd
+
+    from synthloc.io import datasets
+
+    seq = datasets.read_dataset("icl_nuim", shared_data / "icl_nuim" / "living_room_5frames")
+    datasets.import_sequence(seq, tmp_path / "seq", source="icl")
+    row = overlap.accuracy_job(tmp_path / "seq", tmp_path / "acc.csv", n_frames=5, stride=8)
+    t = pd.read_csv(tmp_path / "acc.csv")
+    assert t.iloc[0]["frames"] == 5 and t.iloc[0]["pairs"] == 10
+    assert 0 <= row["mean_abs_diff"] < 0.05 and row["agree_at_0.3"] >= 0.9

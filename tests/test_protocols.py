@@ -19,7 +19,7 @@ def test_the_revisit_mask_drops_exactly_the_pairs_within_the_gap():
     t = np.cumsum(rng.choice([0.1, 0.25, 1.0], size=60))  # strided, uneven
     i, j = protocols.pair_index(len(t))
     m = protocols.pair_mask("revisit", i, j, t, 2.0)
-    brute = np.array([abs(t[b] - t[a]) > 2.0 for a, b in zip(i, j)])
+    brute = np.array([abs(t[b] - t[a]) > 2.0 + protocols.TIME_EPS for a, b in zip(i, j)])  # exactly 2 s: within
     assert np.array_equal(m, brute) and 0 < m.sum() < len(m)
     assert np.array_equal(protocols.pair_mask("all_pairs", i, j, t, 2.0), (j - i) >= 2)
     with pytest.raises(SynthlocError, match="unknown evaluation protocol"):

@@ -14,7 +14,7 @@ from conftest import loop_sequence
 from synthloc import config as slconfig
 from synthloc import evaluate as ev
 from synthloc import joint, report
-from synthloc.report import common, papers, provenance, sections
+from synthloc.report import common, papers, provenance, recognition
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,6 +51,9 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
             dd.mkdir(parents=True)
             for m in ("depth", "intensity", "thumbnail"):
                 np.save(dd / f"{m}.npy", s[m])
+            for m, src in (("depth_untrained", "thumbnail"), ("hha_thumbnail", "depth"), ("orb_bow", "intensity")):
+                np.save(dd / f"{m}.npy", s[src])
+            pd.DataFrame({"index": range(30), "timestamp": np.arange(30) / 3.0}).to_csv(dd / "frames.csv", index=False)
             (dd / "meta.yaml").write_text(
                 "intensity_network: Siamese RGB (synthetic)\ndepartures: ['raw fc6 replaced by pool5 (a test)']\n"
             )
@@ -115,20 +118,41 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
         )
         inp.per_sequence.append(str(out))
     e = R / "eval"
+    e.mkdir(parents=True)
+    (e / "revisit_gap.json").write_text(
+        json.dumps({"gap_s": 1.0, "source": "a test", "sequences": [{"sequence": "room/t02", "gap_s": 1.0}]})
+    )
+    out = {
+        "fscores": "fscores.csv",
+        "differences": "differences.csv",
+        "summary": "summary.csv",
+        "gap_curve": "gap_curve.csv",
+        "pr": "pr_curves.csv",
+        "pr_png": "pr_curves.png",
+        "fig2": "fig2.png",
+        "fig2_all": "fig2_all_pairs.png",
+        "gap_png": "gap_curve.png",
+    }
+    out = {k: str(e / f) for k, f in out.items()}
+    kinds = ["real sensor" if k.startswith("tum") else "procedural synthetic" for k in ev_keys]
     ev.run_job(
         ev_keys,
         [seqs[k] for k in ev_keys],
-        *[[str(R / "descriptors" / k / f"{m}.npy") for k in ev_keys] for m in ("depth", "intensity", "thumbnail")],
+        kinds,
+        {m: [str(R / "descriptors" / k / f"{stem}.npy") for k in ev_keys] for m, stem in ev.DESCRIPTORS.items()},
         [str(R / "overlap" / k / "overlap.npy") for k in ev_keys],
+        [str(R / "descriptors" / k / "frames.csv") for k in ev_keys],
         [str(R / "descriptors" / k / "meta.yaml") for k in ev_keys],
+        [None] * len(ev_keys),
         models_json,
-        str(e / "fscores.csv"),
-        str(e / "pr_curves.csv"),
-        str(e / "pr_curves.png"),
-        str(e / "fig2.png"),
-        ev.EvalSettings(thresholds=20, n_bootstrap=20),
+        str(e / "revisit_gap.json"),
+        {"thresholds": 20, "n_bootstrap": 20, "block_s": 1.0},
+        3,
+        out,
     )
-    inp.fscores, inp.fig2, inp.pr_png = str(e / "fscores.csv"), str(e / "fig2.png"), str(e / "pr_curves.png")
+    inp.fscores, inp.fig2, inp.pr_png = out["fscores"], out["fig2"], out["pr_png"]
+    inp.differences, inp.eval_summary, inp.revisit_gap = out["differences"], out["summary"], str(e / "revisit_gap.json")
+    inp.fig2_all, inp.gap_png = out["fig2_all"], out["gap_png"]
     (R / "shards").mkdir()
     pd.DataFrame({"split": ["train", "val"], "pairs": [400, 100], "positive": [200, 50]}).to_csv(
         R / "shards/summary.csv", index=False
@@ -255,15 +279,18 @@ def test_full_report(tmp_path, cfg):
         assert f in ls, f
     # the paper's numbers beside ours
     assert "| I + D:I | MM |" in text and "0.700" in text  # paper column of the comparison table
-    assert "12 of 20" in text and "4 of 20" in text
-    assert "not* comparable" in text  # the intensity net is not PlacesNet
+    assert "12 of 20" in text
+    assert "comparisons with Intensity are not the paper's" in text  # the intensity net is not PlacesNet
+    assert "### 4.1 Revisit protocol" in text and text.index("4.1 Revisit") < text.index("4.2 All-pairs")
+    assert "Depth - Time" in text and "Depth - Depth-untrained" in text and "false wins expected by chance" in text
+    assert "eval/differences.csv" in ls and "eval/gap_curve.png" in ls
     assert "1.24 m / 29.10 deg" in text  # Li et al. Table II beside PoseNet rgb
     # the times from the side files: Table II's train_s / infer_ms per row, the Siamese seconds and images/s
     assert re.search(r"\| PoseNet \| triple \| 50 \|( [0-9.]+ \|){7} 101\.000 \| 5\.250 \| 0\.51 m", text)
     assert re.search(r"\| nearest_neighbour \| depth \|.* \| 105\.000 \| 5\.250 \| - \|", text)
     assert "| 123.400 | 56.700 |" in text and "timing not recorded" not in text
     assert "posenet/room/timing.csv" in ls
-    assert re.search(r"\| Joint-MM \(I \+ D:I\) \| \d of 2 \|", text)
+    assert re.search(r"Joint-MM \(I \+ D:I\) beats intensity on most sequences .* \| \d of \d \(losses", text)
     # findings with verdicts
     assert "intensity explains overlap better than depth" in text and "reproduced" in text
     # the per-sequence refits: one row per evaluated sequence, OLS / MM cells, and their finding
@@ -339,38 +366,43 @@ def test_departures_follow_config(cfg):
     assert "places/alexnet.pth" in d2 and "initialised from the weights given" in d2 and "unnormalised" in d2
 
 
-def test_beats_and_tables():
-    fs = pd.DataFrame(
-        {
-            "key": ["a", "a", "b", "b", "c", "c"],
-            "role": ["evaluation"] * 4 + ["calibration"] * 2,
-            "method": ["Intensity", "Joint-MM (I + D:I)"] * 3,
-            "best_f1": [0.5, 0.6, 0.7, 0.7, 0.1, 0.9],
-        }
-    )
-    assert sections.beats(fs, "Joint-MM (I + D:I)") == (1, 2)  # b is a tie; c is calibration
-    assert sections.beats(fs, "Depth") == (0, 0)
+def test_tables():
     lines = common.md_table(pd.DataFrame({"x": [1, 2], "y": [0.12345, np.nan], "z": ["a|b", True]}))
     assert lines[0] == "| x | y | z |" and lines[2] == "| 1 | 0.123 | a\\|b |" and lines[3] == "| 2 | - | yes |"
 
 
-def test_wide_f1_marks_scores_at_the_all_positive_floor():
+def test_wide_tables_bold_the_best_and_mark_wins():
     fs = pd.DataFrame(
         {
             "key": ["s"] * 3,
+            "kind": ["real sensor"] * 3,
             "role": ["evaluation"] * 3,
-            "method": ["Depth", "Intensity", "Thumbnail"],
+            "method": ["Depth", "Intensity", "Time"],
             "best_f1": [0.929, 0.95, 0.93],
-            "f1_ci_low": [0.92, 0.94, np.nan],
-            "f1_ci_high": [0.94, 0.96, np.nan],
+            "best_f1_low": [0.92, 0.94, np.nan],
+            "best_f1_high": [0.94, 0.96, np.nan],
             "floor_f1": [0.929] * 3,
             "positive_rate": [0.868] * 3,
         }
     )
-    row = sections._wide_f1(fs).iloc[0]
-    assert row["Depth"].endswith("\u00b0")  # interval reaches the floor
-    assert row["Intensity"] == "**0.950 [0.94, 0.96]**"  # clear of it, and the best of the row
-    assert row["Thumbnail"] == "0.930"  # no interval: judged by the point value
+    row = recognition.wide(fs, "best_f1").iloc[0]
+    assert row["Intensity"] == "**0.950 [0.94, 0.96]**" and row["Depth"] == "0.929 [0.92, 0.94]"
+    assert row["Time"] == "0.930" and row["kind"] == "real sensor"
+    d = pd.DataFrame(
+        {
+            "key": ["s", "s"],
+            "comparison": ["Depth - Time", "Intensity - Time"],
+            "metric": ["best_f1"] * 2,
+            "diff": [0.05, -0.02],
+            "low": [0.01, -0.05],
+            "high": [0.09, 0.01],
+            "win": [True, False],
+            "loss": [False, False],
+            "counted": [True, True],
+        }
+    )
+    row = recognition.diff_table(d, "best_f1").iloc[0]
+    assert row["Depth - Time"] == "+0.050 [+0.01, +0.09] +" and row["Intensity - Time"] == "-0.020 [-0.05, +0.01]"
 
 
 def test_departures_count_synthetic_trajectories_and_state_l2_once(cfg, tmp_path):

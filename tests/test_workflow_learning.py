@@ -64,8 +64,10 @@ def test_siamese_nets_learn(smoke_run, smoke_results):
         assert timing["train_seconds"] > 0 and len(timing["log"]) == len(log) and "train_seconds" not in meta
         assert siamese.checkpoints(d / "ckpt"), "checkpoints are kept (not a declared output)"
         assert (smoke_run / "logs" / "train_siamese" / f"{net}.log").read_text().count("val ROC-AUC") >= 2
-    depth_auc = pd.read_csv(smoke_results / "models" / "siamese" / "depth" / "train_log.csv")["val_auc"].iloc[-1]
-    assert depth_auc > 0.55
+    # training must add to the seeded initialisation (iteration 0's row is the untrained net), not merely beat
+    # chance: the untrained net already separates easy validation pairs
+    auc = pd.read_csv(smoke_results / "models" / "siamese" / "depth" / "train_log.csv")["val_auc"]
+    assert auc.iloc[-1] >= auc.iloc[0] + 0.03, auc.tolist()
 
 
 def test_descriptors_for_every_evaluated_sequence(smoke_run, smoke_results, plan):

@@ -86,13 +86,19 @@ def test_joint_and_evaluation_contents(smoke_results):
     assert models["mm"]["efficiency"] == 0.95 and models["mm"]["breakdown_point"] == 0.5
     fs = pd.read_csv(smoke_results / "eval/fscores.csv")
     assert set(fs["key"]) == {k.id for k in PLAN.eval_sequences()}
-    methods = {"Depth", "Intensity", "Thumbnail"} | {
+    methods = {"Depth", "Depth-untrained", "HHA-thumbnail", "Thumbnail", "Intensity", "ORB-BoW", "Time"} | {
         f"Joint-{e} ({m})" for m in SMOKE["joint"]["eval_models"] for e in ("OLS", "MM")
     }
-    assert set(fs["method"]) == methods
-    ok = fs["best_f1"].notna()
-    assert (fs.loc[ok, "best_f1"] >= fs.loc[ok, "floor_f1"] - 1e-9).all()
+    assert set(fs["method"]) == methods and set(fs["protocol"]) == {"revisit", "all_pairs"}
     assert fs["positive_rate"].between(0, 1).all()
+    gap = json.loads((smoke_results / "eval/revisit_gap.json").read_text())
+    assert gap["gap_s"] > 0 and {r["sequence"] for r in gap["sequences"]} == {k.id for k in PLAN.gap_sequences()}
+    assert not {r["sequence"] for r in gap["sequences"]} & {k.id for k in PLAN.sequences("evaluation")}
+    rv = fs[fs["protocol"] == "revisit"]
+    ap = fs[fs["protocol"] == "all_pairs"]
+    assert (rv.groupby("key")["n_pairs"].first() < ap.groupby("key")["n_pairs"].first()).all()
+    diffs = pd.read_csv(smoke_results / "eval/differences.csv")
+    assert {"Depth - Time", "Depth - Depth-untrained", "Joint-MM (I + D:I) - Intensity"} <= set(diffs["comparison"])
 
 
 @pytest.mark.workflow

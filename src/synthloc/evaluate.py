@@ -30,7 +30,7 @@ from . import joint, pairs
 from .blockboot import FrameBootstrap, causal_allowed, retrieval_hits, window_allowed
 from .descriptors import FILES
 from .metrics import best_f1, f1_at_threshold, pr_at, recall_at_full_precision, thresholds
-from .protocols import PROTOCOLS, check_timestamps, pair_index, pair_mask, path_length
+from .protocols import PROTOCOLS, TIME_EPS, check_timestamps, pair_index, pair_mask, path_length
 from .utils import SynthlocError, atomic_write, stable_seed
 
 log = logging.getLogger("synthloc.evaluate")
@@ -245,7 +245,7 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
         floor = 2 * p / (1 + p) if n_pairs else np.nan
         counted = bool(np.isfinite(floor) and floor <= st.max_floor and seq.role == "evaluation")
         if protocol == "revisit":
-            allowed = causal_allowed(seq.timestamps, st.gap_s)
+            allowed = causal_allowed(seq.timestamps, st.gap_s + TIME_EPS)
         else:
             allowed = window_allowed(n, st.exclude_window)
         estimates = {}
@@ -354,7 +354,7 @@ def gap_curve(seq: SequenceData, methods, models, st: EvalSettings, gaps: np.nda
     rows = []
     sims = {m.name: similarity(seq, m, models)[i, j] for m in methods}
     for g in gaps:
-        keep = dt > g
+        keep = dt > g + TIME_EPS
         lb = labels_all[keep]
         if lb.sum() == 0 or keep.sum() < 10:
             continue

@@ -248,6 +248,7 @@ def fit_bootstrap(
                 log.warning("model %s, %s, bootstrap %d: fit failed (%s)", formula.text, est, b, e)
                 nan = np.full(k, np.nan)
                 f = Fit(nan, nan, nan, np.nan, np.nan, np.nan, False)
+            r2p, adj_p = plain_r2(y, X, f.params)
             for t, name in enumerate(formula.names):
                 rows.append(
                     (
@@ -260,6 +261,8 @@ def fit_bootstrap(
                         f.pvalues[t],
                         f.r2,
                         f.adj_r2,
+                        r2p,
+                        adj_p,
                         f.scale,
                         len(y),
                         f.converged,
@@ -267,8 +270,37 @@ def fit_bootstrap(
                 )
     return pd.DataFrame(
         rows,
-        columns=["model", "estimator", "b", "term", "coef", "se", "pvalue", "r2", "adj_r2", "scale", "n", "converged"],
+        columns=[
+            "model",
+            "estimator",
+            "b",
+            "term",
+            "coef",
+            "se",
+            "pvalue",
+            "r2",
+            "adj_r2",
+            "r2_plain",
+            "adj_r2_plain",
+            "scale",
+            "n",
+            "converged",
+        ],
     )
+
+
+def plain_r2(y: np.ndarray, X: np.ndarray, params: np.ndarray) -> tuple[float, float]:
+    """The ordinary R^2 = 1 - RSS / TSS of any fit's coefficients on its sample, and adjusted by (n - 1) / (n - p):
+    the one definition both estimators can be compared on (MM's own R^2_w weights outliers down)."""
+    if not np.isfinite(params).all():
+        return np.nan, np.nan
+    r = y - X @ params
+    tss = float(((y - y.mean()) ** 2).sum())
+    if tss <= 0:
+        return np.nan, np.nan
+    r2 = 1.0 - float(r @ r) / tss
+    n, p = X.shape
+    return r2, 1.0 - (1.0 - r2) * (n - 1) / max(1, n - p)
 
 
 # -- summaries ---------------------------------------------------------------------------------------------------
@@ -304,6 +336,7 @@ def compare_models(fits: pd.DataFrame, settings: MMSettings = MMSettings()) -> p
         adj_r2_mean=("adj_r2", "mean"),
         adj_r2_sd=("adj_r2", "std"),
         r2_mean=("r2", "mean"),
+        plain_adj_r2_mean=("adj_r2_plain", "mean"),
         n_fits=("adj_r2", lambda s: int(s.notna().sum())),
         n_failed=("adj_r2", lambda s: int(s.isna().sum())),
         n_not_converged=("converged", lambda s: int((~s.astype(bool)).sum())),

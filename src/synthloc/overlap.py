@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import backproject, transform
-from .utils import SynthlocError, atomic_path
+from .utils import SynthlocError, atomic_path, atomic_write
 
 log = logging.getLogger(__name__)
 
@@ -317,3 +317,44 @@ def compute_overlap(
     write_pairs(out_pairs, O)
     plot_overlap(out_png, O, title or f"{Path(seq_dir)} ({len(seq)} frames, {method})")
     return O
+
+
+def accuracy_job(
+    seq_dir: str | Path,
+    out_csv: str | Path,
+    *,
+    n_frames: int = 24,
+    stride: int = 4,
+    max_depth: float = 8.0,
+    eps: float = 0.075,
+    voxel_fraction: float = 0.5,
+    threads: int = 1,
+) -> dict:
+    """How far the fast overlap is from the exact one on this run's data: `n_frames` evenly spaced frames of one
+    sequence, both methods at the run's settings; writes one row (mean and max |dO|, label agreement at the
+    evaluation's O >= 0.3 and the Siamese O > 0.75), so the report quotes a measured figure, not a fixed one."""
+    import pandas as pd
+
+    seq = read_for_overlap(seq_dir)
+    keep = np.unique(np.linspace(0, len(seq) - 1, min(n_frames, len(seq))).round().astype(int))
+    pts_all = frame_points(seq, stride, max_depth, threads)
+    pts = [pts_all[k] for k in keep]
+    exact = overlap_from_points(pts, eps, "exact", threads, voxel_fraction)
+    fast = overlap_from_points(pts, eps, "fast", threads, voxel_fraction)
+    i, j = np.triu_indices(len(keep), k=1)
+    d = np.abs(fast[i, j] - exact[i, j])
+    row = {
+        "sequence": str(seq_dir),
+        "frames": int(len(keep)),
+        "pairs": int(len(i)),
+        "stride": int(stride),
+        "eps": float(eps),
+        "mean_abs_diff": float(d.mean()) if len(d) else np.nan,
+        "max_abs_diff": float(d.max()) if len(d) else np.nan,
+        "agree_at_0.3": float(((fast[i, j] >= 0.3) == (exact[i, j] >= 0.3)).mean()) if len(d) else np.nan,
+        "agree_at_0.75": float(((fast[i, j] > 0.75) == (exact[i, j] > 0.75)).mean()) if len(d) else np.nan,
+    }
+    log.info("fast vs exact overlap on %d frames of %s: mean |dO| %.4f", len(keep), seq_dir, row["mean_abs_diff"])
+    with atomic_write(out_csv, "w") as fh:
+        pd.DataFrame([row]).to_csv(fh, index=False, float_format="%.6g")
+    return row

@@ -287,6 +287,13 @@ class Plan:
         validation, never evaluation ones."""
         return self.sequences("calibration", "siamese_val")
 
+    def accuracy_sequence(self) -> SeqKey | None:
+        """The sequence on which the run measures the fast overlap against the exact one (the first that chooses
+        the revisit gap; never an evaluation one unless there is nothing else); None with exact overlap."""
+        if self.config["overlap"]["method"] != "fast":
+            return None
+        return (self.gap_sequences() or self.overlap_sequences() or [None])[0]
+
     def role_label(self, k: SeqKey) -> str:
         """A sequence's role(s) as the report prints them: one role, or a real dataset's comma-joined roles."""
         if k.synthetic:

@@ -22,6 +22,8 @@ from .utils import SynthlocError
 
 PROTOCOLS = ("revisit", "all_pairs")
 MIN_INDEX_GAP = 2  # the paper's non-consecutive pairs
+# pairs exactly `gap` apart count as within it: timestamps carry rounding (TUM's microseconds, CSV round trips)
+TIME_EPS = 1e-6
 
 
 def pair_index(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -35,7 +37,7 @@ def pair_mask(protocol: str, i: np.ndarray, j: np.ndarray, t: np.ndarray, gap_s:
         return np.abs(j - i) >= MIN_INDEX_GAP
     if protocol == "revisit":
         t = np.asarray(t, dtype=np.float64)
-        return np.abs(t[j] - t[i]) > float(gap_s)
+        return np.abs(t[j] - t[i]) > float(gap_s) + TIME_EPS
     raise SynthlocError(f"unknown evaluation protocol {protocol!r} (expected one of {', '.join(PROTOCOLS)})")
 
 

@@ -33,7 +33,40 @@ rule compute_overlap:
         "../scripts/compute_overlap.py"
 
 
-TARGETS["overlap"] = [overlap_file(f, k) for k in PLAN.overlap_sequences() for f in OVERLAP_FILES]
+# the fast method's error on this run's own data (the report quotes it): 24 frames of the first sequence that
+# chooses the revisit gap (calibration or validation; never an evaluation one), both methods at the run's settings
+ACCURACY_SEQ = PLAN.accuracy_sequence()
+
+
+rule check_overlap_accuracy:
+    input:
+        seq=seq_dir(ACCURACY_SEQ.dataset, ACCURACY_SEQ.sequence) if ACCURACY_SEQ else [],
+    output:
+        table=res("overlap/accuracy.csv"),
+    log:
+        log_of("check_overlap_accuracy", "all"),
+    benchmark:
+        bench_of("check_overlap_accuracy", "all")
+    conda:
+        "../../envs/geometry.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=3000,
+        runtime=15,
+    params:
+        n_frames=24,
+        stride=config["overlap"]["stride"],
+        max_depth=config["overlap"]["max_depth"],
+        eps=config["overlap"]["eps"],
+        voxel_fraction=config["overlap"]["voxel_fraction"],
+        code=code("overlap", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
+    script:
+        "../scripts/check_overlap_accuracy.py"
+
+
+TARGETS["overlap"] = [overlap_file(f, k) for k in PLAN.overlap_sequences() for f in OVERLAP_FILES] + (
+    [res("overlap/accuracy.csv")] if ACCURACY_SEQ else []
+)
 
 
 rule overlap:

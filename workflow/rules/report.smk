@@ -29,6 +29,8 @@ REPORT_INPUTS = {
     # is the last job of `all`
     "everything": targets_except("report"),
 }
+if PLAN.accuracy_sequence():
+    REPORT_INPUTS["overlap_accuracy"] = res("overlap/accuracy.csv")
 if PLAN.siamese_enabled():
     REPORT_INPUTS.update(shards_summary=res("shards/summary.csv"), overlap_hist=res("shards/overlap_hist.png"))
 if PLAN.descriptor_sequences():

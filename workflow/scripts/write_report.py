@@ -19,6 +19,7 @@ def main(smk):
         revisit_gap=one("revisit_gap"),
         fig2_all=one("fig2_all"),
         gap_png=one("gap_png"),
+        overlap_accuracy=one("overlap_accuracy"),
         coefficients=one("coefficients"),
         comparison=one("comparison"),
         models=one("models"),

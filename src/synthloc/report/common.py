@@ -95,6 +95,7 @@ class Inputs:
     revisit_gap: str | None = None  # eval/revisit_gap.json: the gap and the sequences that chose it
     fig2_all: str | None = None
     gap_png: str | None = None
+    overlap_accuracy: str | None = None  # overlap/accuracy.csv: the fast overlap against the exact one
     coefficients: str | None = None
     comparison: str | None = None
     models: str | None = None

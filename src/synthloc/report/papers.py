@@ -12,7 +12,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from .common import Doc, Inputs, md_table, read_yaml
+from .common import Doc, Inputs, md_table, read_csv, read_yaml
 from .recognition import verdicts
 
 # The paper's adjusted R^2 (section 4); the findings below quote these values in their text, this list is not read.
@@ -53,12 +53,28 @@ def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
             bool(idi > i) if np.isfinite(idi + i) else None,
         )
         mm = _r2(comp, "I + D:I", "MM")
-        add(
-            "the robust fit of O ~ I + D:I explains at least as much (MM vs OLS; different R^2 definitions)",
-            "0.70 vs 0.69",
-            f"{mm:.2f} vs {idi:.2f}",
-            bool(mm >= idi) if np.isfinite(mm + idi) else None,
-        )
+        plain = comp.set_index(["model", "estimator"]).get("plain_adj_r2_mean")
+        if plain is not None and ("I + D:I", "MM") in plain.index and ("I + D:I", "OLS") in plain.index:
+            pm, po = float(plain[("I + D:I", "MM")]), float(plain[("I + D:I", "OLS")])
+            add(
+                "the robust fit of O ~ I + D:I explains at least as much as OLS (the same ordinary adj. R^2 for "
+                "both; the paper set MM's robust R^2_w beside OLS's R^2, which measure different things)",
+                "0.70 vs 0.69 (R^2_w vs R^2)",
+                f"{pm:.2f} vs {po:.2f} (ordinary adj. R^2; MM's own R^2_w {mm:.2f})",
+                bool(pm >= po - 1e-9) if np.isfinite(pm + po) else None,
+            )
+        for model in ("D + I + D:I", "I + D:I"):
+            co_all = joint_res["coefficients"]
+            sub = co_all[(co_all["model"] == model) & (co_all["estimator"] == "MM")].set_index("term")
+            wrong = [t for t in ("D", "I") if t in sub.index and sub.loc[t, "mean"] > 0]
+            if wrong:
+                add(
+                    f"O ~ {model} (MM) predicts less overlap for more alike descriptors: a positive coefficient of "
+                    f"{', '.join(wrong)} (a flag, not in the paper: overlap should fall as a distance grows)",
+                    "negative D and I",
+                    ", ".join(f"{t} {sub.loc[t, 'mean']:+.3f}" for t in ("D", "I", "D:I") if t in sub.index),
+                    False,
+                )
         co = joint_res["coefficients"]
         full = co[(co["model"] == "D + I + D:I") & (co["estimator"] == "MM")].set_index("term")
         if not full.empty:
@@ -187,15 +203,23 @@ def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
         "on the stackloss data. Per-fit p-values come from statsmodels' sandwich covariance (not lmrob's "
         "avar1); significance is judged by the bootstrap percentile interval.",
         "The paper does not say which estimator gave its R^2 of O ~ D and O ~ I; both are reported.",
-        "Place-recognition thresholds: the best-F1 interval is a percentile bootstrap over pairs with the "
-        "thresholds fixed; F1 at the calibration threshold and Recall@N are additions, not in the paper.",
+        "Place-recognition additions, not in the paper: a revisit protocol beside the paper's all pairs, the "
+        "baselines Time, Depth-untrained, HHA-thumbnail and ORB-BoW, moving-block bootstrap intervals over "
+        "frames with the thresholds fixed, paired differences, AP, F1 at the calibration threshold and Recall@N.",
     ]
     if config["overlap"]["method"] == "fast":
-        out.append(
-            "Overlap by the fast sparse-voxel approximation: on 300 7-Scenes frames mean |dO| 0.0015 "
-            "against the exact KD-tree count and 99.8 % / 99.9 % label agreement at O >= 0.3 / O > 0.75 "
-            "(bench/bench_overlap.py); `overlap.method: exact` gives the exact count."
-        )
+        acc = read_csv(inp.overlap_accuracy)
+        if acc is not None and len(acc):
+            a = acc.iloc[0]
+            out.append(
+                f"Overlap by the fast sparse-voxel approximation: measured in this run on {int(a['frames'])} frames "
+                f"({int(a['pairs'])} pairs) of {a['sequence']}, mean |dO| {a['mean_abs_diff']:.4f} (max "
+                f"{a['max_abs_diff']:.3f}) against the exact KD-tree count, label agreement "
+                f"{100 * a['agree_at_0.3']:.1f} % at O >= 0.3 and {100 * a['agree_at_0.75']:.1f} % at O > 0.75 "
+                "(overlap/accuracy.csv); `overlap.method: exact` gives the exact count."
+            )
+        else:
+            out.append("Overlap by the fast sparse-voxel approximation (its error was not measured in this run).")
     if not config["render"]["noise"]["enabled"]:
         out.append("Synthetic depth is noise-free (render.noise.enabled: false).")
     pn = config["posenet"]
