@@ -208,10 +208,13 @@ def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
         f"O regressed on D = ||d_p - d_q|| and I = ||i_p - i_q|| over the calibration pairs "
         f"({', '.join(meta.get('calibration', [])) or 'calibration sequences'}), "
         f"{n_boot} bootstrap fits of {n_pairs} pairs each, balanced between "
-        f"O >= {split:g} and the rest. Estimators: OLS, and "
-        f"{mm}. "
+        f"O >= {split:g} and the rest; each sample first draws the calibration frames by a moving-block "
+        f"bootstrap (blocks of the revisit gap, as in section 4) and then pairs in proportion to how often both "
+        f"their frames were drawn, so the coefficients' intervals reflect the frames' dependence. Estimators: "
+        f"OLS, and {mm}. "
         f"The MM R^2 is the robust R^2_w of Renaud and Victoria-Feser (2010) as R's `summary.lmrob` reports "
-        f"it; both are adjusted by (n - 1) / (n - p).",
+        f"it; both are adjusted by (n - 1) / (n - p). R^2_w and OLS's R^2 measure different things; the "
+        f"findings compare the estimators on the ordinary adjusted R^2 of both fits (`plain_adj_r2_mean`).",
         "",
     )
     t = comp[["model", "estimator", "adj_r2_mean", "adj_r2_sd", "paper_adj_r2", "n_fits", "n_failed"]].copy()
