@@ -100,3 +100,36 @@ def loop_sequence(n: int, seed: int, loops: float = 2.0, noise=(0.3, 0.2, 0.6)) 
         return (X / np.linalg.norm(X, axis=1, keepdims=True)).astype(np.float32)
 
     return {"depth": desc(noise[0], 16), "intensity": desc(noise[1], 24), "thumbnail": desc(noise[2], 12), "overlap": O}
+
+
+def mesh_only_config(tmp_path: Path, mesh: Path | None = None, n_poses: int = 3) -> dict:
+    """A config with one user mesh rendered along the user's own poses and every role list empty."""
+    from synthloc.plan import ROLES
+
+    poses = tmp_path / "poses.txt"
+    poses.write_text("".join(f"{k / 30:.6f} {0.1 * k:.3f} 0.5 1.4 0 0 0 1\n" for k in range(n_poses)))
+    return {
+        "camera": {"width": 64, "height": 48, "fx": 52.5, "fy": 52.5, "cx": 31.5, "cy": 23.5},
+        "scenes": [
+            {
+                "name": "mine",
+                "mesh": str(mesh or SHARED_DATA / "meshes" / "habitat_simple_room.glb"),
+                "up_axis": "z",
+                "trajectories": 1,
+            }
+        ],
+        "trajectory": {"files": {"mine/t00": str(poses)}},
+        "roles": {r: [] for r in ROLES},
+        "datasets": [],
+    }
+
+
+def snakemake_with(tmp_path: Path, cfg: dict | Path, *args: str) -> subprocess.CompletedProcess:
+    """The workflow on a config (a dict is written as YAML) in tmp_path/run, not raising on failure."""
+    if isinstance(cfg, dict):
+        import yaml
+
+        f = tmp_path / "cfg.yaml"
+        f.write_text(yaml.safe_dump(cfg))
+        cfg = f
+    return snakemake(tmp_path / "run", *args, configfile=cfg, timeout=600, check=False)

@@ -1,10 +1,8 @@
 """Config errors are one readable line: the key, the value, what was expected and the file that set it."""
 
-import subprocess
-
 import pytest
 import yaml
-from conftest import ROOT, SNAKEMAKE
+from conftest import ROOT, snakemake_with
 
 from synthloc import config
 from synthloc.utils import SynthlocError
@@ -81,22 +79,7 @@ def test_check_command(tmp_path, capsys):
 def test_the_workflow_prints_one_line_not_the_schema(tmp_path, text, expected):
     f = tmp_path / "bad.yaml"
     f.write_text(text)
-    cmd = [
-        SNAKEMAKE,
-        "-s",
-        str(ROOT / "Snakefile"),
-        "-n",
-        "--workflow-profile",
-        "none",
-        "--cores",
-        "1",
-        "all",
-        "--directory",
-        str(tmp_path / "run"),
-        "--configfile",
-        str(f),
-    ]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    p = snakemake_with(tmp_path, f, "-n", "--cores", "1", "all")
     out = p.stdout + p.stderr
     assert p.returncode != 0 and f"synthloc: invalid configuration: {expected}" in out and str(f) in out
     assert len(out.splitlines()) < 10, out[-3000:]  # Snakemake's own validation printed the schema (~2,400 lines)

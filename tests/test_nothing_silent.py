@@ -12,12 +12,12 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT, SHARED_DATA, SNAKEMAKE
+from conftest import ROOT, SHARED_DATA, mesh_only_config, snakemake_with
 
 from synthloc import checks, config
 from synthloc.io import datasets
 from synthloc.io.datasets import import_dataset
-from synthloc.plan import ROLES, Plan
+from synthloc.plan import Plan
 from synthloc.utils import SynthlocError
 
 ICL = SHARED_DATA / "icl_nuim" / "living_room_5frames"
@@ -138,42 +138,14 @@ def test_every_configured_path_is_checked_naming_its_key(tmp_path):
         Plan(bad, ROOT).check_files()
 
 
-def mesh_run_config(tmp_path, mesh) -> dict:
-    poses = tmp_path / "poses.txt"
-    poses.write_text("".join(f"{k / 30:.6f} {0.1 * k:.3f} 0.5 1.4 0 0 0 1\n" for k in range(3)))
-    return {
-        "camera": {"width": 64, "height": 48, "fx": 52.5, "fy": 52.5, "cx": 31.5, "cy": 23.5},
-        "scenes": [{"name": "mine", "mesh": str(mesh), "up_axis": "z", "trajectories": 1}],
-        "trajectory": {"files": {"mine/t00": str(poses)}},
-        "roles": {r: [] for r in ROLES},
-        "datasets": [],
-    }
-
-
 def run_smk(tmp_path, cfg: dict, *args) -> subprocess.CompletedProcess:
-    f = tmp_path / "cfg.yaml"
-    f.write_text(yaml.safe_dump(cfg))
-    cmd = [
-        SNAKEMAKE,
-        "-s",
-        str(ROOT / "Snakefile"),
-        "--workflow-profile",
-        "none",
-        "--cores",
-        "2",
-        *args,
-        "--directory",
-        str(tmp_path / "run"),
-        "--configfile",
-        str(f),
-    ]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    return snakemake_with(tmp_path, cfg, "--cores", "2", *args)
 
 
 def test_a_mistyped_mesh_after_an_earlier_run_is_not_silently_replaced_by_the_old_scene(tmp_path):
     mesh = tmp_path / "room.glb"
     shutil.copy(SHARED_DATA / "meshes" / "habitat_simple_room.glb", mesh)
-    cfg = mesh_run_config(tmp_path, mesh)
+    cfg = mesh_only_config(tmp_path, mesh)
     p = run_smk(tmp_path, cfg, "scenes")
     assert p.returncode == 0, p.stderr[-2000:]
     cfg["scenes"][0]["mesh"] = str(tmp_path / "rom.glb")
@@ -198,7 +170,7 @@ def test_the_source_fingerprint_sees_a_file_changed_in_place(tmp_path):
 def test_the_workflow_reimports_a_dataset_whose_frame_was_fixed_in_place(tmp_path):
     root = tmp_path / "data"
     shutil.copytree(ICL, root / "lr")
-    cfg = mesh_run_config(tmp_path, SHARED_DATA / "meshes" / "habitat_simple_room.glb")
+    cfg = mesh_only_config(tmp_path)
     cfg.update(data_root=str(root), datasets=[icl_entry(path="lr", roles=["evaluation"])])
     p = run_smk(tmp_path, cfg, "datasets")
     assert p.returncode == 0, p.stderr[-3000:]

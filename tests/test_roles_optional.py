@@ -4,28 +4,19 @@ evaluation trajectories; a target whose roles are empty says which roles it need
 import subprocess
 
 import pytest
-import yaml
-from conftest import ROOT, SHARED_DATA, SNAKEMAKE
+from conftest import ROOT, SHARED_DATA, mesh_only_config, snakemake_with
 
 from synthloc import config
-from synthloc.plan import ROLES, Plan
+from synthloc.plan import Plan
 from synthloc.utils import SynthlocError
 
 MESH = SHARED_DATA / "meshes" / "habitat_simple_room.glb"
 
 
 def mesh_only(tmp_path) -> dict:
-    """One user mesh, one trajectory of the user's own poses, every role list empty (an overlay on the embedded
-    config must say [] for each list: Snakemake merges mappings key by key)."""
-    poses = tmp_path / "poses.txt"
-    poses.write_text("".join(f"{k / 30:.6f} {0.1 * k:.3f} 0.5 1.4 0 0 0 1\n" for k in range(5)))
-    return {
-        "camera": {"width": 64, "height": 48, "fx": 52.5, "fy": 52.5, "cx": 31.5, "cy": 23.5},
-        "scenes": [{"name": "mine", "mesh": str(MESH), "up_axis": "z", "trajectories": 1}],
-        "trajectory": {"files": {"mine/t00": str(poses)}},
-        "roles": {r: [] for r in ROLES},
-        "datasets": [],
-    }
+    """Every role list empty (an overlay on the embedded config must say [] for each list: Snakemake merges
+    mappings key by key)."""
+    return mesh_only_config(tmp_path, MESH, n_poses=5)
 
 
 def test_a_mesh_alone_validates_and_plans_renders_only(tmp_path):
@@ -45,24 +36,7 @@ def test_siamese_roles_go_together(tmp_path):
 
 
 def dry_run(tmp_path, target: str) -> subprocess.CompletedProcess:
-    cfg = tmp_path / "mine.yaml"
-    cfg.write_text(yaml.safe_dump(mesh_only(tmp_path)))
-    cmd = [
-        SNAKEMAKE,
-        "-s",
-        str(ROOT / "Snakefile"),
-        "-n",
-        "--workflow-profile",
-        "none",
-        "--cores",
-        "1",
-        target,
-        "--directory",
-        str(tmp_path / "run"),
-        "--configfile",
-        str(cfg),
-    ]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    return snakemake_with(tmp_path, mesh_only(tmp_path), "-n", "--cores", "1", target)
 
 
 @pytest.mark.parametrize("target", ["render", "all"])
