@@ -149,6 +149,14 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
             f"The intensity descriptor is {', '.join(nets)}, not the Places205 AlexNet (set `intensity.weights` "
             "to a Places file): comparisons with Intensity are not the paper's.",
         )
+    head = fs[(fs["protocol"] == "revisit") & (fs["role"] == "evaluation")].drop_duplicates("key")
+    for kind, g in head.groupby("kind", sort=False):
+        ok = sorted(g.loc[g["counted"].astype(bool), "key"])
+        doc.add(
+            "",
+            f"{kind.capitalize()} sequences that can rank methods (evaluation role, floor <= {e['max_floor']:g}): "
+            f"{', '.join(ok) if ok else 'none'}.",
+        )
     rankable = fs[(fs["protocol"] == "revisit") & ~fs["counted"].astype(bool) & (fs["role"] == "evaluation")]
     if not rankable.empty:
         doc.add(
