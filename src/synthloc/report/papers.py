@@ -109,8 +109,7 @@ def findings(joint_res: dict, eval_res: dict, pn_res: dict) -> list[dict]:
             )
     fs = eval_res.get("fscores")
     if fs is not None:
-        for v in verdicts(eval_res):
-            add(v["claim"], v["paper"], v["this run"], v["verdict"] in ("reproduced", "supported"))
+        out.extend(verdicts(eval_res))  # their verdicts say "supported" where the paper did not test the claim
         ev = fs[(fs["role"] == "evaluation") & (fs["protocol"] == "revisit")]
         for model in sorted({m.split("(", 1)[1].rstrip(")") for m in ev["method"] if m.startswith("Joint-")}):
             mm = ev.loc[ev["method"] == f"Joint-MM ({model})", "best_f1"].mean()
@@ -154,10 +153,13 @@ def section_findings(doc: Doc, rows: list[dict]) -> None:
         return
     doc.add(*md_table(pd.DataFrame(rows)))
     k = sum(r["verdict"] == "reproduced" for r in rows)
-    n = sum(r["verdict"] != "n/a" for r in rows)
+    n = sum(r["verdict"] in ("reproduced", "not reproduced") for r in rows)
+    ks = sum(r["verdict"] == "supported" for r in rows)
+    ns = sum(r["verdict"] in ("supported", "not supported") for r in rows)
     doc.add(
         "",
-        f"{k} of {n} checked findings reproduced in this run. A small run (the smoke or laptop config) "
+        f"{k} of {n} of the papers' findings reproduced in this run; {ks} of {ns} checks against the baselines "
+        f"(claims the papers did not test) supported. A small run (the smoke or laptop config) "
         f"is not expected to reproduce the papers' numbers: see the departures below.",
     )
 

@@ -168,44 +168,40 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
 
 
 def verdicts(res: dict) -> list[dict]:
-    """The findings the evaluation supports, computed from the paired differences (revisit protocol, best F1)."""
+    """The findings the evaluation supports, computed from the paired differences (revisit protocol; best F1 and
+    AP; a win needs its block-bootstrap interval to exclude 0 on a sequence that can rank methods)."""
     d = res.get("differences")
     if d is None or d.empty:
         return []
-    d = d[(d["protocol"] == "revisit") & (d["metric"] == "best_f1") & d["counted"].astype(bool)]
+    d = d[(d["protocol"] == "revisit") & d["counted"].astype(bool)]
+    groups = d["kind"].eq("procedural synthetic").map({True: "synthetic", False: "benchmark/real"})
     out = []
-    for comp, paper in (
-        ("Depth - Time", "not tested in the paper"),
-        ("Depth - Depth-untrained", "not tested in the paper"),
-        ("Intensity - Time", "not tested in the paper"),
-    ):
-        x = d[d["comparison"] == comp]
-        if x.empty:
-            continue
-        for group, g in x.groupby(
-            x["kind"].eq("procedural synthetic").map({True: "synthetic", False: "benchmark/real"})
-        ):
+    for metric in ("best_f1", "average_precision"):
+        m = d[d["metric"] == metric]
+        for comp in ("Depth - Time", "Depth - Depth-untrained", "Intensity - Time"):
+            x = m[m["comparison"] == comp]
+            for group, g in x.groupby(groups[x.index], sort=False):
+                w, n, ci = int(g["win"].sum()), len(g), int(np.isfinite(g["low"]).sum())
+                a, b = comp.split(" - ")
+                out.append(
+                    {
+                        "claim": f"{a} beats {b} ({group} sequences, revisit, {NAMES[metric]})",
+                        "paper": "not tested in the paper",
+                        "this run": f"wins {w} of {n} ({ci} with an interval; losses {int(g['loss'].sum())}; "
+                        f"~{ci * 0.025:.2f} wins by chance)",
+                        "verdict": "supported" if w > n / 2 else "not supported",
+                    }
+                )
+        for comp in [c for c in dict.fromkeys(m["comparison"]) if c.startswith("Joint-MM") and c.endswith("Intensity")]:
+            g = m[m["comparison"] == comp]
             w, n = int(g["win"].sum()), len(g)
             out.append(
                 {
-                    "claim": f"{comp.split(' - ')[0]} beats {comp.split(' - ')[1]} "
-                    f"({group} sequences, revisit, best F1)",
-                    "paper": paper,
-                    "this run": f"wins {w} of {n} (losses {int(g['loss'].sum())}; ~{n * 0.025:.1f} by chance)",
-                    "verdict": "supported" if w > n / 2 else "not supported",
+                    "claim": f"{comp.split(' - ')[0]} beats intensity on most sequences (revisit, {NAMES[metric]}, "
+                    "interval excludes 0)",
+                    "paper": "12 of 20 (against PlacesNet)",
+                    "this run": f"{w} of {n} (losses {int(g['loss'].sum())})",
+                    "verdict": "reproduced" if w > n / 2 else "not reproduced",
                 }
             )
-    joints = [c for c in dict.fromkeys(d["comparison"]) if c.startswith("Joint-MM") and c.endswith("- Intensity")]
-    for comp in joints:
-        g = d[d["comparison"] == comp]
-        w, n = int(g["win"].sum()), len(g)
-        out.append(
-            {
-                "claim": f"{comp.split(' - ')[0]} beats intensity on most sequences "
-                "(revisit, best F1, interval excludes 0)",
-                "paper": "12 of 20 (against PlacesNet)",
-                "this run": f"{w} of {n} (losses {int(g['loss'].sum())})",
-                "verdict": "reproduced" if w > n / 2 else "not reproduced",
-            }
-        )
     return out
