@@ -83,7 +83,14 @@ def test_a_mesh_in_centimetres_stops_the_render(tmp_path):
     write_tum_poses(tmp_path / "poses.txt", np.arange(3) / 30.0, T)
     K = Intrinsics(64, 48, 50.0, 50.0, 31.5, 23.5)
     with pytest.raises(SynthlocError, match=r"median depth 2\d\d m .* is scene room's scale 1 meant to be 0\.01\?"):
-        render.render_sequence(tmp_path / "room.ply", tmp_path / "poses.txt", tmp_path / "out", camera=K, scene="room")
+        render.render_sequence(
+            tmp_path / "room.ply",
+            tmp_path / "poses.txt",
+            tmp_path / "out",
+            camera=K,
+            scene="room",
+            config={"lights": {"max_edge": 0, "shadows": False}},  # no shading grid over a 500 m room
+        )
     assert not (tmp_path / "out").exists()
 
 

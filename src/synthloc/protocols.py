@@ -23,7 +23,7 @@ from .utils import SynthlocError
 PROTOCOLS = ("revisit", "all_pairs")
 MIN_INDEX_GAP = 2  # the paper's non-consecutive pairs
 # pairs exactly `gap` apart count as within it: timestamps carry rounding (TUM's microseconds, CSV round trips)
-TIME_EPS = 1e-6
+TIME_EPS = 1e-3  # 1 ms: below any frame interval, above the 2 us two rounded timestamps can be off
 
 
 def pair_index(n: int) -> tuple[np.ndarray, np.ndarray]:
