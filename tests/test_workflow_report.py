@@ -7,6 +7,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from conftest import ROOT, snakemake
@@ -94,9 +95,12 @@ def test_joint_and_evaluation_contents(smoke_results):
     gap = json.loads((smoke_results / "eval/revisit_gap.json").read_text())
     assert gap["gap_s"] > 0 and {r["sequence"] for r in gap["sequences"]} == {k.id for k in PLAN.gap_sequences()}
     assert not {r["sequence"] for r in gap["sequences"]} & {k.id for k in PLAN.sequences("evaluation")}
-    rv = fs[fs["protocol"] == "revisit"]
-    ap = fs[fs["protocol"] == "all_pairs"]
-    assert (rv.groupby("key")["n_pairs"].first() < ap.groupby("key")["n_pairs"].first()).all()
+    rv = fs[fs["protocol"] == "revisit"].groupby("key")["n_pairs"].first()
+    for key, n_pairs in rv.items():  # exactly the pairs more than the gap apart, by the frames' own timestamps
+        t = pd.read_csv(smoke_results / "descriptors" / key / "frames.csv")["timestamp"].to_numpy()
+        i, j = np.triu_indices(len(t), k=1)
+        assert n_pairs == int((np.abs(t[j] - t[i]) > gap["gap_s"] + 1e-3).sum()), key
+    assert (rv < fs[fs["protocol"] == "all_pairs"].groupby("key")["n_pairs"].first()).any()
     diffs = pd.read_csv(smoke_results / "eval/differences.csv")
     assert {"Depth - Time", "Depth - Depth-untrained", "Joint-MM (I + D:I) - Intensity"} <= set(diffs["comparison"])
 
