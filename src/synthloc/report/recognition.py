@@ -95,8 +95,9 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
         "positives every method gets for free.",
         "",
         f"Intervals: {e['ci']:.0%} moving-block bootstrap over frames ({e['n_bootstrap']} replicates, blocks of "
-        f"{first['block_s']:.2f} s, pairs weighted by how often both frames were drawn, the same draws for every "
-        f"method so differences are paired); a sequence of fewer than {e['min_blocks']} blocks gets none. "
+        f"{first['block_s']:.2f} s; pairs keep their indices and are weighted by how often they occur in the "
+        f"resampled sequence, pairs closer than a block counted within blocks; the same draws for every "
+        f"method, so differences are paired); a sequence of fewer than {e['min_blocks']} blocks gets none. "
         f"Baselines: Time (-|t_i - t_j|, no image), Depth-untrained (the Siamese net at its seeded "
         f"initialisation: what training adds), HHA-thumbnail and Thumbnail (no learning), ORB-BoW (the "
         f"DBoW2-style loop-closure score of SLAM systems: a baseline users know, not a substitute for PlacesNet).",
