@@ -63,20 +63,38 @@ def plot_fig2(
     plt.close(fig)
 
 
-def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path, protocol: str = "revisit") -> None:
-    """Precision-recall curves, one panel per sequence, one line per method (the best-F1 point marked)."""
+def _panels(n: int, height: float):
+    """pyplot and a grid of up to 4 panels a row for n sequences (matplotlib's Agg backend)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    cols = min(4, max(1, n))
+    rows = max(1, int(np.ceil(n / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, height * rows), squeeze=False)
+    return plt, fig, axes
+
+
+def _finish(plt, fig, axes, n: int, ncol: int, bottom: float, path: str | Path) -> None:
+    """Blank the unused panels, one legend below them all, and write the PNG atomically."""
+    for a in axes.ravel()[n:]:
+        a.axis("off")
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(ncol, len(labels)))
+    fig.tight_layout(rect=(0, bottom + 0.02 * (len(labels) // ncol), 1, 1))
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path, protocol: str = "revisit") -> None:
+    """Precision-recall curves, one panel per sequence, one line per method (the best-F1 point marked)."""
     fscores = fscores[fscores["protocol"] == protocol]
     curves = curves[curves["protocol"] == protocol]
     keys = list(dict.fromkeys(fscores["key"]))
     methods = list(dict.fromkeys(fscores["method"]))
-    cols = min(4, max(1, len(keys)))
-    rows = int(np.ceil(len(keys) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.0 * rows), squeeze=False)
+    plt, fig, axes = _panels(len(keys), 3.0)
     cmap = plt.get_cmap("tab10")
     for a, key in zip(axes.ravel(), keys):
         for k, m in enumerate(methods):
@@ -95,29 +113,15 @@ def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path, proto
         a.set_xlabel("recall", fontsize=7)
         a.set_ylabel("precision", fontsize=7)
         a.tick_params(labelsize=6)
-    for a in axes.ravel()[len(keys) :]:
-        a.axis("off")
-    handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)))
-    fig.tight_layout(rect=(0, 0.08 + 0.02 * (len(labels) // 4), 1, 1))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    _finish(plt, fig, axes, len(keys), 4, 0.08, path)
 
 
 def plot_gap_curve(curve: pd.DataFrame, gap_s: float, path: str | Path) -> None:
     """Best F1 against the revisit gap, one panel per sequence, one line per method, the floor dashed and the
     chosen gap marked: how each method holds up as the pairs it gets for free are taken away."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     keys = list(dict.fromkeys(curve["key"]))
     methods = list(dict.fromkeys(curve["method"]))
-    cols = min(4, max(1, len(keys)))
-    rows = max(1, int(np.ceil(len(keys) / cols)))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 2.9 * rows), squeeze=False)
+    plt, fig, axes = _panels(len(keys), 2.9)
     cmap = plt.get_cmap("tab20")
     for a, key in zip(axes.ravel(), keys):
         c = curve[curve["key"] == key]
@@ -132,11 +136,4 @@ def plot_gap_curve(curve: pd.DataFrame, gap_s: float, path: str | Path) -> None:
         a.set_ylabel("best F1", fontsize=7)
         a.set_ylim(0, 1.02)
         a.tick_params(labelsize=6)
-    for a in axes.ravel()[len(keys) :]:
-        a.axis("off")
-    handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(5, len(labels)))
-    fig.tight_layout(rect=(0, 0.1 + 0.02 * (len(labels) // 5), 1, 1))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    _finish(plt, fig, axes, len(keys), 5, 0.1, path)

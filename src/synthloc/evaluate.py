@@ -223,8 +223,10 @@ def calibration_thresholds(seqs, methods_of, models, st: EvalSettings) -> dict:
     return out
 
 
-def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_t: dict):
-    """Rows of fscores.csv, PR curves and paired-difference rows of one sequence, both protocols."""
+def evaluate_sequence(seq: SequenceData, methods, sims: dict, st: EvalSettings, cal_t: dict):
+    """Rows of fscores.csv, PR curves and paired-difference rows of one sequence, both protocols.
+
+    sims: method name -> its N x N similarity (`similarity`), computed once per sequence."""
     n = seq.n_frames
     i, j = pair_index(n)
     dt = np.median(np.diff(seq.timestamps)) if n > 1 else 1.0
@@ -232,7 +234,6 @@ def evaluate_sequence(seq: SequenceData, methods, models, st: EvalSettings, cal_
     boot = FrameBootstrap(
         n, block, st.n_bootstrap, stable_seed(st.seed, "eval", "blocks", seq.key), ci=st.ci, min_blocks=st.min_blocks
     )
-    sims = {m.name: similarity(seq, m, models) for m in methods}
     O = seq.overlap
     gap_m = path_length(seq.positions, seq.timestamps, st.gap_s) if seq.positions is not None else np.nan
     rows, curves, diffs = [], [], []
@@ -345,21 +346,21 @@ def summarise(diffs: pd.DataFrame, ci: float) -> pd.DataFrame:
     return out
 
 
-def gap_curve(seq: SequenceData, methods, models, st: EvalSettings, gaps: np.ndarray) -> pd.DataFrame:
+def gap_curve(seq: SequenceData, sims: dict, st: EvalSettings, gaps: np.ndarray) -> pd.DataFrame:
     """Best F1 of every method against the revisit gap (point estimates): the pairs a method gets for free
     are taken away as the gap grows."""
     i, j = pair_index(seq.n_frames)
     dt = np.abs(seq.timestamps[j] - seq.timestamps[i])
     labels_all = seq.overlap[i, j] >= st.positive_overlap
     rows = []
-    sims = {m.name: similarity(seq, m, models)[i, j] for m in methods}
+    pair_sims = {name: S[i, j] for name, S in sims.items()}
     for g in gaps:
         keep = dt > g + TIME_EPS
         lb = labels_all[keep]
         if lb.sum() == 0 or keep.sum() < 10:
             continue
         p = lb.mean()
-        for name, s in sims.items():
+        for name, s in pair_sims.items():
             sc = s[keep]
             f = best_f1(pr_at(sc, lb, thresholds(sc, st.thresholds)))["f1"]
             rows.append(
@@ -382,16 +383,14 @@ def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings
     rows, curves, diffs, gaps = [], [], [], []
     for s in seqs:
         methods = methods_for(s, models)
-        r, c, d = evaluate_sequence(s, methods, models, st, cal_t)
+        sims = {m.name: similarity(s, m, models) for m in methods}
+        r, c, d = evaluate_sequence(s, methods, sims, st, cal_t)
         rows += r
         curves += c
         diffs += d
         span = float(s.timestamps[-1] - s.timestamps[0]) if s.n_frames > 1 else 0.0
-        gaps.append(
-            gap_curve(
-                s, methods, models, st, np.linspace(0.0, max(st.gap_s * 3, 1e-6), 13)[:-1] if span > 0 else np.zeros(1)
-            )
-        )
+        grid = np.linspace(0.0, max(st.gap_s * 3, 1e-6), 13)[:-1] if span > 0 else np.zeros(1)
+        gaps.append(gap_curve(s, sims, st, grid))
         head = [x for x in r if x["protocol"] == "revisit"]
         best = max(head, key=lambda x: -1 if not np.isfinite(x["best_f1"]) else x["best_f1"])
         log.info(
