@@ -255,3 +255,29 @@ def test_bad_inputs_are_named(tmp_path):
     pd.DataFrame({"index": range(10), "timestamp": np.arange(10.0)}).to_csv(s["frames"], index=False)
     with pytest.raises(SynthlocError, match=r"frames\.csv: 10 frames, but the overlap matrix has 48"):
         ev.read_frame_times(s["frames"], 48)
+
+
+def test_planted_answers_through_the_whole_evaluation():
+    """An oracle descriptor (distance 1 - O) must score ~1 in both protocols and win against Time with an interval;
+    a random descriptor's AP interval must hold the positive rate (chance); Time on a loop stays above the floor in
+    the revisit protocol, because positives come back each loop."""
+    s = loop_sequence(96, 0, loops=3.0)
+    O = s["overlap"].astype(np.float64)
+    g = np.random.default_rng(1)
+    R = g.normal(size=(96, 8))
+    dist = {"Depth": 1.0 - O, "Intensity": pairs.distance_matrix(R)}
+    seq = ev.SequenceData("a/b", "evaluation", "procedural synthetic", dist, O, np.arange(96) / 3.0)
+    st = ev.EvalSettings.from_config({"n_bootstrap": 100, "block_s": 1.0}, gap_s=2.0, seed=0)
+    methods = ev.methods_for(seq, None)
+    sims = {m.name: ev.similarity(seq, m, None) for m in methods}
+    rows, _, diffs = ev.evaluate_sequence(seq, methods, sims, st, {})
+    fs, d = pd.DataFrame(rows).set_index(["protocol", "method"]), pd.DataFrame(diffs)
+    for protocol in protocols.PROTOCOLS:
+        oracle, rnd = fs.loc[(protocol, "Depth")], fs.loc[(protocol, "Intensity")]
+        assert oracle["best_f1"] >= 0.99 and oracle["average_precision"] == pytest.approx(1.0)
+        assert oracle["recall_at_1"] == 1.0
+        assert rnd["average_precision_low"] <= rnd["positive_rate"] <= rnd["average_precision_high"]
+        win = d[(d["protocol"] == protocol) & (d["metric"] == "average_precision")].set_index("comparison")
+        assert win.loc["Depth - Time", "win"] and win.loc["Depth - Time", "low"] > 0
+    t = fs.loc[("revisit", "Time")]
+    assert t["best_f1"] > t["floor_f1"] + 0.02  # a constant (floor-level) score fails this

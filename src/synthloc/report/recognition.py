@@ -102,6 +102,13 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
         f"initialisation: what training adds), HHA-thumbnail and Thumbnail (no learning), ORB-BoW (the "
         f"DBoW2-style loop-closure score of SLAM systems: a baseline users know, not a substitute for PlacesNet).",
         "",
+        "Which data chose the evaluation's defaults: the revisit gap and the bootstrap block length, the "
+        "calibration and validation sequences above; everything else was set before any evaluation result was "
+        f"seen (positives O >= {e['positive_overlap']:g} from the paper, {e['thresholds']} thresholds, at least "
+        f"{e['min_blocks']} blocks and a floor of at most {e['max_floor']:g} for a sequence to count, as the "
+        "evaluation's specification asks; ORB-BoW's 500 words / 500 features, HHA-thumbnail 16 x 12 and the "
+        "depth plausibility limits a priori). No default was tuned on an evaluation sequence.",
+        "",
     )
     out = {"fscores": fs, "differences": diffs, "summary": summary}
     for protocol, title in (("revisit", "Revisit protocol"), ("all_pairs", "All-pairs protocol (the paper's)")):
