@@ -21,3 +21,56 @@ variants:
   fp32:
     description: "Siamese training, validation and descriptors in fp32 (issue 16: is bf16 harmless?)"
     set: {siamese.precision: fp32}
+  more_traj:
+    description: "part 4: twice the training data from the same rooms (4 trajectories in each of the 5 training rooms: 20 trajectories)"
+    set:
+      scenes:
+        - {name: bathroom_00, type: bathroom, trajectories: 4}
+        - {name: bathroom_01, type: bathroom, trajectories: 4}
+        - {name: bathroom_02, type: bathroom}
+        - {name: living_00, type: living_room, trajectories: 6, room_size: {x: [5.0, 6.5], y: [4.5, 6.0]}}
+        - {name: living_01, type: living_room, trajectories: 4}
+        - {name: living_02, type: living_room}
+        - {name: office_00, type: office, trajectories: 4}
+        - {name: office_01, type: office, trajectories: 4}
+        - {name: office_02, type: office}
+        - {name: office_03, type: office, trajectories: 1}
+      roles.siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_00/t02, bathroom_00/t03,
+                            bathroom_01/t00, bathroom_01/t01, bathroom_01/t02, bathroom_01/t03,
+                            living_01/t00, living_01/t01, living_01/t02, living_01/t03,
+                            office_00/t00, office_00/t01, office_00/t02, office_00/t03,
+                            office_01/t00, office_01/t01, office_01/t02, office_01/t03]
+  more_rooms:
+    description: "part 4: twice the training data from twice the rooms (5 new rooms, 2 trajectories each: 20 trajectories in 10 rooms)"
+    set:
+      scenes:
+        - {name: bathroom_00, type: bathroom}
+        - {name: bathroom_01, type: bathroom}
+        - {name: bathroom_02, type: bathroom}
+        - {name: bathroom_03, type: bathroom}
+        - {name: bathroom_04, type: bathroom}
+        - {name: living_00, type: living_room, trajectories: 6, room_size: {x: [5.0, 6.5], y: [4.5, 6.0]}}
+        - {name: living_01, type: living_room}
+        - {name: living_02, type: living_room}
+        - {name: living_03, type: living_room}
+        - {name: office_00, type: office}
+        - {name: office_01, type: office}
+        - {name: office_02, type: office}
+        - {name: office_03, type: office, trajectories: 1}
+        - {name: office_04, type: office}
+        - {name: office_05, type: office}
+      roles.siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_01/t00, bathroom_01/t01,
+                            bathroom_03/t00, bathroom_03/t01, bathroom_04/t00, bathroom_04/t01,
+                            living_01/t00, living_01/t01, living_03/t00, living_03/t01,
+                            office_00/t00, office_00/t01, office_01/t00, office_01/t01,
+                            office_04/t00, office_04/t01, office_05/t00, office_05/t01]
+  fp32_seed:
+    description: "issue 16: fp32 with another Siamese seed (siamese.seed 7), against fp32: the seed-to-seed spread that |bf16 - fp32| is judged by"
+    set: {siamese.precision: fp32, siamese.seed: 7}
+    compare_to: fp32
+  bf16_seed:
+    description: "issue 16: bf16 (the default) with another Siamese seed (siamese.seed 7), against the default: bf16's own seed-to-seed spread"
+    set: {siamese.seed: 7}
+# issue 16's question: is |bf16 - fp32| within the spread of two fp32 runs with different seeds?
+judge:
+  - {effect: fp32, noise: fp32_seed}

@@ -115,6 +115,15 @@ def test_net_config_gives_the_rgb_net_its_own_iterations():
     assert siamese.net_config(dict(cfg, rgb_iterations=None), "rgb")["iterations"] == 100
 
 
+def test_siamese_seed_overrides_the_top_level_seed_for_the_nets_alone():
+    """`siamese.seed` (a seed-to-seed study) trains the nets from another seed; null keeps the top-level one, and
+    the key stays out of the net's params so that a null seed leaves every earlier run's params unchanged."""
+    assert siamese.siamese_seed({"seed": 2016, "siamese": {"seed": None}}) == 2016
+    assert siamese.siamese_seed({"seed": 2016, "siamese": {}}) == 2016
+    assert siamese.siamese_seed({"seed": 2016, "siamese": {"seed": 7}}) == 7
+    assert "seed" not in siamese.net_config({"iterations": 10, "seed": 7}, "depth")
+
+
 def test_normalise_layout_and_scale():
     x = torch.full((2, 4, 4, 3), 192, dtype=torch.uint8)
     x[..., 1] = 0

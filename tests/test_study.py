@@ -101,3 +101,75 @@ def test_compare_refuses_runs_over_different_frames(tmp_path):
     fake_run(st.folder("v"), key, b["depth"], b["intensity"], b["overlap"])
     with pytest.raises(SynthlocError, match="other frames"):
         study.compare(st, EVAL, seed=3)
+
+
+def test_compare_to_takes_differences_against_the_named_variant(tmp_path):
+    """A second seed is compared with the first, not with the reference: planted so that the two answers differ
+    (the variant equals `better`, so against `better` every difference is 0, against the base it is large)."""
+    n, key = 150, "synthetic/room/t00"
+    s = loop_sequence(n, 0, loops=3.0, noise=(2.0, 0.5, 0.6))
+    oracle = loop_sequence(n, 0, loops=3.0, noise=(0.01, 0.5, 0.6))
+    variants = {"base": {}, "better": {"set": {"seed": 2}}, "again": {"set": {"seed": 3}, "compare_to": "better"}}
+    st = write_study(tmp_path, variants)
+    assert st.base_of("again") == "better" and st.base_of("better") == "base"
+    fake_run(st.folder("base"), key, s["depth"], s["intensity"], s["overlap"])
+    for name in ("better", "again"):
+        fake_run(st.folder(name), key, oracle["depth"], s["intensity"], s["overlap"])
+    diffs, runs = study.compare(st, EVAL, seed=3)
+    again = diffs[diffs["variant"] == "again"]
+    assert (again["compared_with"] == "better").all() and (again["diff"] == 0).all()
+    better = diffs[(diffs["variant"] == "better") & (diffs["method"] == "Depth")]
+    assert (better["compared_with"] == "base").all() and (better["diff"] > 0.2).all()
+    assert runs.set_index("variant").loc["again", "compared_with"] == "better"
+    assert "| again | better |" in study.markdown(st, diffs, runs, "cmd")
+
+
+def test_compare_to_must_name_another_variant_that_ran(tmp_path):
+    with pytest.raises(SynthlocError, match="variants.x.compare_to 'nope' must name another variant"):
+        write_study(tmp_path, {"base": {}, "x": {"compare_to": "nope"}})
+    with pytest.raises(SynthlocError, match="compare_to 'x' must name another"):
+        write_study(tmp_path, {"base": {}, "x": {"compare_to": "x"}})
+    key = "synthetic/room/t00"
+    a = loop_sequence(60, 0)
+    st = write_study(tmp_path, {"base": {}, "v": {}, "w": {"compare_to": "v"}})
+    fake_run(st.folder("base"), key, a["depth"], a["intensity"], a["overlap"])
+    fake_run(st.folder("w"), key, a["depth"], a["intensity"], a["overlap"])
+    with pytest.raises(SynthlocError, match="compared with 'v', which has not run"):
+        study.compare(st, EVAL, seed=3)
+
+
+def test_judged_counts_where_an_effect_exceeds_a_seed_spread(tmp_path):
+    """Planted: `effect` is identical to the base (|diff| 0 everywhere) while the second seed `noise` moves
+    Depth a lot, so the effect is larger nowhere; swapped roles it is larger wherever the spread moved."""
+    n, key = 150, "synthetic/room/t00"
+    s = loop_sequence(n, 0, loops=3.0, noise=(2.0, 0.5, 0.6))
+    oracle = loop_sequence(n, 0, loops=3.0, noise=(0.01, 0.5, 0.6))
+    variants = {"base": {}, "effect": {}, "noise": {"compare_to": "effect"}}
+    st = write_study(tmp_path, dict(variants))
+    fake_run(st.folder("base"), key, s["depth"], s["intensity"], s["overlap"], 0.9, 0.95)
+    fake_run(st.folder("effect"), key, s["depth"], s["intensity"], s["overlap"], 0.9, 0.95)
+    fake_run(st.folder("noise"), key, oracle["depth"], s["intensity"], s["overlap"], 0.9, 0.90)
+    diffs, runs = study.compare(st, EVAL, seed=3)
+    rows, sm = study.judged(diffs, runs, "effect", "noise")
+    assert sm["comparisons"] == len(rows) == 2 and sm["effect_larger"] == 0
+    assert sm["median_abs_effect"] == 0 and sm["median_abs_noise"] > 0.2
+    assert sm["val_auc_effect"] == pytest.approx(0.0) and sm["val_auc_noise"] == pytest.approx(-0.05)
+    _, swapped = study.judged(diffs, runs, "noise", "effect")
+    assert swapped["effect_larger"] == 2
+    with pytest.raises(SynthlocError, match=r"judge\[0\] must name two variants"):
+        f = tmp_path / "bad.yaml"
+        f.write_text(yaml.safe_dump({"reference": "base", "variants": variants, "judge": [{"effect": "x"}]}))
+        study.load_study(f)
+
+
+def test_a_hand_written_reading_survives_regenerating_the_table(tmp_path):
+    reading = tmp_path / "reading.md"
+    reading.write_text("## Reading\n\nplanted sentence\n")
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"reference": "base", "variants": {"base": {}}, "notes": str(reading)}))
+    st = study.load_study(f)
+    md = study.markdown(st, pd.DataFrame(), pd.DataFrame(columns=["variant"]), "cmd")
+    assert md.endswith("planted sentence\n")
+    f.write_text(yaml.safe_dump({"reference": "base", "variants": {"base": {}}, "notes": str(tmp_path / "no.md")}))
+    with pytest.raises(SynthlocError, match="notes file .* does not exist"):
+        study.load_study(f)

@@ -290,6 +290,7 @@ properties:
       margin: {type: number, exclusiveMinimum: 0, default: 1.0}
       positive_overlap: {type: number, minimum: 0, maximum: 1, default: 0.75, description: "T (paper 0.75)."}
       iterations: {type: integer, minimum: 1, default: 100000, description: "SGD iterations (paper 100000)."}
+      seed: {type: ["integer", "null"], default: null, description: "Seed of the Siamese nets (initial weights, batches, dropout, flips; null = the top-level seed): a seed-to-seed spread study changes the nets alone."}
       rgb_iterations: {type: ["integer", "null"], minimum: 1, default: null, description: "Iterations of the RGB Siamese net (null = iterations)."}
       batch_size: {type: integer, minimum: 2, default: 64, description: "Pairs per SGD step (each pair is two images)."}
       lr: {type: number, exclusiveMinimum: 0, default: 0.01, description: "Base learning rate."}

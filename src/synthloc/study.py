@@ -4,10 +4,10 @@ reference on the same frames, with the evaluation's own block bootstrap.
 A study file (config/study_depth.yaml) names a base config, a reference variant and the variants, each a set of
 dotted config keys (`shards.hard_negative_share: 0.0`). `run` builds each variant in its own working folder
 (`<workdir>/<variant>`), which starts as a copy of the reference's so that Snakemake reruns only what the changed
-keys touch; `table` compares every variant with the reference: the validation AUC of the depth net (trained
-and at its seeded init) and, per calibration and evaluation sequence, the revisit-protocol best F1 and AP of the
-Depth descriptor and of each joint MM model, as paired differences variant minus reference whose interval comes
-from one set of moving-block frame replicates shared by both (the seed and blocks `evaluate` uses). The table
+keys touch; `table` compares every variant with the reference (or with the variant its `compare_to` names, e.g.
+a second seed against the first): the validation AUC of the depth net (trained and at its seeded init) and, per
+calibration and evaluation sequence, the revisit-protocol best F1 and AP of the Depth descriptor and of each
+joint MM model, as paired differences variant minus that run whose interval comes from one set of moving-block frame replicates shared by both (the seed and blocks `evaluate` uses). The table
 goes to CSV and Markdown with the command, commit and date that made it.
 
     python -m synthloc.study run config/study_depth.yaml --cores 2 [--only a,b]
@@ -50,6 +50,13 @@ class Study:
     descriptions: dict[str, str]
     targets: list[str] = field(default_factory=lambda: ["evaluate_place_recognition"])
     variant_targets: dict[str, list[str]] = field(default_factory=dict)
+    compare_to: dict[str, str] = field(default_factory=dict)  # variant -> the variant it is compared with
+    judge: list[dict] = field(default_factory=list)  # [{effect, noise}]: an effect's |diff| against a spread's
+    notes: Path | None = None  # a hand-written reading, appended to the generated Markdown (it survives a rerun)
+
+    def base_of(self, name: str) -> str:
+        """The variant `name`'s differences are taken against (the reference unless it says `compare_to`)."""
+        return self.compare_to.get(name, self.reference)
 
     def folder(self, name: str) -> Path:
         return self.workdir / name
@@ -68,7 +75,7 @@ def load_study(path: str | Path) -> Study:
     ref = raw.get("reference")
     if ref not in variants:
         raise SynthlocError(f"{path}: reference {ref!r} is not one of the variants {sorted(variants)}")
-    sets, notes, vt = {}, {}, {}
+    sets, notes, vt, against = {}, {}, {}, {}
     for name, v in variants.items():
         if not str(name).replace("_", "").isalnum():
             raise SynthlocError(f"{path}: variant name {name!r} must be letters, digits and underscores")
@@ -79,12 +86,26 @@ def load_study(path: str | Path) -> Study:
         sets[name], notes[name] = s, str(v.get("description", ""))
         if v.get("targets"):
             vt[name] = [str(t) for t in v["targets"]]
+        if v.get("compare_to") is not None:
+            against[name] = str(v["compare_to"])
+    for name, other in against.items():
+        if other not in variants or other == name:
+            raise SynthlocError(f"{path}: variants.{name}.compare_to {other!r} must name another variant")
     base = [ROOT / b for b in raw.get("base", ["config/config.yaml"])]
     for b in base:
         if not b.is_file():
             raise SynthlocError(f"{path}: base config {b} does not exist")
     targets = list(raw.get("targets", ["evaluate_place_recognition"]))
-    return Study(path, base, ROOT / raw.get("workdir", "study/depth"), ref, sets, notes, targets, vt)
+    judge = []
+    for k, j in enumerate(raw.get("judge", []) or []):
+        if not isinstance(j, dict) or j.get("effect") not in variants or j.get("noise") not in variants:
+            raise SynthlocError(f"{path}: judge[{k}] must name two variants as {{effect: A, noise: B}}")
+        judge.append({"effect": str(j["effect"]), "noise": str(j["noise"])})
+    workdir = ROOT / raw.get("workdir", "study/depth")
+    reading = ROOT / raw["notes"] if raw.get("notes") else None
+    if reading is not None and not reading.is_file():
+        raise SynthlocError(f"{path}: notes file {reading} does not exist")
+    return Study(path, base, workdir, ref, sets, notes, targets, vt, against, judge, reading)
 
 
 def nested(dotted: dict) -> dict:
@@ -265,25 +286,37 @@ def compare_sequence(ref_seq, var_seq, ref_models, var_models, st) -> list[dict]
 
 
 def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(per-sequence paired differences, per-variant validation AUCs and wall times) of every finished variant."""
+    """(per-sequence paired differences, per-variant validation AUCs and wall times) of every finished variant,
+    each against the variant it is compared with (the reference unless `compare_to` names another)."""
     from .evaluate import EvalSettings
 
     ref = study.folder(study.reference)
     gap = float(json.loads((ref / "results" / "eval" / "revisit_gap.json").read_text())["gap_s"])
     st = EvalSettings.from_config(eval_block, gap, seed)
     seqs = sequences_of(ref)
-    ref_models = models_of(ref)
-    ref_seqs = {r.key: load_run_sequence(ref, r.key, r.role, r.kind) for r in seqs.itertuples()}
+    loaded: dict[str, tuple[dict, dict]] = {}
+
+    def run_of(name: str) -> tuple[dict, dict]:
+        if name not in loaded:
+            folder = study.folder(name)
+            loaded[name] = (
+                {r.key: load_run_sequence(folder, r.key, r.role, r.kind) for r in seqs.itertuples()},
+                models_of(folder),
+            )
+        return loaded[name]
+
     diffs, runs = [], []
     for name in study.variants:
         folder = study.folder(name)
         if not (folder / "study_run.json").exists():
             continue
         record = json.loads((folder / "study_run.json").read_text())
+        base = study.base_of(name)
         runs.append(
             {
                 "variant": name,
                 "description": study.descriptions[name],
+                "compared_with": "" if name == study.reference else base,
                 **val_auc(folder),
                 "wall_s": record["wall_s"],
                 "commit": record["commit"],
@@ -292,12 +325,42 @@ def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd
         )
         if name == study.reference:
             continue
-        var_models = models_of(folder)
+        if not (study.folder(base) / "study_run.json").exists():
+            raise SynthlocError(f"study: {name!r} is compared with {base!r}, which has not run")
+        base_seqs, base_models = run_of(base)
+        var_seqs, var_models = run_of(name)
         for r in seqs.itertuples():
-            var_seq = load_run_sequence(folder, r.key, r.role, r.kind)
-            for row in compare_sequence(ref_seqs[r.key], var_seq, ref_models, var_models, st):
-                diffs.append({"variant": name, **row})
+            for row in compare_sequence(base_seqs[r.key], var_seqs[r.key], base_models, var_models, st):
+                diffs.append({"variant": name, "compared_with": base, **row})
     return pd.DataFrame(diffs), pd.DataFrame(runs)
+
+
+def judged(diffs: pd.DataFrame, runs: pd.DataFrame, effect: str, noise: str) -> tuple[pd.DataFrame, dict]:
+    """An effect's differences beside a spread's, comparison by comparison: e.g. |bf16 - fp32| (the `fp32`
+    variant against the bf16 reference) beside |fp32 seed 7 - fp32 seed 2016| (`fp32_seed` against `fp32`), on the
+    same sequences, methods and metrics. Returns the rows and a summary: how many comparisons the effect exceeds
+    the spread on, the median |difference| of each, and the same for the depth net's final validation AUC."""
+    cols = ["key", "role", "method", "metric"]
+    e = diffs[diffs["variant"] == effect].set_index(cols)["diff"].rename("effect")
+    n = diffs[diffs["variant"] == noise].set_index(cols)["diff"].rename("noise")
+    rows = pd.concat([e, n], axis=1, join="inner").reset_index()
+    rows["effect_larger"] = rows["effect"].abs() > rows["noise"].abs() + 1e-12
+    r = runs.set_index("variant")
+
+    def auc_step(v: str) -> float:
+        return float(r.loc[v, "val_auc_final"] - r.loc[r.loc[v, "compared_with"], "val_auc_final"])
+
+    summary = {
+        "effect": effect,
+        "noise": noise,
+        "comparisons": int(len(rows)),
+        "effect_larger": int(rows["effect_larger"].sum()),
+        "median_abs_effect": float(rows["effect"].abs().median()) if len(rows) else float("nan"),
+        "median_abs_noise": float(rows["noise"].abs().median()) if len(rows) else float("nan"),
+        "val_auc_effect": auc_step(effect) if effect in r.index and noise in r.index else float("nan"),
+        "val_auc_noise": auc_step(noise) if effect in r.index and noise in r.index else float("nan"),
+    }
+    return rows, summary
 
 
 def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str) -> str:
@@ -311,28 +374,54 @@ def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str
         "",
         "## Runs (validation data)",
         "",
-        "| variant | what it changes | val AUC init | val AUC final | val AUC best | wall (s) | commit | date |",
-        "|---|---|---|---|---|---|---|---|",
+        "| variant | what it changes | compared with | val AUC init | val AUC final | val AUC best | wall (s) | commit "
+        "| date |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in runs.itertuples():
         lines.append(
-            f"| {r.variant} | {r.description} | {r.val_auc_init:.3f} | {r.val_auc_final:.3f} | "
+            f"| {r.variant} | {r.description} | {r.compared_with or '-'} | {r.val_auc_init:.3f} | {r.val_auc_final:.3f} | "
             f"{r.val_auc_best:.3f} | {r.wall_s:.0f} | {r.commit} | {r.date} |"
         )
     if not diffs.empty:
-        lines += ["", "## Paired differences, variant minus reference", ""]
+        lines += ["", "## Paired differences, variant minus the run it is compared with", ""]
         lines += [
-            "| variant | sequence (role) | method | metric | reference | variant | diff [interval] |",
-            "|---|---|---|---|---|---|---|",
+            "| variant | minus | sequence (role) | method | metric | that run | variant | diff [interval] |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for r in diffs.itertuples():
             ci = f"[{r.low:+.3f}, {r.high:+.3f}]" if np.isfinite(r.low) else f"(no interval: {r.interval_note})"
             mark = " *" if r.excludes_zero else ""
             lines.append(
-                f"| {r.variant} | {r.key} ({r.role}) | {r.method} | {r.metric} | {r.reference:.3f} | "
+                f"| {r.variant} | {r.compared_with} | {r.key} ({r.role}) | {r.method} | {r.metric} | {r.reference:.3f} | "
                 f"{r.variant_value:.3f} | {r.diff:+.3f} {ci}{mark} |"
             )
         lines += ["", "`*`: the interval excludes 0."]
+        for j in study.judge:
+            if not {j["effect"], j["noise"]} <= set(diffs["variant"]):
+                continue
+            rows, sm = judged(diffs, runs, j["effect"], j["noise"])
+            lines += [
+                "",
+                f"## Is `{j['effect']}` larger than the spread `{j['noise']}` measures?",
+                "",
+                f"Comparison by comparison (sequence x method x metric), |{j['effect']} minus "
+                f"{study.base_of(j['effect'])}| against |{j['noise']} minus {study.base_of(j['noise'])}|: the effect "
+                f"is larger on **{sm['effect_larger']} of {sm['comparisons']}**; median |difference| "
+                f"{sm['median_abs_effect']:.3f} against {sm['median_abs_noise']:.3f}. Depth net's final validation "
+                f"AUC: {sm['val_auc_effect']:+.3f} against {sm['val_auc_noise']:+.3f}. One pair of seeds is one "
+                "draw of the spread, not its distribution.",
+                "",
+                "| sequence (role) | method | metric | effect | spread | effect larger |",
+                "|---|---|---|---|---|---|",
+            ]
+            for r in rows.itertuples():
+                lines.append(
+                    f"| {r.key} ({r.role}) | {r.method} | {r.metric} | {r.effect:+.3f} | {r.noise:+.3f} | "
+                    f"{'yes' if r.effect_larger else ''} |"
+                )
+    if study.notes is not None:
+        lines += ["", study.notes.read_text().rstrip("\n")]
     return "\n".join(lines) + "\n"
 
 
@@ -372,6 +461,11 @@ def main(argv: list[str] | None = None) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         diffs.to_csv(f"{out}.csv", index=False)
         runs.to_csv(f"{out}_runs.csv", index=False)
+        for j in study.judge:
+            if {j["effect"], j["noise"]} <= set(diffs.get("variant", [])):
+                judged(diffs, runs, j["effect"], j["noise"])[0].to_csv(
+                    f"{out}_{j['effect']}_vs_{j['noise']}.csv", index=False
+                )
         command = f"python -m synthloc.study run {a.study} && python -m synthloc.study table {a.study} --out {a.out}"
         Path(f"{out}.md").write_text(markdown(study, diffs, runs, command))
         print(f"wrote {out}.md ({len(runs)} runs, {len(diffs)} comparisons)")

@@ -1,7 +1,7 @@
 # siamese stage: the depth Siamese net (HHA frames) and, unless Places weights are given, the RGB Siamese net
 # (synthetic RGB renders), trained on the balanced overlap pairs of the shards stage.
 
-from synthloc.siamese import MODALITY_OF_NET, net_config
+from synthloc.siamese import MODALITY_OF_NET, net_config, siamese_seed
 
 
 rule train_siamese:
@@ -38,7 +38,7 @@ rule train_siamese:
     params:
         ids=[k.id for k in PLAN.siamese_train() + PLAN.siamese_val()],
         siamese=lambda wc: net_config(config["siamese"], wc.net),
-        seed=config["seed"],
+        seed=siamese_seed(config),
         device=config["device"],
         ckpt=lambda wc: siamese_file("ckpt", wc.net),
         code=code("siamese", "schema", "shards", "nets.alexnet", "precision"),

@@ -61,7 +61,7 @@ from .outputs import (
     write_log,
     write_timing,
 )
-from .settings import Settings, net_config
+from .settings import Settings, net_config, siamese_seed
 from .stage import train
 from .trainer import Trainer, TrainState, initial_branch, lr_at
 from .validation import Evaluator, best_threshold, embed_frames, pair_distances, roc_auc
@@ -95,6 +95,7 @@ __all__ = [
     "lr_at",
     "make_loader",
     "net_config",
+    "siamese_seed",
     "normalise",
     "pair_distances",
     "pair_forward",

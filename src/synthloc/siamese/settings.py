@@ -59,6 +59,13 @@ def net_config(cfg: dict, net: str) -> dict:
     `rgb_iterations` when that is set (it has a smaller budget in the default run). A plain dict: the rule's
     params and runtime read it."""
     out = dict(cfg)
+    out.pop("seed", None)  # the rule's `seed` param carries it (`siamese_seed`)
     if net == "rgb" and out.get("rgb_iterations"):
         out["iterations"] = int(out["rgb_iterations"])
     return out
+
+
+def siamese_seed(config: dict) -> int:
+    """The seed the Siamese nets train with: `siamese.seed`, or the top-level `seed` when that is null."""
+    own = (config.get("siamese") or {}).get("seed")
+    return int(config["seed"] if own is None else own)
