@@ -7,8 +7,9 @@ dotted config keys (`shards.hard_negative_share: 0.0`). `run` builds each varian
 keys touch; `table` compares every variant with the reference (or with the variant its `compare_to` names, e.g.
 a second seed against the first): the validation AUC of the depth net (trained and at its seeded init) and, per
 calibration and evaluation sequence, the revisit-protocol best F1 and AP of the Depth descriptor and of each
-joint MM model, as paired differences variant minus that run whose interval comes from one set of moving-block frame replicates shared by both (the seed and blocks `evaluate` uses). The table
-goes to CSV and Markdown with the command, commit and date that made it.
+joint MM model, as paired differences variant minus that run whose interval comes from one set of moving-block
+frame replicates shared by both (the seed and blocks `evaluate` uses); `judge` sets an effect's differences
+beside a seed spread's. The table goes to CSV and Markdown with the command, commit and date that made it.
 
     python -m synthloc.study run config/study_depth.yaml --cores 2 [--only a,b]
     python -m synthloc.study table config/study_depth.yaml --out docs/study_depth
@@ -380,8 +381,8 @@ def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str
     ]
     for r in runs.itertuples():
         lines.append(
-            f"| {r.variant} | {r.description} | {r.compared_with or '-'} | {r.val_auc_init:.3f} | {r.val_auc_final:.3f} | "
-            f"{r.val_auc_best:.3f} | {r.wall_s:.0f} | {r.commit} | {r.date} |"
+            f"| {r.variant} | {r.description} | {r.compared_with or '-'} | {r.val_auc_init:.3f} | "
+            f"{r.val_auc_final:.3f} | {r.val_auc_best:.3f} | {r.wall_s:.0f} | {r.commit} | {r.date} |"
         )
     if not diffs.empty:
         lines += ["", "## Paired differences, variant minus the run it is compared with", ""]
@@ -393,8 +394,8 @@ def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str
             ci = f"[{r.low:+.3f}, {r.high:+.3f}]" if np.isfinite(r.low) else f"(no interval: {r.interval_note})"
             mark = " *" if r.excludes_zero else ""
             lines.append(
-                f"| {r.variant} | {r.compared_with} | {r.key} ({r.role}) | {r.method} | {r.metric} | {r.reference:.3f} | "
-                f"{r.variant_value:.3f} | {r.diff:+.3f} {ci}{mark} |"
+                f"| {r.variant} | {r.compared_with} | {r.key} ({r.role}) | {r.method} | {r.metric} | "
+                f"{r.reference:.3f} | {r.variant_value:.3f} | {r.diff:+.3f} {ci}{mark} |"
             )
         lines += ["", "`*`: the interval excludes 0."]
         for j in study.judge:
