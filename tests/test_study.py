@@ -38,6 +38,9 @@ def fake_run(folder, key, depth, intensity, O, auc0=0.9, auc1=0.95):
     m.mkdir(parents=True)
     pd.DataFrame({"iteration": [0, 100], "val_auc": [auc0, auc1]}).to_csv(m / "train_log.csv", index=False)
     (folder / "study_run.json").write_text(json.dumps({"wall_s": 1.0, "commit": "abc", "date": "today"}))
+    for rule, seconds in (("render", 2.5), ("train", 4.0)):
+        (folder / "benchmarks" / rule).mkdir(parents=True)
+        (folder / "benchmarks" / rule / "a.tsv").write_text(f"s\th:m:s\n{seconds}\t0:00:0{int(seconds)}\n")
 
 
 def write_study(tmp_path, variants):
@@ -83,6 +86,7 @@ def test_compare_finds_a_planted_improvement_and_none_for_an_identical_variant(t
     diffs, runs = study.compare(st, EVAL, seed=3)
     assert set(runs["variant"]) == {"base", "same", "better"}
     assert runs.set_index("variant").loc["better", "val_auc_init"] == pytest.approx(0.7)
+    assert (runs["job_s"] == 6.5).all(), "job time sums every benchmark of the run"
     same = diffs[diffs["variant"] == "same"]
     assert (same["diff"] == 0).all() and not same["excludes_zero"].any()
     better = diffs[(diffs["variant"] == "better") & (diffs["method"] == "Depth")].set_index("metric")

@@ -207,6 +207,18 @@ def val_auc(folder: Path, net: str = "depth") -> dict:
     }
 
 
+def job_seconds(folder: Path) -> float:
+    """The sum of every job's wall time in a run's benchmarks/ (a variant's folder holds the reference's files for
+    the jobs it did not rerun): what the whole config costs on this machine, one job at a time."""
+    total = 0.0
+    for f in sorted((folder / "benchmarks").rglob("*.tsv")):
+        try:
+            total += float(pd.read_csv(f, sep="\t")["s"].sum())
+        except (OSError, KeyError, ValueError, pd.errors.ParserError) as e:
+            raise SynthlocError(f"{f}: cannot read the benchmark ({e})") from None
+    return round(total, 1)
+
+
 def sequences_of(folder: Path) -> pd.DataFrame:
     """(key, role, kind) of the sequences a run evaluated, from its fscores.csv."""
     f = pd.read_csv(folder / "results" / "eval" / "fscores.csv")
@@ -320,6 +332,7 @@ def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd
                 "compared_with": "" if name == study.reference else base,
                 **val_auc(folder),
                 "wall_s": record["wall_s"],
+                "job_s": job_seconds(folder),
                 "commit": record["commit"],
                 "date": record["date"],
             }
@@ -371,18 +384,20 @@ def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str
         "",
         f"Command: `{command}`. Reference: `{study.reference}`. Intervals: {int(100 * 0.95)} % moving-block "
         "bootstrap over frames (the evaluation's seed and blocks), paired: both variants on the same replicates. "
-        "Revisit protocol (pairs farther apart than the revisit gap of the reference run).",
+        "Revisit protocol (pairs farther apart than the revisit gap of the reference run). Wall: the variant's own "
+        "run, which started from a copy of the reference's folder (only what it changes reran); job time: the sum "
+        "over every job of the variant's config (benchmarks/), what the whole config costs one job at a time.",
         "",
         "## Runs (validation data)",
         "",
-        "| variant | what it changes | compared with | val AUC init | val AUC final | val AUC best | wall (s) | commit "
-        "| date |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| variant | what it changes | compared with | val AUC init | val AUC final | val AUC best | wall (s) "
+        "| job time of the whole config (s) | commit | date |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in runs.itertuples():
         lines.append(
             f"| {r.variant} | {r.description} | {r.compared_with or '-'} | {r.val_auc_init:.3f} | "
-            f"{r.val_auc_final:.3f} | {r.val_auc_best:.3f} | {r.wall_s:.0f} | {r.commit} | {r.date} |"
+            f"{r.val_auc_final:.3f} | {r.val_auc_best:.3f} | {r.wall_s:.0f} | {r.job_s:.0f} | {r.commit} | {r.date} |"
         )
     if not diffs.empty:
         lines += ["", "## Paired differences, variant minus the run it is compared with", ""]
