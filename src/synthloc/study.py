@@ -349,6 +349,33 @@ def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd
     return pd.DataFrame(diffs), pd.DataFrame(runs)
 
 
+def validation(study: Study, eval_block: dict, seed: int, net: str = "depth") -> pd.DataFrame:
+    """Validation ROC-AUC of every finished run's trained and untrained `net` with block-bootstrap intervals,
+    and paired differences against the run each variant is compared with (`study_val`)."""
+    from .evaluate import EvalSettings
+    from .study_val import compare_validation, validation_distances
+
+    ref = study.folder(study.reference)
+    gap = float(json.loads((ref / "results" / "eval" / "revisit_gap.json").read_text())["gap_s"])
+    st = EvalSettings.from_config(eval_block, gap, seed)
+    cache: dict[str, list] = {}
+
+    def of(name: str) -> list:
+        if name not in cache:
+            cache[name] = validation_distances(study.folder(name), net)
+        return cache[name]
+
+    rows = []
+    for name in study.variants:
+        if not (study.folder(name) / "study_run.json").exists():
+            continue
+        base = study.base_of(name)
+        has_base = name != study.reference and (study.folder(base) / "study_run.json").exists()
+        for r in compare_validation(of(base) if has_base else [], of(name), st):
+            rows.append({"variant": name, "compared_with": base if has_base else "", "net": net, **r})
+    return pd.DataFrame(rows)
+
+
 def judged(diffs: pd.DataFrame, runs: pd.DataFrame, effect: str, noise: str) -> tuple[pd.DataFrame, dict]:
     """An effect's differences beside a spread's, comparison by comparison: e.g. |bf16 - fp32| (the `fp32`
     variant against the bf16 reference) beside |fp32 seed 7 - fp32 seed 2016| (`fp32_seed` against `fp32`), on the
@@ -377,7 +404,9 @@ def judged(diffs: pd.DataFrame, runs: pd.DataFrame, effect: str, noise: str) -> 
     return rows, summary
 
 
-def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str) -> str:
+def markdown(
+    study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str, vals: pd.DataFrame | None = None
+) -> str:
     """The study's tables as Markdown: the runs (validation AUC, wall time), then the paired differences."""
     lines = [
         f"# Study: {study.path.name}",
@@ -399,6 +428,34 @@ def markdown(study: Study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str
             f"| {r.variant} | {r.description} | {r.compared_with or '-'} | {r.val_auc_init:.3f} | "
             f"{r.val_auc_final:.3f} | {r.val_auc_best:.3f} | {r.wall_s:.0f} | {r.job_s:.0f} | {r.commit} | {r.date} |"
         )
+    if vals is not None and not vals.empty:
+        lines += [
+            "",
+            "## Validation ROC-AUC with intervals",
+            "",
+            "Both nets of each run (trained: model.pt; untrained: init.pt, its seeded initialisation) on the run's "
+            "own validation pairs, embedded in fp32; 95 % moving-block bootstrap over the trajectory's frames "
+            "(the evaluation's seed and blocks). A difference is paired (same replicates) where both runs drew the "
+            "same validation pairs from the same frames; otherwise it is left out.",
+            "",
+            "| variant | minus | trajectory | net | pairs | AUC [interval] | trained - untrained | that run "
+            "| diff [interval] |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in vals.itertuples():
+            auc = f"{r.variant_auc:.3f} [{r.variant_low:.3f}, {r.variant_high:.3f}]"
+            base = f"{r.base_auc:.3f}" if np.isfinite(r.base_auc) else "-"
+            if r.paired:
+                diff = f"{r.diff:+.3f} [{r.low:+.3f}, {r.high:+.3f}]" + (" *" if r.excludes_zero else "")
+            else:
+                diff = "(other validation pairs or frames)" if r.compared_with else "-"
+            gain = "-"
+            if np.isfinite(r.trained_minus_untrained):
+                gain = f"{r.trained_minus_untrained:+.3f} [{r.tmu_low:+.3f}, {r.tmu_high:+.3f}]"
+            lines.append(
+                f"| {r.variant} | {r.compared_with or '-'} | {r.trajectory} | {r.state} | {r.pairs} | {auc} | "
+                f"{gain} | {base} | {diff} |"
+            )
     if not diffs.empty:
         lines += ["", "## Paired differences, variant minus the run it is compared with", ""]
         lines += [
@@ -473,17 +530,19 @@ def main(argv: list[str] | None = None) -> int:
         ref_overlay = study.folder(study.reference) / "overlay.yaml"
         cfg = load(study.base[0], (*study.base[1:], *([ref_overlay] if ref_overlay.exists() else [])))
         diffs, runs = compare(study, cfg["eval"], int(cfg["seed"]))
+        vals = validation(study, cfg["eval"], int(cfg["seed"]))
         out = ROOT / a.out if not Path(a.out).is_absolute() else Path(a.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         diffs.to_csv(f"{out}.csv", index=False)
         runs.to_csv(f"{out}_runs.csv", index=False)
+        vals.to_csv(f"{out}_validation.csv", index=False)
         for j in study.judge:
             if {j["effect"], j["noise"]} <= set(diffs.get("variant", [])):
                 judged(diffs, runs, j["effect"], j["noise"])[0].to_csv(
                     f"{out}_{j['effect']}_vs_{j['noise']}.csv", index=False
                 )
         command = f"python -m synthloc.study run {a.study} && python -m synthloc.study table {a.study} --out {a.out}"
-        Path(f"{out}.md").write_text(markdown(study, diffs, runs, command))
+        Path(f"{out}.md").write_text(markdown(study, diffs, runs, command, vals))
         print(f"wrote {out}.md ({len(runs)} runs, {len(diffs)} comparisons)")
         return 0
     except SynthlocError as e:

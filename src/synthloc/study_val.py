@@ -1,0 +1,147 @@
+"""Validation ROC-AUC of a study run's Siamese nets with a block-bootstrap interval, and paired differences
+between runs: the instrument that chooses a default on validation data.
+
+The training log's `val_auc` is a point estimate on a few hundred pairs of one trajectory whose frames are
+correlated in time, so a difference of 0.02 between two runs can be noise. Here both nets of a run (model.pt
+and init.pt, the trained net and its seeded initialisation) embed the frames of the run's validation pairs
+(results/shards/pairs/val) in fp32, whatever precision the run trained in, so that every run is measured the
+same way; each validation trajectory gets the evaluation's moving-block frame bootstrap (its seed, block
+length and minimum number of blocks), and two runs are compared on the same replicates when they drew the same
+validation pairs (same frames, same labels). A run whose pair sampling differs (e.g. the paper's sampling)
+has its own validation pairs: it gets its interval, not a paired difference.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .utils import SynthlocError, stable_seed
+
+MODALITY = {"depth": "hha", "rgb": "rgb"}
+
+
+@dataclass
+class ValTrajectory:
+    """One validation trajectory's pairs and both nets' embedding distances for them."""
+
+    key: str
+    i: np.ndarray
+    j: np.ndarray
+    label: np.ndarray
+    timestamps: np.ndarray
+    distance: dict  # "trained" / "untrained" -> distances, one per pair
+    frames_digest: str  # what the frames were: two runs with other frames (clean vs noisy) are not paired
+
+    def same_pairs(self, other: ValTrajectory) -> bool:
+        return (
+            self.frames_digest == other.frames_digest
+            and np.array_equal(self.i, other.i)
+            and np.array_equal(self.j, other.j)
+            and np.array_equal(self.label, other.label)
+        )
+
+
+def _frames_digest(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") -> list[ValTrajectory]:
+    """Every validation trajectory of a finished run with the trained and the untrained net's distances."""
+    import torch
+
+    from .shards import PairSet, frames_paths, read_split
+    from .siamese.outputs import INIT_FILE, load_model
+    from .siamese.validation import pair_distances
+
+    device = torch.device(device)
+    res = Path(folder) / "results"
+    split = res / "shards" / "pairs" / "val"
+    trajectories = sorted(read_split(split)["trajectory"].unique().tolist())
+    paths = frames_paths(res / "shards" / "frames", trajectories, MODALITY[net])
+    pairs = PairSet(split, paths)
+    model_dir = res / "models" / "siamese" / net
+    nets = {
+        "trained": load_model(model_dir / "model.pt", device)[0],
+        "untrained": load_model(model_dir / INIT_FILE, device)[0],
+    }
+    out = []
+    for k, t in enumerate(pairs.trajectories):
+        rows = np.flatnonzero(pairs.traj_index == k)
+        side = paths[t].with_suffix(".json")
+        try:
+            stamps = np.asarray(json.loads(side.read_text())["timestamps"], np.float64)
+        except (OSError, KeyError, ValueError) as e:
+            raise SynthlocError(f"{side}: cannot read the frames' timestamps ({e})") from None
+        dist = {name: pair_distances(b, pairs, rows, device) for name, b in nets.items()}
+        out.append(
+            ValTrajectory(
+                t, pairs.i[rows], pairs.j[rows], pairs.label[rows] > 0.5, stamps, dist, _frames_digest(paths[t])
+            )
+        )
+    return out
+
+
+def _bootstrap(v: ValTrajectory, st):
+    from .blockboot import FrameBootstrap
+
+    dt = float(np.median(np.diff(v.timestamps))) if len(v.timestamps) > 1 else 1.0
+    block = max(1, int(round(st.block_s / dt)))
+    seed = stable_seed(st.seed, "eval", "blocks", v.key)
+    return FrameBootstrap(len(v.timestamps), block, st.n_bootstrap, seed, ci=st.ci, min_blocks=st.min_blocks)
+
+
+def auc_estimates(v: ValTrajectory, st) -> dict:
+    """ROC-AUC Estimates of both nets on one trajectory's validation pairs (score: minus the distance)."""
+    boot = _bootstrap(v, st)
+    return {
+        name: boot.pair_metrics(-d.astype(np.float64), v.label, v.i, v.j)["roc_auc"] for name, d in v.distance.items()
+    }
+
+
+def compare_validation(base: list[ValTrajectory], var: list[ValTrajectory], st) -> list[dict]:
+    """Per validation trajectory and net state: the base's and the variant's AUC with intervals, the paired
+    difference variant minus base where both drew the same validation pairs from the same frames, and (on the
+    trained row) the variant's trained minus untrained AUC, paired on the same replicates."""
+    by_key = {v.key: v for v in base}
+    rows = []
+    for v in var:
+        b = by_key.get(v.key)
+        ev = auc_estimates(v, st)
+        eb = auc_estimates(b, st) if b is not None else {}
+        paired = b is not None and v.same_pairs(b)
+        boot = _bootstrap(v, st)
+        gain = boot.difference(ev["trained"], ev["untrained"])  # does training help on validation?
+        for state, e in ev.items():
+            row = {
+                "trajectory": v.key,
+                "state": state,
+                "pairs": len(v.i),
+                "variant_auc": e.point,
+                "variant_low": e.low,
+                "variant_high": e.high,
+                "base_auc": eb[state].point if state in eb else np.nan,
+                "paired": paired,
+                "diff": np.nan,
+                "low": np.nan,
+                "high": np.nan,
+                "excludes_zero": False,
+                "trained_minus_untrained": gain["diff"] if state == "trained" else np.nan,
+                "tmu_low": gain["low"] if state == "trained" else np.nan,
+                "tmu_high": gain["high"] if state == "trained" else np.nan,
+            }
+            if paired:
+                d = boot.difference(e, eb[state])
+                row.update(diff=d["diff"], low=d["low"], high=d["high"])
+                row["excludes_zero"] = bool(d["excludes_zero"] and np.isfinite(d["low"]))
+            rows.append(row)
+    return rows

@@ -1,0 +1,62 @@
+"""Validation ROC-AUC with block-bootstrap intervals for study runs: a planted oracle net is found better than a
+random one with an interval, an identical run differs by exactly 0, runs over other frames are not paired, and
+on the smoke run the recomputed AUCs are the training log's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from synthloc import study_val
+from synthloc.evaluate import EvalSettings
+from synthloc.pairs import pair_index
+
+ST = EvalSettings.from_config({"positive_overlap": 0.3, "n_bootstrap": 200, "block_s": 2.0, "min_blocks": 8}, 2.0, 5)
+
+
+def planted(n=90, digest="a", seed=0) -> study_val.ValTrajectory:
+    """A looping trajectory's pairs (label: the frames are a whole number of loops apart, give or take 2), an
+    oracle net (distance 0 for positives, 1 for negatives, plus a little noise) and a random one."""
+    g = np.random.default_rng(seed)
+    i, j = pair_index(n)
+    lag = (j - i) % 30
+    label = np.minimum(lag, 30 - lag) <= 2
+    keep = (j - i) > 5
+    i, j, label = i[keep], j[keep], label[keep]
+    oracle = np.where(label, 0.0, 1.0) + g.normal(0, 0.2, len(i))
+    rand = g.random(len(i))
+    stamps = np.arange(n) / 3.0
+    return study_val.ValTrajectory("room/t00", i, j, label, stamps, {"trained": oracle, "untrained": rand}, digest)
+
+
+def test_an_oracle_net_beats_a_random_one_with_an_interval():
+    (trained, untrained) = study_val.compare_validation([], [planted()], ST)
+    assert trained["state"] == "trained" and trained["variant_auc"] > 0.95 and trained["variant_low"] > 0.9
+    assert 0.35 < untrained["variant_auc"] < 0.65 and untrained["variant_low"] < 0.5 < untrained["variant_high"]
+    assert trained["tmu_low"] > 0.3, "training (oracle vs random) must show as a gain with its interval"
+    assert np.isnan(untrained["trained_minus_untrained"])
+    assert not trained["paired"] and np.isnan(trained["diff"])
+
+
+def test_identical_runs_differ_by_zero_and_other_frames_are_not_paired():
+    base, same, other = planted(), planted(), planted(digest="b")
+    rows = study_val.compare_validation([base], [same], ST)
+    assert all(r["paired"] and r["diff"] == 0 and r["low"] == 0 == r["high"] for r in rows)
+    swapped = planted()
+    swapped.distance = {"trained": base.distance["untrained"], "untrained": base.distance["untrained"]}
+    worse = study_val.compare_validation([base], [swapped], ST)[0]
+    assert worse["paired"] and worse["high"] < 0 and worse["excludes_zero"]
+    assert not any(r["paired"] for r in study_val.compare_validation([base], [other], ST))
+
+
+def test_recomputed_validation_auc_is_the_training_logs(smoke_run):
+    """The smoke config trains in fp32, so the fp32 recomputation must give the log's AUCs (row 0: init.pt)."""
+    log = pd.read_csv(smoke_run / "results" / "models" / "siamese" / "depth" / "train_log.csv").dropna(
+        subset=["val_auc"]
+    )
+    (v,) = study_val.validation_distances(smoke_run, "depth")
+    est = study_val.auc_estimates(v, ST)
+    assert len(v.i) == len(v.distance["trained"]) > 10 and v.label.any() and not v.label.all()
+    assert est["trained"].point == pytest.approx(float(log["val_auc"].iloc[-1]), abs=1e-6)
+    assert est["untrained"].point == pytest.approx(float(log["val_auc"].iloc[0]), abs=1e-6)
