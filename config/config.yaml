@@ -9,15 +9,19 @@ data_root: ../shared/data
 camera: {width: 640, height: 480, fx: 525.0, fy: 525.0, cx: 319.5, cy: 239.5}
 
 # Procedural rooms of the paper's three types (SceneNet is not redistributable; see config/README.md).
+# The five Siamese training rooms have 4 trajectories each (20 in all; issue 14 part 4, docs/study_depth.md: on
+# the validation room twice the trajectories from the same rooms raised the depth net's ROC-AUC by +0.020
+# [-0.007, +0.059] and twice the rooms by +0.001, for about 3 minutes more job time; the calibration sequence
+# did not move). The evaluation and calibration rooms keep 2.
 scenes:
-  - {name: bathroom_00, type: bathroom}
-  - {name: bathroom_01, type: bathroom}
+  - {name: bathroom_00, type: bathroom, trajectories: 4}
+  - {name: bathroom_01, type: bathroom, trajectories: 4}
   - {name: bathroom_02, type: bathroom}
   - {name: living_00, type: living_room, trajectories: 6, room_size: {x: [5.0, 6.5], y: [4.5, 6.0]}}
-  - {name: living_01, type: living_room}
+  - {name: living_01, type: living_room, trajectories: 4}
   - {name: living_02, type: living_room}
-  - {name: office_00, type: office}
-  - {name: office_01, type: office}
+  - {name: office_00, type: office, trajectories: 4}
+  - {name: office_01, type: office, trajectories: 4}
   - {name: office_02, type: office}
   - {name: office_03, type: office, trajectories: 1}   # the Siamese validation room, unseen in training (~30 s)
 
@@ -34,8 +38,11 @@ trajectory:
 # Each synthetic trajectory plays exactly one role. The validation room is unseen in training; evaluation and
 # calibration rooms are unseen in training and validation (a config error otherwise, unless allow_seen_rooms).
 roles:
-  siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_01/t00, bathroom_01/t01, living_01/t00,
-                  living_01/t01, office_00/t00, office_00/t01, office_01/t00, office_01/t01]
+  siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_00/t02, bathroom_00/t03,
+                  bathroom_01/t00, bathroom_01/t01, bathroom_01/t02, bathroom_01/t03,
+                  living_01/t00, living_01/t01, living_01/t02, living_01/t03,
+                  office_00/t00, office_00/t01, office_00/t02, office_00/t03,
+                  office_01/t00, office_01/t01, office_01/t02, office_01/t03]
   siamese_val: [office_03/t00]
   calibration: [living_02/t01]
   evaluation: [bathroom_02/t00, bathroom_02/t01, living_02/t00, office_02/t00, office_02/t01]
