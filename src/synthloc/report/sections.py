@@ -140,15 +140,21 @@ def shards_note(config: dict) -> str:
     room = (
         "a room training may use too: allow_seen_rooms" if config["allow_seen_rooms"] else "a room training never sees"
     )
+    train = list(config["roles"].get("siamese_train") or [])
+    rooms = sorted({t.split("/")[0] for t in train})
     return (
+        f"Training pairs come from {len(train)} trajectories in {len(rooms)} rooms. "
         f"Positives have O > {T:g}, drawn only from frames more than {gap_txt} apart; "
         f"{100 * sh['hard_negative_share']:.0f} % of the negatives are hard (O < {low:g}, cameras within "
         f"{sh['hard_max_distance_m']:g} m and {sh['hard_max_angle_deg']:g} deg); pairs with {low:g} <= O <= {T:g} "
         f"are {band}. Validation pairs ({room}) are drawn the same way. pos_lag_*: share of the positives "
         "by frame lag; neg_O_*: share of the negatives by overlap; hard_share: share of hard negatives. "
         "Which data chose these settings: none (set a priori: the hard share, distance and angle before any run; "
-        "the positives' gap is the revisit gap, chosen on the calibration and validation sequences); "
-        "docs/study_depth.md compares them with the paper's sampling."
+        "the positives' gap is the revisit gap, chosen on the calibration and validation sequences); the "
+        "embedded default's training data (4 trajectories in each of its 5 training rooms) was chosen on the "
+        "validation room's ROC-AUC with block-bootstrap intervals and on the calibration sequence, never on an "
+        "evaluation sequence; docs/study_depth.md compares these choices with the paper's sampling, clean depth, "
+        "half the trajectories and twice the rooms."
     )
 
 
