@@ -170,3 +170,19 @@ def test_mscale_solves_the_scale_equation():
     from synthloc.robust_reference import _ref_mscale
 
     assert s[0] == pytest.approx(_ref_mscale(r[0], c, b, 4), rel=1e-9)
+
+
+def test_tuning_table_is_statsmodels_own():
+    """The default settings' bisquare constants are kept in robust.py (no statsmodels import a fit job); they
+    must be exactly what statsmodels computes, and other settings still come from statsmodels."""
+    import statsmodels.robust.norms as rnorms
+
+    t = rnorms.TukeyBiweight()
+    for bp, (c, b) in robust.S_TUNING.items():
+        c_sm, _, b_sm = t.get_tuning(bp=bp)
+        assert (c, b) == (float(c_sm), float(b_sm))
+    for eff, c in robust.MM_TUNING.items():
+        assert c == float(t.get_tuning(eff=eff)[0])
+    robust._tuning.cache_clear()
+    other = robust._tuning(0.25, 0.85)
+    assert other == (float(t.get_tuning(bp=0.25)[0]), float(t.get_tuning(bp=0.25)[2]), float(t.get_tuning(eff=0.85)[0]))

@@ -183,12 +183,9 @@ class MMSettings:
     breakdown_point: float = 0.5
 
     def describe(self) -> dict:
-        import statsmodels
-        import statsmodels.robust.norms as rnorms
+        from importlib.metadata import version
 
-        t = rnorms.TukeyBiweight()
-        c_mm = float(t.get_tuning(eff=self.efficiency)[0])
-        c_s = float(t.get_tuning(bp=self.breakdown_point)[0])
+        c_s, _, c_mm = _tuning(self.breakdown_point, self.efficiency)
         return {
             "estimator": "MM: S-estimate, then the M-step of statsmodels' RLMDetSMM (RLM IRLS) with the S-scale "
             "fixed; vectorised over bootstrap samples (synthloc.robust)",
@@ -203,7 +200,7 @@ class MMSettings:
             "robust_r2": "R^2_w of Renaud & Victoria-Feser (2010) as summary.lmrob; adjusted by (n-1)/(n-p)",
             "r2_correction": round(lmrob_correction(c_mm), 6),
             "pvalues": "normal approximation on statsmodels' RLM H1 covariance",
-            "statsmodels": statsmodels.__version__,
+            "statsmodels": version("statsmodels"),
         }
 
     def short(self) -> str:
@@ -226,9 +223,18 @@ def _tukey_weights(z: np.ndarray, c: float) -> np.ndarray:
     return (1.0 - u) ** 2
 
 
+# statsmodels' TukeyBiweight().get_tuning values for the default settings, so that a fit job need not import
+# statsmodels (0.8 s a process, 14 joint jobs a default run); tests/test_robust.py checks them against it.
+S_TUNING = {0.5: (1.547645, 0.1996)}  # breakdown point -> (c, b) of the S-step
+MM_TUNING = {0.95: 4.685065}  # efficiency -> c of the M-step
+
+
 @cache
 def _tuning(breakdown_point: float, efficiency: float) -> tuple[float, float, float]:
-    """(c of the S-step, its scale constant b, c of the M-step) from statsmodels' bisquare tables."""
+    """(c of the S-step, its scale constant b, c of the M-step) from statsmodels' bisquare tables (the default
+    settings' values from S_TUNING / MM_TUNING, any other from statsmodels itself)."""
+    if breakdown_point in S_TUNING and efficiency in MM_TUNING:
+        return (*S_TUNING[breakdown_point], MM_TUNING[efficiency])
     import statsmodels.robust.norms as rnorms
 
     t = rnorms.TukeyBiweight()
