@@ -72,6 +72,8 @@ variants:
   bf16_seed:
     description: "issue 16: bf16 (the default) with another Siamese seed (siamese.seed 7), against the default: bf16's own seed-to-seed spread"
     set: {siamese.seed: 7}
-# issue 16's question: is |bf16 - fp32| within the spread of two fp32 runs with different seeds?
+# issue 16's question: is |bf16 - fp32| within the spread of two runs with different Siamese seeds (two fp32
+# seeds; two bf16 seeds)?
 judge:
   - {effect: fp32, noise: fp32_seed}
+  - {effect: fp32, noise: bf16_seed}
