@@ -92,17 +92,18 @@ def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") 
 
 
 def _bootstrap(v: ValTrajectory, st):
+    """The evaluation's moving-block replicates of one validation trajectory (its seed, blocks, minimum)."""
     from .blockboot import FrameBootstrap
 
-    dt = float(np.median(np.diff(v.timestamps))) if len(v.timestamps) > 1 else 1.0
-    block = max(1, int(round(st.block_s / dt)))
     seed = stable_seed(st.seed, "eval", "blocks", v.key)
-    return FrameBootstrap(len(v.timestamps), block, st.n_bootstrap, seed, ci=st.ci, min_blocks=st.min_blocks)
+    return FrameBootstrap.from_timestamps(
+        v.timestamps, st.block_s, st.n_bootstrap, seed, ci=st.ci, min_blocks=st.min_blocks
+    )
 
 
-def auc_estimates(v: ValTrajectory, st) -> dict:
+def auc_estimates(v: ValTrajectory, st, boot=None) -> dict:
     """ROC-AUC Estimates of both nets on one trajectory's validation pairs (score: minus the distance)."""
-    boot = _bootstrap(v, st)
+    boot = _bootstrap(v, st) if boot is None else boot
     return {
         name: boot.pair_metrics(-d.astype(np.float64), v.label, v.i, v.j)["roc_auc"] for name, d in v.distance.items()
     }
@@ -116,10 +117,10 @@ def compare_validation(base: list[ValTrajectory], var: list[ValTrajectory], st) 
     rows = []
     for v in var:
         b = by_key.get(v.key)
-        ev = auc_estimates(v, st)
-        eb = auc_estimates(b, st) if b is not None else {}
+        boot = _bootstrap(v, st)  # one set of replicates per trajectory: both runs, both nets
         paired = b is not None and v.same_pairs(b)
-        boot = _bootstrap(v, st)
+        ev = auc_estimates(v, st, boot)
+        eb = auc_estimates(b, st, boot if paired else None) if b is not None else {}
         gain = boot.difference(ev["trained"], ev["untrained"])  # does training help on validation?
         for state, e in ev.items():
             row = {
