@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "tests" / "data" / "joint_calibration_sample.csv"
 LMROB_S = (0.13, 0.21)
 STAGE_BEFORE_S = {"fit_joint_model": 137.0, "fit_joint_per_sequence": 119.0, "summarise_joint": 3.0}
-DEFAULT = {"calibration": "living_02/t01", "n_bootstrap": 100, "per_sequence": 10, "pairs": 2000, "seed": 2016}
+DEFAULT = {"calibration": "living_04/t00", "n_bootstrap": 100, "per_sequence": 10, "pairs": 2000, "seed": 2016}
 
 
 def committed_pairs() -> pd.DataFrame:

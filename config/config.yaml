@@ -24,6 +24,7 @@ scenes:
   - {name: office_01, type: office, trajectories: 4}
   - {name: office_02, type: office}
   - {name: office_03, type: office, trajectories: 1}   # the Siamese validation room, unseen in training (~30 s)
+  - {name: living_04, type: living_room, trajectories: 1}  # the calibration room: no evaluation sequence uses it
 
 trajectory:
   per_scene: 2          # trajectories t00, t01, ... per scene unless the scene says otherwise
@@ -44,8 +45,8 @@ roles:
                   office_00/t00, office_00/t01, office_00/t02, office_00/t03,
                   office_01/t00, office_01/t01, office_01/t02, office_01/t03]
   siamese_val: [office_03/t00]
-  calibration: [living_02/t01]
-  evaluation: [bathroom_02/t00, bathroom_02/t01, living_02/t00, office_02/t00, office_02/t01]
+  calibration: [living_04/t00]
+  evaluation: [bathroom_02/t00, bathroom_02/t01, living_02/t00, living_02/t01, office_02/t00, office_02/t01]
   posenet_train: [living_00/t00, living_00/t01, living_00/t02, living_00/t03, living_00/t04,
                   redkitchen_fused/t00, redkitchen_fused/t01, redkitchen_fused/t02]
   posenet_test: [living_00/t05]

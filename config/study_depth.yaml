@@ -29,6 +29,7 @@ variants:
         - {name: office_01, type: office}
         - {name: office_02, type: office}
         - {name: office_03, type: office, trajectories: 1}
+        - {name: living_04, type: living_room, trajectories: 1}
       roles.siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_01/t00, bathroom_01/t01, living_01/t00,
                             living_01/t01, office_00/t00, office_00/t01, office_01/t00, office_01/t01]
   paper_pairs:
@@ -58,6 +59,7 @@ variants:
         - {name: office_01, type: office}
         - {name: office_02, type: office}
         - {name: office_03, type: office, trajectories: 1}
+        - {name: living_04, type: living_room, trajectories: 1}
         - {name: office_04, type: office}
         - {name: office_05, type: office}
       roles.siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_01/t00, bathroom_01/t01,

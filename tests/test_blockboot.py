@@ -275,7 +275,15 @@ def test_oracle_and_paired_differences():
     rand = fb.pair_metrics(g.random(len(i)), y, i, j)
     for m in ("best_f1", "average_precision", "roc_auc"):
         same = fb.difference(grid[m], grid[m])
-        assert same == {"diff": 0.0, "low": 0.0, "high": 0.0, "excludes_zero": False}
+        assert same == {
+            "diff": 0.0,
+            "low": 0.0,
+            "high": 0.0,
+            "low_mc": 0.0,
+            "high_mc": 0.0,
+            "excludes_zero": False,
+            "decided": False,
+        }
         d = bb.paired_difference(every[m].point, every[m].replicates, rand[m].point, rand[m].replicates, 0.95)
         assert d["excludes_zero"] and d["low"] > 0 and d["diff"] == pytest.approx(every[m].point - rand[m].point)
     with pytest.raises(ValueError, match="same draws"):
@@ -314,3 +322,35 @@ def test_speed_of_ten_methods_and_four_metrics():
     elapsed = time.perf_counter() - t0
     print(f"10 methods x 4 metrics x 200 replicates x {len(i)} pairs: {elapsed:.2f} s")
     assert elapsed < 60  # a guard against a pathological slowdown only
+
+
+def test_bound_mc_error_matches_the_spread_of_bounds_over_bootstrap_seeds():
+    """Planted: replicates are N(0, 0.05) draws, as a bootstrap's would be. The spread of the 2.5 % and 97.5 %
+    bounds over 400 independent 'seeds' of B = 200 replicates is the Monte Carlo error the estimate must find
+    from a single seed's replicates (within 35 %), and it halves when B is four times larger."""
+    from synthloc.blockboot import bound_mc_error, percentile_interval
+
+    rng = np.random.default_rng(3)
+    sd = 0.05
+    for B in (200, 800):
+        draws = rng.normal(0, sd, size=(400, B))
+        bounds = np.array([percentile_interval(r) for r in draws])
+        true_se = bounds.std(axis=0)
+        est = np.array([bound_mc_error(r) for r in draws[:50]]).mean(axis=0)
+        assert np.all(np.abs(est / true_se - 1) < 0.35), (B, est, true_se)
+    assert np.isnan(bound_mc_error(rng.normal(size=10))).all()  # too few replicates to say
+
+
+def test_a_bound_inside_its_monte_carlo_error_is_not_decided():
+    from synthloc.blockboot import decided, paired_difference
+
+    assert decided(0.05, 0.2, 0.01, 0.01)
+    assert not decided(0.0002, 0.2, 0.01, 0.01)  # clears 0, but another seed could put it below
+    assert decided(-0.3, -0.05, 0.01, 0.01)
+    assert not decided(np.nan, 0.2, 0.01, 0.01)
+    rng = np.random.default_rng(0)
+    a = rng.normal(0.01, 0.05, 200)  # a difference of 0.01 with a replicate sd of 0.05: the interval covers 0
+    d = paired_difference(0.01, a, 0.0, np.zeros(200))
+    assert d["low_mc"] > 0.003 and not d["decided"]
+    big = paired_difference(0.5, a + 0.49, 0.0, np.zeros(200))
+    assert big["excludes_zero"] and big["decided"]

@@ -110,11 +110,24 @@ def test_a_validation_trajectory_in_a_training_room_is_a_one_line_error():
 
 def test_an_evaluation_trajectory_in_the_validation_room_is_an_error():
     c = _default()
-    c["scenes"][-1]["trajectories"] = 2  # office_03: t00 validates
+    next(s for s in c["scenes"] if s["name"] == "office_03")["trajectories"] = 2  # office_03: t00 validates
     c["roles"]["evaluation"].append("office_03/t01")
     with pytest.raises(
         SynthlocError, match=r"roles\.evaluation: office_03/t01 is in room 'office_03', which Siamese validation"
     ):
+        config.validate(copy.deepcopy(c))
+    c["allow_seen_rooms"] = True
+    config.validate(c)
+
+
+def test_an_evaluation_trajectory_in_the_calibration_room_is_an_error():
+    """The default calibrates in a room of its own; evaluating a second trajectory of that room is refused."""
+    c = _default()
+    cal_room = c["roles"]["calibration"][0].split("/")[0]
+    assert not any(t.startswith(cal_room + "/") for t in c["roles"]["evaluation"])
+    next(s for s in c["scenes"] if s["name"] == cal_room)["trajectories"] = 2
+    c["roles"]["evaluation"].append(f"{cal_room}/t01")
+    with pytest.raises(SynthlocError, match=rf"roles\.evaluation: {cal_room}/t01 is in room '{cal_room}', which calib"):
         config.validate(copy.deepcopy(c))
     c["allow_seen_rooms"] = True
     config.validate(c)

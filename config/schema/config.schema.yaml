@@ -46,7 +46,7 @@ properties:
   allow_seen_rooms:
     type: boolean
     default: false
-    description: Allow validation trajectories in Siamese training rooms and evaluation/calibration trajectories in Siamese training or validation rooms (smoke only; otherwise a config error).
+    description: Allow validation trajectories in Siamese training rooms, evaluation/calibration trajectories in Siamese training or validation rooms, and evaluation trajectories in calibration rooms (smoke only; otherwise a config error).
 
   camera:
     type: object

@@ -257,6 +257,38 @@ def percentile_interval(reps: np.ndarray, ci: float = 0.95) -> tuple[float, floa
     return float(lo), float(hi)
 
 
+def bound_mc_error(reps: np.ndarray, ci: float = 0.95) -> tuple[float, float]:
+    """Monte Carlo standard error of each percentile bound: how much the low and high ends of the interval would
+    move if the same bootstrap were drawn again with another seed, from the replicates alone.
+
+    The q-quantile of B replicates is an order statistic whose rank is Binomial(B, q) in repeated bootstraps
+    (sd sqrt(B q (1 - q))): the bound's spread is half the distance between the order statistics one binomial
+    sd below and above it (the distribution-free interval for a quantile, e.g. Conover 1999, sec. 3.2). With B =
+    200 and a replicate sd of 0.05 this is about 0.01, the size of the margins some wins hang on; it falls as
+    1 / sqrt(B). NaN where there are fewer than 20 finite replicates."""
+    r = np.sort(np.asarray(reps, dtype=np.float64).ravel())
+    r = r[np.isfinite(r)]
+    B = len(r)
+    if B < 20:
+        return np.nan, np.nan
+    out = []
+    for q in ((1 - ci) / 2, 1 - (1 - ci) / 2):
+        sd = np.sqrt(q * (1 - q) / B)  # of the rank, as a share of B
+        lo, hi = np.quantile(r, np.clip([q - sd, q + sd], 0.0, 1.0))
+        out.append(float(hi - lo) / 2)
+    return out[0], out[1]
+
+
+def decided(low: float, high: float, low_mc: float, high_mc: float, k: float = 2.0) -> bool:
+    """Does an interval exclude 0 by more than `k` Monte Carlo errors of the bound that does so? A verdict that
+    another seed of the same bootstrap could flip is not a verdict (issue 24 part 4)."""
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return False
+    lm = low_mc if np.isfinite(low_mc) else 0.0
+    hm = high_mc if np.isfinite(high_mc) else 0.0
+    return bool(low - k * lm > 0 or high + k * hm < 0)
+
+
 @dataclass(frozen=True)
 class Estimate:
     """A metric's point estimate (all weights 1), its replicates and percentile interval; `reason` says why the
@@ -292,12 +324,21 @@ def _estimate(point: float, reps: np.ndarray, ci: float, reason: str = "") -> Es
 def paired_difference(point_a: float, reps_a: np.ndarray, point_b: float, reps_b: np.ndarray, ci: float = 0.95) -> dict:
     """A - B with the percentile interval of the replicate differences; the replicates must come from the same
     multiplicities (one `FrameBootstrap`), so the frames' shared variation cancels. Returns dict(diff, low, high,
-    excludes_zero)."""
+    excludes_zero, low_mc, high_mc (the bounds' Monte Carlo errors), decided (excludes 0 by more than two))."""
     a, b = np.asarray(reps_a, dtype=np.float64), np.asarray(reps_b, dtype=np.float64)
     if a.shape != b.shape:
         raise ValueError(f"paired difference needs replicates of the same draws, got {a.shape} and {b.shape}")
     lo, hi = percentile_interval(a - b, ci)
-    return {"diff": float(point_a) - float(point_b), "low": lo, "high": hi, "excludes_zero": bool(lo > 0 or hi < 0)}
+    lo_mc, hi_mc = bound_mc_error(a - b, ci)
+    return {
+        "diff": float(point_a) - float(point_b),
+        "low": lo,
+        "high": hi,
+        "low_mc": lo_mc,
+        "high_mc": hi_mc,
+        "excludes_zero": bool(lo > 0 or hi < 0),
+        "decided": decided(lo, hi, lo_mc, hi_mc),
+    }
 
 
 # -- one sequence's bootstrap ------------------------------------------------------------------------------------

@@ -333,6 +333,7 @@ def evaluate_sequence(seq: SequenceData, methods, sims: dict, st: EvalSettings, 
             for name in ("best_f1", "average_precision", "roc_auc", *(f"recall_at_{k}" for k in st.recall_at)):
                 d = boot.difference(estimates[a][name], estimates[b][name])
                 ok = bool(d["excludes_zero"]) and bool(np.isfinite(d["low"]))
+                sure = ok and bool(d["decided"])  # clear of 0 by two Monte Carlo errors of the bound
                 diffs.append(
                     {
                         "key": seq.key,
@@ -346,10 +347,14 @@ def evaluate_sequence(seq: SequenceData, methods, sims: dict, st: EvalSettings, 
                         "diff": d["diff"],
                         "low": d["low"],
                         "high": d["high"],
+                        "low_mc": d["low_mc"],
+                        "high_mc": d["high_mc"],
                         "excludes_zero": ok,
+                        "decided": sure,
                         "counted": counted,
-                        "win": ok and d["diff"] > 0 and counted,
-                        "loss": ok and d["diff"] < 0 and counted,
+                        "win": sure and d["diff"] > 0 and counted,
+                        "loss": sure and d["diff"] < 0 and counted,
+                        "too_close": ok and not sure and counted,
                     }
                 )
     return rows, curves, diffs
@@ -371,6 +376,7 @@ def summarise(diffs: pd.DataFrame, ci: float) -> pd.DataFrame:
         sequences=("key", "size"),
         wins=("win", "sum"),
         losses=("loss", "sum"),
+        too_close=("too_close", "sum"),
         median_diff=("diff", "median"),
         with_interval=("low", lambda x: int(np.isfinite(x).sum())),
     ).reset_index()

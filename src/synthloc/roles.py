@@ -10,8 +10,10 @@ from .utils import SynthlocError
 
 def check_unseen_rooms(role_of: dict) -> None:
     """Refuse a Siamese validation room that training uses, and calibration or evaluation rooms that training or
-    validation use (a room seen in validation would choose the revisit gap on the room it then evaluates): one
-    line naming the role key and the room. role_of: (scene, traj) -> role. `allow_seen_rooms` skips the check."""
+    validation use (a room seen in validation would choose the revisit gap on the room it then evaluates), and
+    evaluation rooms that calibration uses (the joint model's coefficients and the calibration thresholds would
+    be fitted on the room they are judged in): one line naming the role key and the room. role_of: (scene, traj)
+    -> role. `allow_seen_rooms` skips the check."""
     train = {s for (s, _), r in role_of.items() if r == "siamese_train"}
     val = {s for (s, _), r in role_of.items() if r == "siamese_val"}
     for (s, t), r in role_of.items():
@@ -25,6 +27,13 @@ def check_unseen_rooms(role_of: dict) -> None:
             raise SynthlocError(
                 f"config key roles.{r}: {s}/{t} is in room {s!r}, which Siamese {which} uses; evaluation "
                 f"rooms must be unseen (or set allow_seen_rooms: true)"
+            )
+    cal = {s for (s, _), r in role_of.items() if r == "calibration"}
+    for (s, t), r in role_of.items():
+        if r == "evaluation" and s in cal:
+            raise SynthlocError(
+                f"config key roles.evaluation: {s}/{t} is in room {s!r}, which calibration uses; the joint model "
+                f"and the thresholds are calibrated where no evaluation sequence is (or set allow_seen_rooms: true)"
             )
 
 

@@ -41,7 +41,9 @@ def wide(fs: pd.DataFrame, metric: str) -> pd.DataFrame:
 
 def diff_table(diffs: pd.DataFrame, metric: str) -> pd.DataFrame:
     """Sequences x comparisons of 'difference [interval]' for one protocol and measure; a win (the interval
-    excludes 0 above) is marked +, a loss -, a sequence that cannot rank methods (floor too high) '(not counted)'."""
+    excludes 0 above by more than two Monte Carlo errors of its bound) is marked +, a loss -, an interval that
+    excludes 0 by less '~' (another bootstrap seed could flip it), a sequence that cannot rank methods (floor too
+    high) '(not counted)'. The larger Monte Carlo error of the two bounds follows the interval as '+-'."""
     d = diffs[diffs["metric"] == metric].copy()
     if d.empty:
         return pd.DataFrame()
@@ -49,8 +51,10 @@ def diff_table(diffs: pd.DataFrame, metric: str) -> pd.DataFrame:
     def cell(r):
         if not np.isfinite(r["low"]):
             return f"{r['diff']:+.3f} (no interval)"
-        mark = " +" if r["win"] else (" -" if r["loss"] else "")
-        return f"{r['diff']:+.3f} [{r['low']:+.2f}, {r['high']:+.2f}]{mark}"
+        mark = " +" if r["win"] else (" -" if r["loss"] else (" ~" if r.get("too_close", False) else ""))
+        mc = np.nanmax([r.get("low_mc", np.nan), r.get("high_mc", np.nan)])
+        err = f" +-{mc:.3f}" if np.isfinite(mc) else ""
+        return f"{r['diff']:+.3f} [{r['low']:+.2f}, {r['high']:+.2f}]{err}{mark}"
 
     d["cell"] = d.apply(cell, axis=1)
     comps = list(dict.fromkeys(d["comparison"]))
@@ -66,8 +70,14 @@ def summary_table(summary: pd.DataFrame, protocol: str, metric: str) -> pd.DataF
     if s.empty:
         return pd.DataFrame()
     return s.assign(**{"wins / sequences": [f"{int(w)} of {int(n)}" for w, n in zip(s["wins"], s["sequences"])]})[
-        ["comparison", "group", "wins / sequences", "losses", "median_diff", "expected_false_wins"]
-    ].rename(columns={"median_diff": "median difference", "expected_false_wins": "false wins expected by chance"})
+        ["comparison", "group", "wins / sequences", "losses", "too_close", "median_diff", "expected_false_wins"]
+    ].rename(
+        columns={
+            "too_close": "too close to call",
+            "median_diff": "median difference",
+            "expected_false_wins": "false wins expected by chance",
+        }
+    )
 
 
 def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
@@ -126,9 +136,11 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
             for metric in ("best_f1", "average_precision"):
                 doc.add(
                     "",
-                    f"Paired differences of {NAMES[metric]} (method minus baseline [interval]; + a win, - a loss: "
-                    f"the interval excludes 0; rows not counted have a floor above {e['max_floor']:g} or are "
-                    "calibration sequences):",
+                    f"Paired differences of {NAMES[metric]} (method minus baseline [interval] +- the larger Monte "
+                    "Carlo error of its bounds over bootstrap seeds; + a win, - a loss: the interval excludes 0 "
+                    f"by more than two Monte Carlo errors; ~ it excludes 0 by less, too close to call with "
+                    f"{e['n_bootstrap']} replicates; rows not counted have a floor above {e['max_floor']:g} or "
+                    "are calibration sequences):",
                     "",
                 )
                 doc.add(*md_table(diff_table(d, metric)))
