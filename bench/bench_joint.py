@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from synthloc import joint, robust
+from synthloc.contracts import revisit_gap
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "tests" / "data" / "joint_calibration_sample.csv"
@@ -48,7 +49,7 @@ def run_pairs(results: Path, seq: str) -> tuple[pd.DataFrame, joint.FrameBlocks]
     """A finished run's calibration pairs and frame blocks (the block length of its revisit gap)."""
     desc, ov = results / "descriptors" / seq, results / "overlap" / seq
     pairs = joint.calibration_pairs([desc / "depth.npy"], [desc / "intensity.npy"], [ov / "overlap.npy"], [seq])
-    block_s = joint.block_seconds(results / "eval" / "revisit_gap.json", None)
+    block_s = joint.block_seconds(revisit_gap.under(results), None)
     return pairs, joint.frame_blocks(pairs, [desc / "frames.csv"], block_s)
 
 
@@ -112,7 +113,7 @@ def stage(args) -> None:
     cal = DEFAULT["calibration"]
     seqs = sorted(str(p.relative_to(R / "descriptors")) for p in (R / "descriptors").glob("*/*") if p.is_dir())
     seqs = [s for s in seqs if (R / "overlap" / s / "overlap.npy").exists()]
-    gap = joint.block_seconds(R / "eval" / "revisit_gap.json", None)
+    gap = joint.block_seconds(revisit_gap.under(R), None)
     common = {"bootstrap_pairs": DEFAULT["pairs"], "positive_overlap": 0.3, "seed": DEFAULT["seed"], "block_s": gap}
 
     def files(s, name):

@@ -11,7 +11,6 @@ same with fp32 features, the paired difference with its interval, and the larges
 from __future__ import annotations
 
 import copy
-import json
 import sys
 from pathlib import Path
 
@@ -21,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from synthloc import pairs, precision, study  # noqa: E402
 from synthloc.config import load  # noqa: E402
+from synthloc.contracts import revisit_gap  # noqa: E402
 from synthloc.descriptors import l2_normalise, siamese_features  # noqa: E402
 from synthloc.evaluate import EvalSettings  # noqa: E402
 from synthloc.siamese import load_model  # noqa: E402
@@ -33,7 +33,7 @@ def main(study_file: str, variant: str) -> None:
     run = s.folder(variant)
     overlay = run / "overlay.yaml"
     cfg = load(s.base[0], (*s.base[1:], *([overlay] if overlay.exists() else [])))
-    gap = json.loads((run / "results" / "eval" / "revisit_gap.json").read_text())["gap_s"]
+    gap = revisit_gap.gap_s(revisit_gap.under(run / "results"))
     st = EvalSettings.from_config(cfg["eval"], gap, int(cfg["seed"]))
     dev = torch.device("cpu")
     branch, meta = load_model(run / "results" / "models" / "siamese" / "depth" / "model.pt", dev)

@@ -478,8 +478,7 @@ def run_job(
     takes its timestamps from its TUM folder. out: fscores, differences, summary, gap_curve, pr (CSVs),
     pr_png, fig2, fig2_all, gap_png.
     """
-    import json
-
+    from .contracts import revisit_gap
     from .eval_figures import plot_fig2, plot_gap_curve, plot_pr
 
     n = len(keys)
@@ -490,13 +489,7 @@ def run_job(
             "evaluate_place_recognition: need descriptors, overlap, frames and metadata for every evaluated "
             "sequence (roles evaluation/calibration); none or mismatched lists given"
         )
-    if isinstance(gap_json, (int, float)):
-        gap = float(gap_json)
-    else:
-        try:
-            gap = float(json.loads(Path(gap_json).read_text())["gap_s"])
-        except (OSError, KeyError, ValueError, TypeError) as e:
-            raise SynthlocError(f"{gap_json}: cannot read the revisit gap ({e})") from None
+    gap = float(gap_json) if isinstance(gap_json, (int, float)) else revisit_gap.gap_s(gap_json)
     st = EvalSettings.from_config(eval_config, gap, seed)
     models = joint.load_models(models_json)["models"] if models_json else None
     seqs = [

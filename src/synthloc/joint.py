@@ -213,12 +213,9 @@ def frame_blocks(pairs: pd.DataFrame, frames_csvs: Sequence[str], block_s: float
 
 def block_seconds(gap_json: str | Path, block_s: float | None) -> float:
     """The bootstrap block length (s): eval.block_s, or the revisit gap chosen on calibration/validation data."""
-    if block_s is not None:
-        return float(block_s)
-    try:
-        return float(json.loads(Path(gap_json).read_text())["gap_s"])
-    except (OSError, KeyError, ValueError, TypeError) as e:
-        raise SynthlocError(f"{gap_json}: cannot read the revisit gap for the bootstrap blocks ({e})") from None
+    from .contracts import revisit_gap
+
+    return float(block_s) if block_s is not None else revisit_gap.gap_s(gap_json)
 
 
 # -- bootstrap fits ---------------------------------------------------------------------------------------------

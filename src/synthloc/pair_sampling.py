@@ -89,20 +89,6 @@ class Sampling:
         )
 
 
-def read_gap(path) -> float:
-    """The revisit gap (s) of eval/revisit_gap.json (`protocols.gap_job`), with an error naming the file."""
-    import json
-    from pathlib import Path
-
-    try:
-        gap = float(json.loads(Path(path).read_text())["gap_s"])
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise SynthlocError(f"{path}: cannot read the revisit gap ({e}); rerun choose_revisit_gap") from None
-    if not np.isfinite(gap) or gap < 0:
-        raise SynthlocError(f"{path}: the revisit gap must be a finite number of seconds >= 0, found {gap}")
-    return gap
-
-
 @dataclass
 class PairSample:
     """The chosen pairs of one trajectory (indices into its i < j pairs) and what they are."""

@@ -400,7 +400,7 @@ class Plan(PoseNetPlanning):
 
     def shards_use_revisit_gap(self) -> bool:
         """Whether build_shards takes the positives' minimum time gap from the evaluation's revisit gap
-        (eval/revisit_gap.json, chosen on calibration and validation sequences): shards.positive_min_gap_s null."""
+        (choose_revisit_gap's file, chosen on calibration and validation sequences): shards.positive_min_gap_s null."""
         return self.siamese_enabled() and self.config["shards"]["positive_min_gap_s"] is None
 
     def siamese_train(self) -> list[SeqKey]:

@@ -124,18 +124,17 @@ def path_length(positions: np.ndarray, t: np.ndarray, gap_s: float) -> float:
 def gap_job(
     keys: list[str], overlaps: list[str], seq_dirs: list[str], positive: float, fixed: float | None, out_json
 ) -> dict:
-    """The workflow step: write eval/revisit_gap.json with the gap, how it was chosen and on which sequences.
+    """The workflow step: write the revisit gap file (`contracts.revisit_gap`) with the gap, how it was chosen and
+    on which sequences.
 
     keys/overlaps/seq_dirs: the calibration and validation sequences (never evaluation ones). `fixed` is the
     config's eval.revisit_gap_s (None: chosen from these sequences).
     """
-    import json
-
+    from .contracts import revisit_gap
     from .io.tum_folder import read_sequence
     from .pairs import load_overlap
-    from .utils import atomic_write
 
-    data, rows = {}, []
+    data = {}
     for key, o, d in zip(keys, overlaps, seq_dirs):
         seq = read_sequence(d)
         O = load_overlap(o)
@@ -148,9 +147,6 @@ def gap_job(
     else:
         gap, table = choose_gap(data, positive)
         source = "median over the calibration and validation sequences of the first lag below the overall positive rate"
-    for r in table.to_dict("records"):
-        rows.append({k: (None if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items()})
-    out = {"gap_s": gap, "source": source, "positive_overlap": positive, "sequences": rows}
-    with atomic_write(out_json, "w") as fh:
-        json.dump(out, fh, indent=1)
-    return out
+    return revisit_gap.write(
+        out_json, revisit_gap.RevisitGap(gap, source, positive, table.to_dict("records") if len(table) else [])
+    )

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from .contracts import revisit_gap
 from .utils import SynthlocError, stable_seed
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -304,7 +305,7 @@ def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd
     from .evaluate import EvalSettings
 
     ref = study.folder(study.reference)
-    gap = float(json.loads((ref / "results" / "eval" / "revisit_gap.json").read_text())["gap_s"])
+    gap = revisit_gap.gap_s(revisit_gap.under(ref / "results"))
     st = EvalSettings.from_config(eval_block, gap, seed)
     seqs = sequences_of(ref)
     loaded: dict[str, tuple[dict, dict]] = {}
@@ -356,7 +357,7 @@ def validation(study: Study, eval_block: dict, seed: int, net: str = "depth") ->
     from .study_val import compare_validation, validation_distances
 
     ref = study.folder(study.reference)
-    gap = float(json.loads((ref / "results" / "eval" / "revisit_gap.json").read_text())["gap_s"])
+    gap = revisit_gap.gap_s(revisit_gap.under(ref / "results"))
     st = EvalSettings.from_config(eval_block, gap, seed)
     cache: dict[str, list] = {}
 

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from synthloc import config as slconfig
+from synthloc.contracts import revisit_gap
 from synthloc.plan import Plan, SeqKey
 from synthloc.utils import SynthlocError, source_hash
 
@@ -30,6 +31,11 @@ wildcard_constraints:
 def res(path):
     """A path under the results folder."""
     return f"{R}/{path}"
+
+
+def revisit_gap_file():
+    """The revisit gap (rule choose_revisit_gap; read through synthloc.contracts.revisit_gap)."""
+    return res(revisit_gap.RELPATH)
 
 
 def code(*modules):

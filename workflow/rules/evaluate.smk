@@ -13,7 +13,7 @@ rule choose_revisit_gap:
         overlap=[overlap_file(k=k) for k in GAP_SEQS],
         seqs=[seq_dir(k.dataset, k.sequence) for k in GAP_SEQS],
     output:
-        gap=res("eval/revisit_gap.json"),
+        gap=revisit_gap_file(),
     log:
         log_of("choose_revisit_gap", "all"),
     benchmark:
@@ -39,7 +39,7 @@ EVAL_INPUTS.update(
     frames=[descriptor_file("frames.csv", k) for k in EVAL_SEQS],
     overlap=[overlap_file(k=k) for k in EVAL_SEQS],
     seqs=[seq_dir(k.dataset, k.sequence) for k in EVAL_SEQS],
-    gap=res("eval/revisit_gap.json"),
+    gap=revisit_gap_file(),
 )
 if PLAN.joint_enabled():
     EVAL_INPUTS["models"] = res("joint/models.json")
@@ -123,9 +123,7 @@ rule evaluate_place_recognition:
         "../scripts/evaluate_place_recognition.py"
 
 
-TARGETS["evaluate"] = (
-    [res(f"eval/{f}") for f in EVAL_FILES.values()] + [res("eval/revisit_gap.json")] if EVAL_SEQS else []
-)
+TARGETS["evaluate"] = [res(f"eval/{f}") for f in EVAL_FILES.values()] + [revisit_gap_file()] if EVAL_SEQS else []
 
 
 rule evaluate:

@@ -19,7 +19,7 @@ rule fit_joint_model:
         intensity=[descriptor_file("intensity.npy", k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
         frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
-        gap=res("eval/revisit_gap.json"),
+        gap=revisit_gap_file(),
     output:
         fits=res("joint/fits/{model}.csv"),
     log:
@@ -56,7 +56,7 @@ rule summarise_joint:
         intensity=[descriptor_file("intensity.npy", k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
         frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
-        gap=res("eval/revisit_gap.json"),
+        gap=revisit_gap_file(),
     output:
         coefficients=report(
             res("joint/coefficients.csv"),
@@ -116,7 +116,7 @@ rule fit_joint_per_sequence:
         intensity=descriptor_file("intensity.npy"),
         overlap=overlap_file(),
         frames=descriptor_file("frames.csv"),
-        gap=res("eval/revisit_gap.json"),
+        gap=revisit_gap_file(),
         coefficients=[res("joint/coefficients.csv")] if PLAN.joint_enabled() else [],
     output:
         table=report(

@@ -40,7 +40,7 @@ if PLAN.descriptor_sequences():
         pr_png=res("eval/pr_curves.png"),
         differences=res("eval/differences.csv"),
         eval_summary=res("eval/summary.csv"),
-        revisit_gap=res("eval/revisit_gap.json"),
+        revisit_gap=revisit_gap_file(),
         fig2_all=res("eval/fig2_all_pairs.png"),
         gap_png=res("eval/gap_curve.png"),
     )

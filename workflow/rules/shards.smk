@@ -36,7 +36,7 @@ rule build_shards:
         train_seqs=[seq_dir(k.dataset, k.sequence) for k in PLAN.siamese_train()],
         val_seqs=[seq_dir(k.dataset, k.sequence) for k in PLAN.siamese_val()],
         # the evaluation's revisit gap (calibration and validation sequences) when positive_min_gap_s is null
-        gap=[res("eval/revisit_gap.json")] if PLAN.shards_use_revisit_gap() else [],
+        gap=[revisit_gap_file()] if PLAN.shards_use_revisit_gap() else [],
     output:
         train=directory(res("shards/pairs/train")),
         val=directory(res("shards/pairs/val")),

@@ -1,5 +1,6 @@
 from synthloc import shards
-from synthloc.pair_sampling import Sampling, read_gap
+from synthloc.contracts import revisit_gap
+from synthloc.pair_sampling import Sampling
 from synthloc.smk import run
 
 
@@ -7,7 +8,7 @@ def main(smk):
     p = smk.params
     overlaps = {"train": dict(zip(p.train_ids, smk.input.train)), "val": dict(zip(p.val_ids, smk.input.val))}
     cameras = {"train": dict(zip(p.train_ids, smk.input.train_seqs)), "val": dict(zip(p.val_ids, smk.input.val_seqs))}
-    gap = read_gap(smk.input.gap[0]) if smk.input.gap else None
+    gap = revisit_gap.gap_s(smk.input.gap[0]) if smk.input.gap else None
     sampling = Sampling.from_blocks(dict(p.shards), p.threshold, p.eval_positive, gap)
     shards.build_shards(
         overlaps,

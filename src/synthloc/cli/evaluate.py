@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..contracts import revisit_gap
 from ..utils import SynthlocError
 from .options import add_block, add_common, read_block
 
@@ -36,7 +37,7 @@ input, given once per sequence and in the same order (sequence k takes the k-th 
   --key, --role         the sequence's name (dataset/sequence; default the overlap's folder's last two parts)
                         and role (evaluation, or calibration: the F1-at-calibration-threshold columns);
   --kind                what it is (for the summary); --role and --kind given once apply to every sequence.
-  The revisit gap: --gap-json (the workflow's eval/revisit_gap.json) or --revisit-gap-s SECONDS.
+  The revisit gap: --gap-json (the workflow's choose_revisit_gap file) or --revisit-gap-s SECONDS.
   --models FILE         joint models (joint/models.json): also the Joint-OLS / Joint-MM methods (need Depth and
                         Intensity descriptors).
 output: OUT/fscores.csv, differences.csv, summary.csv, gap_curve.csv, pr_curves.csv (tables) and fig2.png,
@@ -64,7 +65,9 @@ def register(sub) -> None:
     g.add_argument("--role", action="append", choices=("evaluation", "calibration"), help="default: evaluation")
     g.add_argument("--kind", action="append", choices=KINDS, help="default: real sensor")
     g = p.add_argument_group("all sequences")
-    g.add_argument("--gap-json", metavar="FILE", help="the revisit gap from choose_revisit_gap (eval/revisit_gap.json)")
+    g.add_argument(
+        "--gap-json", metavar="FILE", help=f"the revisit gap from choose_revisit_gap ({revisit_gap.RELPATH})"
+    )
     g.add_argument("--models", metavar="FILE", help="joint/models.json: also evaluate the joint models")
     add_block(p, "eval")
     add_common(p, seed=True)
@@ -143,7 +146,7 @@ def run_evaluate(args) -> None:
     e = read_block(args, "eval")
     gap = args.gap_json or e["revisit_gap_s"]
     if gap is None:
-        raise SynthlocError("the revisit gap: give --gap-json (eval/revisit_gap.json) or --revisit-gap-s SECONDS")
+        raise SynthlocError(f"the revisit gap: give --gap-json ({revisit_gap.RELPATH}) or --revisit-gap-s SECONDS")
     out = Path(args.out)
     fs = run_job(
         keys,

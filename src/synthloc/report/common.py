@@ -92,7 +92,9 @@ class Inputs:
     pr_png: str | None = None
     differences: str | None = None  # eval/differences.csv: paired differences with block-bootstrap intervals
     eval_summary: str | None = None  # eval/summary.csv: wins per comparison and group of sequences
-    revisit_gap: str | None = None  # eval/revisit_gap.json: the gap and the sequences that chose it
+    revisit_gap: str | None = (
+        None  # choose_revisit_gap's file (contracts.revisit_gap): the gap and the sequences that chose it
+    )
     fig2_all: str | None = None
     gap_png: str | None = None
     overlap_accuracy: str | None = None  # overlap/accuracy.csv: the fast overlap against the exact one

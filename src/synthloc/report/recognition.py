@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .common import Doc, Inputs, fmt, md_table, read_csv, read_json
+from ..contracts import revisit_gap
+from .common import Doc, Inputs, fmt, md_table, read_csv
 
 HEADLINE = ("best_f1", "average_precision", "recall_at_1")
 NAMES = {"best_f1": "best F1", "average_precision": "AP", "recall_at_1": "Recall@1", "recall_at_5": "Recall@5"}
@@ -52,8 +53,8 @@ def diff_table(diffs: pd.DataFrame, metric: str) -> pd.DataFrame:
         if not np.isfinite(r["low"]):
             return f"{r['diff']:+.3f} (no interval)"
         mark = " +" if r["win"] else (" -" if r["loss"] else (" ~" if r.get("too_close", False) else ""))
-        mc = np.nanmax([r.get("low_mc", np.nan), r.get("high_mc", np.nan)])
-        err = f" +-{mc:.3f}" if np.isfinite(mc) else ""
+        mcs = [x for x in (r.get("low_mc", np.nan), r.get("high_mc", np.nan)) if np.isfinite(x)]
+        err = f" +-{max(mcs):.3f}" if mcs else ""
         return f"{r['diff']:+.3f} [{r['low']:+.2f}, {r['high']:+.2f}]{err}{mark}"
 
     d["cell"] = d.apply(cell, axis=1)
@@ -86,15 +87,15 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
     if fs is None or fs.empty:
         doc.add("No sequence was evaluated (no evaluation or calibration role, or no Siamese branch).")
         return {}
-    gap = read_json(inp.revisit_gap)
+    gap = revisit_gap.read(inp.revisit_gap) if inp.revisit_gap else None
     e = config["eval"]
     first = fs.iloc[0]
-    chosen = [r["sequence"] for r in gap.get("sequences", []) if r.get("gap_s") is not None]
+    chosen = gap.chosen_on() if gap else []
     doc.add(
         f"Positives: O >= {e['positive_overlap']:g}. **Revisit protocol** (the headline): only pairs more than "
         f"{first['gap_s']:.2f} s apart, so a match must come from recognising a place the camera comes back to; "
         f"Recall@N is causal (a query searches frames older than it by more than the gap). The gap was chosen "
-        f"on the calibration and validation sequences ({', '.join(chosen) or 'none'}; {gap.get('source', '?')}), "
+        f"on the calibration and validation sequences ({', '.join(chosen) or 'none'}; {gap.source if gap else '?'}), "
         f"never on evaluation ones; in camera path it is a median "
         + ", ".join(
             f"{k} {m:.2f} m"
