@@ -39,6 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from synthloc import precision, shards, siamese  # noqa: E402
+from synthloc.pair_sampling import Sampling  # noqa: E402
+from synthloc.schema import complete  # noqa: E402
 from synthloc.utils import set_threads  # noqa: E402
 
 POLICIES = {  # label -> (siamese.precision, siamese.channels_last)
@@ -59,8 +61,11 @@ def synthetic_pairs(root: Path, size: int, n_traj: int = 4, n: int = 120) -> dic
         {"train": root / "train", "val": root / "val"},
         root / "summary.csv",
         root / "hist.png",
-        0.75,
+        # the paper's sampling, not the workflow's default: the bench's panoramas carry no camera poses, which hard
+        # negatives and the positives' time gap need; T and the cap are the schema's
+        sampling=Sampling.defaults(hard_share=0.0, positive_min_gap_s=0.0),
         seed=1,
+        pairs_per_shard=complete({}, "shards")["pairs_per_shard"],
     )
     return {
         "train": root / "train",

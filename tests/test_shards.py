@@ -13,7 +13,19 @@ from synthloc import shards
 from synthloc.geometry import Intrinsics, write_camera_yaml
 from synthloc.io.images import write_depth_png, write_rgb_png
 from synthloc.io.tum_folder import write_gravity, write_sequence_lists
+from synthloc.pair_sampling import Sampling
+from synthloc.schema import complete
 from synthloc.utils import SynthlocError, rng
+
+PAIRS_PER_SHARD = complete({}, "shards")["pairs_per_shard"]
+
+
+def paper_sampling(**fields) -> Sampling:
+    """The paper's balanced sampling (no hard negatives, positives at any lag; the schema's other defaults)."""
+    return Sampling.defaults(**{"hard_share": 0.0, "positive_min_gap_s": 0.0, **fields})
+
+
+PAPER_BUILD = {"sampling": paper_sampling(), "pairs_per_shard": PAIRS_PER_SHARD}
 
 
 # -- tiny data shared by the learning tests (imported by test_siamese / test_descriptors) ---------------------
@@ -46,7 +58,9 @@ def panorama_shards(root: Path, n_train: int = 3, n: int = 40, size: int = 48) -
     train = {f"pano{k}/t00": panorama_trajectory(root, f"pano{k}/t00", n, size, seed=k)[1] for k in range(n_train)}
     val = {"panoval/t00": panorama_trajectory(root, "panoval/t00", n, size, seed=100)[1]}
     dirs = {"train": root / "pairs" / "train", "val": root / "pairs" / "val"}
-    shards.build_shards({"train": train, "val": val}, dirs, root / "summary.csv", root / "hist.png", 0.75, seed=3)
+    shards.build_shards(
+        {"train": train, "val": val}, dirs, root / "summary.csv", root / "hist.png", **PAPER_BUILD, seed=3
+    )
     frames = shards.frames_paths(root / "frames", list(train) + list(val), "hha")
     return {"train_dir": dirs["train"], "val_dir": dirs["val"], "frames": frames}
 
@@ -127,7 +141,7 @@ def test_build_shards_role_split_summary_and_parquet(tmp_path):
         dirs,
         tmp_path / "summary.csv",
         tmp_path / "hist.png",
-        0.75,
+        sampling=paper_sampling(),
         seed=5,
         pairs_per_shard=100,
     )
@@ -157,7 +171,7 @@ def test_build_shards_role_split_summary_and_parquet(tmp_path):
         {"train": tmp_path / "train2", "val": tmp_path / "val2"},
         tmp_path / "s2.csv",
         tmp_path / "h2.png",
-        0.75,
+        sampling=paper_sampling(),
         seed=5,
         pairs_per_shard=100,
     )
@@ -191,12 +205,12 @@ def _sample(s, seed=0):
 
 
 def test_hard_negatives_come_only_from_close_low_overlap_pairs_in_the_configured_share():
-    from synthloc.pair_sampling import Sampling, pair_geometry
+    from synthloc.pair_sampling import pair_geometry
 
     O, t, poses = planted_trajectory()
     d, ang = pair_geometry(np.array([0, 0]), np.array([5, 6]), poses)
     np.testing.assert_allclose(d, [1.0, 1.2]) and np.testing.assert_allclose(ang, [50.0, 60.0])
-    s = Sampling(positive_min_gap_s=2.0, hard_share=0.5, hard_max_distance_m=1.1, hard_max_angle_deg=55.0)
+    s = paper_sampling(positive_min_gap_s=2.0, hard_share=0.5, hard_max_distance_m=1.1, hard_max_angle_deg=55.0)
     i, j, o, y, ps = _sample(s)
     # positives: only the 10 revisits (lag 10, 3.3 s > 2 s); the 37 pairs within 2 frames are left out
     assert y.sum() == 10 and set((j - i)[y == 1]) == {10}
@@ -206,7 +220,7 @@ def test_hard_negatives_come_only_from_close_low_overlap_pairs_in_the_configured
     assert ps.hard.sum() == 5 and set((j - i)[ps.hard]) == {5} and (o[ps.hard] < 0.3).all()
     assert (y[ps.hard] == 0).all() and (y == 0).sum() == 10  # balanced: 5 hard + 5 random negatives
     # a short pool gives all it has: gap 0 -> 47 positives, 47 negatives of which all 15 pool pairs are hard
-    i, j, o, y, ps = _sample(Sampling(hard_share=1.0, hard_max_distance_m=1.1, hard_max_angle_deg=55.0))
+    i, j, o, y, ps = _sample(paper_sampling(hard_share=1.0, hard_max_distance_m=1.1, hard_max_angle_deg=55.0))
     assert y.sum() == 47 and (y == 0).sum() == 47 and ps.hard.sum() == 15 and set((j - i)[ps.hard]) == {5}
     # seeded: same seed same pairs, another seed other pairs
     a = _sample(s, seed=1)[4].keep
@@ -214,22 +228,20 @@ def test_hard_negatives_come_only_from_close_low_overlap_pairs_in_the_configured
 
 
 def test_ignore_band_leaves_no_training_pair_between_the_evaluation_positive_and_T():
-    from synthloc.pair_sampling import Sampling
 
-    _, _, o, y, ps = _sample(Sampling(ignore_band=True))
+    _, _, o, y, ps = _sample(paper_sampling(ignore_band=True))
     assert not ((o >= 0.3) & (o <= 0.75)).any() and ps.counts["band_left_out"] == 33
     assert y.sum() == (y == 0).sum() == 47
-    _, _, o, _, ps = _sample(Sampling())  # the paper: the band is negative
+    _, _, o, _, ps = _sample(paper_sampling())  # the paper: the band is negative
     assert ((o >= 0.3) & (o <= 0.75)).sum() > 0 and ps.counts["band_left_out"] == 0
 
 
 def test_positives_respect_the_minimum_gap_in_the_evaluations_seconds():
     from synthloc import protocols
-    from synthloc.pair_sampling import Sampling
 
     O, t, _ = planted_trajectory()
     for gap in (0.5, 1.0, 3.0, 10.0 / 3):  # a gap of exactly 10 frames keeps none (pairs more than the gap apart)
-        i, j, o, y, _ = _sample(Sampling(positive_min_gap_s=gap))
+        i, j, o, y, _ = _sample(paper_sampling(positive_min_gap_s=gap))
         assert np.all(protocols.pair_mask("revisit", i[y == 1], j[y == 1], t, gap))
         want = int(
             (protocols.pair_mask("revisit", *np.triu_indices(20, 1), t, gap) & (O[np.triu_indices(20, 1)] > 0.75)).sum()
@@ -239,20 +251,19 @@ def test_positives_respect_the_minimum_gap_in_the_evaluations_seconds():
 
 
 def test_sampling_needs_the_cameras_and_checks_its_keys():
-    from synthloc.pair_sampling import Sampling, sample_pairs
+    from synthloc.pair_sampling import sample_pairs
 
     O, _, _ = planted_trajectory()
     i, j, o, _ = shards.all_pairs(O, 0.75)
     with pytest.raises(SynthlocError, match="timestamps and poses"):
-        sample_pairs(i, j, o, Sampling(hard_share=0.5), rng(0, "x"))
+        sample_pairs(i, j, o, paper_sampling(hard_share=0.5), rng(0, "x"))
     with pytest.raises(SynthlocError, match="shards.hard_negative_share"):
-        Sampling(hard_share=1.5)
+        paper_sampling(hard_share=1.5)
     with pytest.raises(SynthlocError, match="eval.positive_overlap"):
-        Sampling(threshold=0.2, ignore_band=True)
+        paper_sampling(threshold=0.2, ignore_band=True)
 
 
 def test_build_shards_records_the_distributions_of_both_splits(tmp_path):
-    from synthloc.pair_sampling import Sampling
 
     O, t, poses = planted_trajectory()
     over, cams = {}, {}
@@ -261,7 +272,7 @@ def test_build_shards_records_the_distributions_of_both_splits(tmp_path):
         p.parent.mkdir(parents=True)
         np.save(p, O)
         over[name], cams[name] = p, (t, poses)
-    s = Sampling(positive_min_gap_s=2.0, hard_share=0.5, hard_max_distance_m=1.1, hard_max_angle_deg=55.0)
+    s = paper_sampling(positive_min_gap_s=2.0, hard_share=0.5, hard_max_distance_m=1.1, hard_max_angle_deg=55.0)
     dirs = {"train": tmp_path / "train", "val": tmp_path / "val"}
     summary = shards.build_shards(
         {"train": {"a/t00": over["a/t00"]}, "val": {"b/t00": over["b/t00"]}},
@@ -269,6 +280,7 @@ def test_build_shards_records_the_distributions_of_both_splits(tmp_path):
         tmp_path / "summary.csv",
         tmp_path / "hist.png",
         seed=1,
+        pairs_per_shard=PAIRS_PER_SHARD,
         sampling=s,
         cameras={"train": {"a/t00": cams["a/t00"]}, "val": {"b/t00": cams["b/t00"]}},
     )
@@ -285,16 +297,23 @@ def test_build_shards_records_the_distributions_of_both_splits(tmp_path):
         assert df["hard"].sum() == 5 and (df.loc[df["hard"] == 1, "O"] < 0.3).all()
     assert len(summary) == 4 and (tmp_path / "hist.png").read_bytes()[:4] == b"\x89PNG"
     with pytest.raises(SynthlocError, match="timestamps and poses"):
-        shards.build_shards({"train": over, "val": {}}, dirs, tmp_path / "s.csv", tmp_path / "h.png", sampling=s)
+        shards.build_shards(
+            {"train": over, "val": {}},
+            dirs,
+            tmp_path / "s.csv",
+            tmp_path / "h.png",
+            sampling=s,
+            seed=1,
+            pairs_per_shard=9,
+        )
 
 
 def test_cameras_come_from_the_tum_folder_and_must_match_the_overlap(tmp_path):
-    from synthloc.pair_sampling import Sampling
 
     folder = tum_folder(tmp_path / "seq", n=4)
     t, poses = shards.read_cameras(folder)
     assert len(t) == 4 and np.allclose(poses[1, 0, 3] - poses[0, 0, 3], 0.05)
-    s = Sampling(hard_share=0.5)
+    s = paper_sampling(hard_share=0.5)
     p = tmp_path / "o.npy"
     np.save(p, _overlap(5, 0))
     with pytest.raises(SynthlocError, match="5 frames, but the trajectory's cameras have 4"):
@@ -313,6 +332,8 @@ def test_build_shards_refuses_a_trajectory_in_both_splits(tmp_path):
             {"train": tmp_path / "tr", "val": tmp_path / "va"},
             tmp_path / "s.csv",
             tmp_path / "h.png",
+            **PAPER_BUILD,
+            seed=0,
         )
 
 

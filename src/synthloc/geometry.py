@@ -13,6 +13,8 @@ import numpy as np
 
 from .utils import SynthlocError
 
+TUM_DEPTH_SCALE = 5000.0  # the TUM RGB-D format's stored depth units per metre: the one place it is spelled
+
 UP = np.array([0.0, 0.0, 1.0])  # the synthetic world's up (z); never modified in place
 DOWN = np.array([0.0, 0.0, -1.0])  # gravity of the synthetic world
 
@@ -236,13 +238,13 @@ def read_camera_yaml(path: str | Path) -> tuple[Intrinsics, float]:
     d = read_yaml(path, "camera file")
     if not isinstance(d, dict):
         raise SynthlocError(f"{path}: expected a mapping of camera parameters")
-    scale = d.get("depth_scale", 5000.0)  # the TUM convention when a camera file does not say
+    scale = d.get("depth_scale", TUM_DEPTH_SCALE)  # the TUM convention when a camera file does not say
     if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
         raise SynthlocError(f"{path}: depth_scale must be a number of stored units per metre > 0, got {scale!r}")
     return Intrinsics.from_dict(d, str(path)), float(scale)
 
 
-def write_camera_yaml(path: str | Path, K: Intrinsics, depth_scale: float = 5000.0, **extra) -> None:
+def write_camera_yaml(path: str | Path, K: Intrinsics, depth_scale: float = TUM_DEPTH_SCALE, **extra) -> None:
     import yaml
 
     from .utils import atomic_write

@@ -21,7 +21,7 @@ O near 0, so even random weights separate them. `Sampling` adds, all seeded and 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,14 +43,14 @@ class Sampling:
     of pairs per trajectory (half positive), None = all eligible positives.
     """
 
-    threshold: float = 0.75
-    eval_positive: float = 0.3
-    ignore_band: bool = False
-    positive_min_gap_s: float = 0.0
-    hard_share: float = 0.0
-    hard_max_distance_m: float = 2.0
-    hard_max_angle_deg: float = 60.0
-    max_pairs: int | None = None
+    threshold: float
+    eval_positive: float
+    ignore_band: bool
+    positive_min_gap_s: float
+    hard_share: float
+    hard_max_distance_m: float
+    hard_max_angle_deg: float
+    max_pairs: int | None
 
     def __post_init__(self) -> None:
         if (self.hard_share > 0 or self.ignore_band) and not 0 <= self.eval_positive <= self.threshold:
@@ -65,6 +65,21 @@ class Sampling:
     def needs_cameras(self) -> bool:
         """Whether sampling needs the trajectory's timestamps and poses (a time gap or hard negatives)."""
         return self.positive_min_gap_s > 0 or self.hard_share > 0
+
+    @classmethod
+    def defaults(cls, gap_s: float | None = None, **fields) -> Sampling:
+        """The workflow's sampling with the schema's defaults (the `shards` block, siamese.positive_overlap and
+        eval.positive_overlap), `gap_s` standing for a null positive_min_gap_s, then `fields` replaced: how a test
+        or a bench asks for "the default, but ..." without restating a default."""
+        from .schema import complete
+
+        shards = complete({}, "shards")
+        if "positive_min_gap_s" in fields:
+            shards["positive_min_gap_s"] = fields.pop("positive_min_gap_s")
+        s = cls.from_blocks(
+            shards, complete({}, "siamese")["positive_overlap"], complete({}, "eval")["positive_overlap"], gap_s
+        )
+        return replace(s, **fields)
 
     @classmethod
     def from_blocks(cls, shards: dict, threshold: float, eval_positive: float, gap_s: float | None = None) -> Sampling:

@@ -28,13 +28,13 @@ import numpy as np
 
 from . import schema as slschema
 from .depth_noise import DepthNoise, kinect_noise
-from .geometry import Intrinsics, camera_rays, write_camera_yaml
+from .geometry import TUM_DEPTH_SCALE, Intrinsics, camera_rays, write_camera_yaml
 from .irradiance import IrradianceGrid
 from .utils import SynthlocError, atomic_dir, progress, stable_seed
 
 log = logging.getLogger(__name__)
 
-DEPTH_SCALE = 5000.0
+DEPTH_SCALE = TUM_DEPTH_SCALE  # renders are TUM folders
 
 
 # -- parameters: the `render` config block; every default is the schema's (config.complete fills them in) --------

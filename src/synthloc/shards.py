@@ -347,11 +347,10 @@ def build_shards(
     out_dirs: dict[str, str | Path],
     summary_csv: str | Path,
     hist_png: str | Path,
-    threshold: float = 0.75,
-    seed: int = 0,
-    pairs_per_shard: int = 50000,
-    max_pairs: int | None = None,
-    sampling: Sampling | None = None,
+    *,
+    sampling: Sampling,
+    seed: int,
+    pairs_per_shard: int,
     cameras: dict[str, dict] | None = None,
 ) -> object:
     """Sampled pair shards for each split, both splits drawn the same way.
@@ -360,10 +359,9 @@ def build_shards(
         overlaps: split ("train" / "val") -> {trajectory id "dataset/sequence": its overlap.npy}. The workflow
             passes `siamese_train` trajectories as train and `siamese_val` as val, so the roles never mix.
         out_dirs: split -> the folder of its Parquet shards.
-        threshold, max_pairs: T (positive when O > T) and the cap of pairs per trajectory, when `sampling` is not
-            given (the paper's balanced sampling).
+        sampling: how pairs are drawn (`pair_sampling.Sampling`: T, the cap, hard negatives, the time gap).
         seed: the configured seed (each trajectory draws from stable_seed(seed, "shards", trajectory)).
-        sampling: how pairs are drawn (`pair_sampling.Sampling`); overrides threshold and max_pairs.
+        pairs_per_shard: rows per Parquet file (shards.pairs_per_shard).
         cameras: split -> {trajectory: its TUM folder or (timestamps, poses)}, needed for a time gap or hard
             negatives.
     Returns the summary table (pandas DataFrame: a row per trajectory and an `all` row per split), also written to
@@ -371,7 +369,7 @@ def build_shards(
     """
     import pandas as pd
 
-    s = sampling if sampling is not None else Sampling(threshold=threshold, max_pairs=max_pairs)
+    s = sampling
     shared = set(overlaps.get("train", {})) & set(overlaps.get("val", {}))
     if shared:
         raise SynthlocError(f"shards: trajectories in both the training and validation split: {sorted(shared)}")

@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import write_camera_yaml
+from ..geometry import TUM_DEPTH_SCALE, write_camera_yaml
 from ..utils import SynthlocError, atomic_dir, atomic_write, progress
 from .sequence import Sequence
 
 log = logging.getLogger(__name__)
 
 FORMATS = ("tum", "icl_nuim", "icl_nuim_povray", "7scenes", "sun3d")
-OUT_DEPTH_SCALE = 5000.0
+OUT_DEPTH_SCALE = TUM_DEPTH_SCALE  # imports are TUM folders
 
 
 # -- dispatch -----------------------------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import Intrinsics, camera_rays, poses_from_tum
+from ..geometry import TUM_DEPTH_SCALE, Intrinsics, camera_rays, poses_from_tum
 from ..utils import SynthlocError
 from .reader_common import camera_option, check_rotations, gravity_option, image_size, read_matrix
 from .sequence import Sequence
@@ -96,7 +96,7 @@ def read_icl_poses(path: Path) -> tuple[np.ndarray | None, np.ndarray]:
     return ids, poses_from_tum(M[:, -7:])
 
 
-def read_icl_nuim(path: str | Path, camera=None, depth_scale: float = 5000.0, gravity=None) -> Sequence:
+def read_icl_nuim(path: str | Path, camera=None, depth_scale: float = TUM_DEPTH_SCALE, gravity=None) -> Sequence:
     """Read the TUM-compatible PNG release of ICL-NUIM, converted to positive fy and OpenCV poses.
 
     Args:

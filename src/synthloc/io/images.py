@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import TUM_DEPTH_SCALE
 from ..utils import SynthlocError, atomic_path
 
 
@@ -45,7 +46,7 @@ def read_rgb(path: str | Path) -> np.ndarray:
     return np.ascontiguousarray(img[:, :, ::-1])
 
 
-def write_depth_png(path: str | Path, depth_m: np.ndarray, scale: float = 5000.0) -> None:
+def write_depth_png(path: str | Path, depth_m: np.ndarray, scale: float = TUM_DEPTH_SCALE) -> None:
     """Write z-depth in metres as a uint16 PNG (value = round(depth * scale), 0 = missing), atomically."""
     import cv2
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import Intrinsics
+from ..geometry import TUM_DEPTH_SCALE, Intrinsics
 from ..utils import SynthlocError
 
 
@@ -39,7 +39,7 @@ class Sequence:
     depth_paths: list
     poses: np.ndarray
     intrinsics: Intrinsics
-    depth_scale: float = 5000.0
+    depth_scale: float = TUM_DEPTH_SCALE
     gravity: np.ndarray | None = None
     gravity_source: str = "none"
     dropped: int = 0

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import Intrinsics, read_camera_yaml
+from ..geometry import TUM_DEPTH_SCALE, Intrinsics, read_camera_yaml
 from ..utils import SynthlocError, atomic_write
 from .sequence import Sequence
 
@@ -142,7 +142,7 @@ def _camera(folder: Path, camera, depth_scale: float | None) -> tuple[Intrinsics
     if camera is None:
         raise SynthlocError(f"{folder}: no camera.yaml and no camera intrinsics given")
     K = camera if isinstance(camera, Intrinsics) else Intrinsics.from_dict(dict(camera), f"{folder} (camera)")
-    return K, float(depth_scale if depth_scale is not None else 5000.0), "argument"
+    return K, float(depth_scale if depth_scale is not None else TUM_DEPTH_SCALE), "argument"
 
 
 def read_gravity(path: str | Path) -> np.ndarray:
