@@ -32,6 +32,7 @@ import pandas as pd
 
 from synthloc import joint, robust
 from synthloc.contracts import revisit_gap
+from synthloc.schema import complete
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "tests" / "data" / "joint_calibration_sample.csv"
@@ -114,7 +115,15 @@ def stage(args) -> None:
     seqs = sorted(str(p.relative_to(R / "descriptors")) for p in (R / "descriptors").glob("*/*") if p.is_dir())
     seqs = [s for s in seqs if (R / "overlap" / s / "overlap.npy").exists()]
     gap = joint.block_seconds(revisit_gap.under(R), None)
-    common = {"bootstrap_pairs": DEFAULT["pairs"], "positive_overlap": 0.3, "seed": DEFAULT["seed"], "block_s": gap}
+    J, E = complete({}, "joint"), complete({}, "eval")  # the schema's settings, as the workflow's jobs get them
+    mm = {"efficiency": J["efficiency"], "breakdown_point": J["breakdown_point"]}
+    common = {
+        "bootstrap_pairs": DEFAULT["pairs"],
+        "positive_overlap": E["positive_overlap"],
+        "seed": DEFAULT["seed"],
+        "block_s": gap,
+        **mm,
+    }
 
     def files(s, name):
         return str(R / ("overlap" if name == "overlap.npy" else "descriptors") / s / name)
@@ -127,13 +136,12 @@ def stage(args) -> None:
     fit_csvs = [str(out / f"{m.slug}.csv") for m in joint.model_set(joint.PAPER_MODELS, []).values()]
     kw = {
         "eval_models": ["D + I + D:I", "I + D:I"],
-        "alpha": 0.05,
-        "ci": 0.95,
-        "efficiency": 0.95,
-        "breakdown_point": 0.5,
+        "alpha": J["alpha"],
+        "ci": J["ci"],
+        **mm,
         "n_bootstrap": DEFAULT["n_bootstrap"],
         "bootstrap_pairs": DEFAULT["pairs"],
-        "positive_overlap": 0.3,
+        "positive_overlap": E["positive_overlap"],
         "seed": DEFAULT["seed"],
         "calibration": [cal],
     }

@@ -12,7 +12,10 @@ import pandas as pd
 import pytest
 
 from synthloc import joint, joint_summary, pairs, robust, transfer
+from synthloc.schema import complete
 from synthloc.utils import SynthlocError, stable_seed
+
+MM = {k: complete({}, "joint")[k] for k in ("efficiency", "breakdown_point")}  # the schema's, never restated
 
 
 def synthetic_sequence(n=40, seed=0, loops=2.0):
@@ -141,6 +144,7 @@ def test_fit_and_summarise_jobs(tmp_path):
             n_bootstrap=3,
             bootstrap_pairs=120,
             positive_overlap=0.3,
+            **MM,
             seed=1,
         )
         fits.append(str(out))
@@ -189,6 +193,7 @@ def test_fit_and_summarise_jobs(tmp_path):
         n_bootstrap=3,
         bootstrap_pairs=120,
         positive_overlap=0.3,
+        **MM,
         seed=1,
     )
     pd.testing.assert_frame_equal(pd.read_csv(again), pd.read_csv(fits[0]))
@@ -208,6 +213,7 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
         n_bootstrap=3,
         bootstrap_pairs=120,
         positive_overlap=0.3,
+        **MM,
         seed=1,
     )
     assert set(ps["model"]) == {"D", "I", "I + D:I"} and set(ps["estimator"]) == {"OLS", "MM"}
@@ -226,6 +232,7 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
         n_bootstrap=3,
         bootstrap_pairs=120,
         positive_overlap=0.3,
+        **MM,
         seed=1,
     )
     ref = joint.compare_models(fit).set_index("estimator")["adj_r2_mean"]
@@ -249,6 +256,7 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
         n_bootstrap=2,
         bootstrap_pairs=50,
         positive_overlap=0.3,
+        **MM,
         seed=1,
     )
     assert (bad["n_fits"] == 0).all() and bad["note"].str.contains("balanced bootstrap needs both").all()
@@ -310,6 +318,7 @@ def pooled_fit(tmp_path, seqs, names, tag, n_bootstrap=6):
         n_bootstrap=n_bootstrap,
         bootstrap_pairs=1500,
         positive_overlap=0.3,
+        **MM,
         seed=4,
         frames=[s["frames"] for s in seqs],
         block_s=0.5,
@@ -358,7 +367,7 @@ def test_out_of_sample_r2_is_the_in_sample_one_on_the_calibration_sequence(tmp_p
 
     cal = planted_sequence(tmp_path, "x/cal", 50, BETA, 3)
     ev = planted_sequence(tmp_path, "x/ev", 40, BETA + np.array([0.0, 0.1, -0.1, 0.0]), 4)
-    kw = dict(n_bootstrap=4, bootstrap_pairs=400, positive_overlap=0.3, seed=2, block_s=0.5)
+    kw = dict(n_bootstrap=4, bootstrap_pairs=400, positive_overlap=0.3, seed=2, block_s=0.5, **MM)
     fits = []
     for text in ("I", "D + I + D:I"):
         out = tmp_path / f"{joint.parse_formula(text).slug}.csv"

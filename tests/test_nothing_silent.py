@@ -18,6 +18,7 @@ from synthloc import checks, config
 from synthloc.io import datasets
 from synthloc.io.datasets import import_dataset
 from synthloc.plan import Plan
+from synthloc.schema import complete
 from synthloc.utils import SynthlocError
 
 ICL = SHARED_DATA / "icl_nuim" / "living_room_5frames"
@@ -107,10 +108,10 @@ def test_frames_without_points_are_counted_warned_and_stop_overlap_past_the_limi
     cv2.imwrite(str(depth[1]), blank)  # 1 of 5 frames empty: 20 % > 5 %
     outs = [tmp_path / n for n in ("o.npy", "p.parquet", "o.png")]
     with pytest.raises(SynthlocError, match=r"1 of 5 frames have no 3D point \(frames 1\).*max_frames_without_points"):
-        overlap.compute_overlap(src, *outs)
+        overlap.compute_overlap(src, *outs, **complete({}, "overlap"))
     assert not outs[0].exists()
     with caplog.at_level(logging.WARNING):
-        O = overlap.compute_overlap(src, *outs, checks={"max_frames_without_points": 0.25})
+        O = overlap.compute_overlap(src, *outs, **complete({}, "overlap"), checks={"max_frames_without_points": 0.25})
     assert "1 of 5 frames have no 3D point (frames 1): their overlap with every frame is 0" in caplog.text
     assert O[1, 0] == 0 and O[0, 2] > 0
 

@@ -7,7 +7,10 @@ from test_render import K, _render, _tree_bytes, box_room, write_scene
 from synthloc import overlap, render
 from synthloc.geometry import Intrinsics, backproject, look_at, transform
 from synthloc.io import tum_folder
+from synthloc.schema import complete
 from synthloc.utils import SynthlocError
+
+OVERLAP = complete({}, "overlap")  # the schema's settings
 
 
 def _grid(n, spacing, offset=(0.0, 0.0, 0.0)):
@@ -118,7 +121,7 @@ def test_compute_overlap_outputs_use_clean_depth_and_rerun_identically(tmp_path)
     for k, folder in enumerate((noisy, clean, noisy)):
         d = tmp_path / f"o{k}"
         O = overlap.compute_overlap(
-            folder, d / "overlap.npy", d / "pairs.parquet", d / "overlap.png", stride=2, threads=2
+            folder, d / "overlap.npy", d / "pairs.parquet", d / "overlap.png", **{**OVERLAP, "stride": 2}, threads=2
         )
         outs.append(d)
         assert np.array_equal(np.load(d / "overlap.npy"), O)

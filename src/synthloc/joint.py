@@ -399,8 +399,8 @@ def fit_model_job(
     bootstrap_pairs: int,
     positive_overlap: float,
     seed: int,
-    efficiency: float = 0.95,
-    breakdown_point: float = 0.5,
+    efficiency: float,
+    breakdown_point: float,
     frames: Sequence[str] | None = None,
     block_s: float | None = None,
 ) -> pd.DataFrame:
