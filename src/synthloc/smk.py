@@ -1,7 +1,9 @@
 """The one helper every `workflow/scripts/*.py` entry point uses.
 
 It sends logging and stderr to the rule's log, sets threads from Snakemake, and turns a `SynthlocError` into
-one clear line (and exit status 1) instead of a traceback.
+one clear line (and exit status 1) instead of a traceback. SIGINT and SIGTERM stop the job through
+`synthloc.interrupt` (its atomic writes clean up; a training loop first saves a checkpoint), also with one line
+and exit status 128 + the signal number.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import sys
 import time
 from collections.abc import Callable
 
+from . import interrupt
 from .utils import SynthlocError, set_threads, setup_logging
 
 log = logging.getLogger("synthloc")
@@ -36,10 +39,15 @@ def run(snakemake, main: Callable[[object], None]) -> None:
     rule = getattr(snakemake, "rule", "?")
     log.info("rule %s: threads=%d", rule, threads)
     t0 = time.perf_counter()
+    interrupt.install()
     try:
         main(snakemake)
     except SynthlocError as e:
         log.error("%s", e)
         print(f"synthloc error in rule {rule}: {e}", file=sys.__stderr__)
         sys.exit(1)
+    except interrupt.Interrupted as e:
+        log.error("%s", e)
+        print(f"synthloc: rule {rule} interrupted: {e}", file=sys.__stderr__)
+        sys.exit(e.exit_status)
     log.info("rule %s done in %.1f s", rule, time.perf_counter() - t0)

@@ -2,7 +2,9 @@
 
 A checkpoint (`ckpt/iter_NNNNNNN.pt`, not a declared workflow output) is the `torch.save`d payload behind a magic
 line and the payload's SHA-256, written atomically (temporary file + rename): a damaged file is refused with a
-clear error, never half-loaded. The trainer stores a `fingerprint` of the net, seed, device, training settings and
+clear error, never half-loaded. It holds tensors and plain Python values only (`plain`) and is read with
+`torch.load(weights_only=True)`, so a planted file cannot run code: a pickle that asks for anything else is refused
+naming the file. The trainer stores a `fingerprint` of the net, seed, device, training settings and
 the `pairs_digest` of its pair sets in every checkpoint, and discards checkpoints whose fingerprint differs: a
 checkpoint from another configuration is never resumed.
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +23,20 @@ from ..shards import PairSet
 from ..utils import SynthlocError, atomic_write
 
 CKPT_MAGIC = b"SYNTHLOC-CKPT-1\n"
+
+
+def plain(obj):
+    """`obj` with numpy scalars and arrays made Python numbers and lists, tuples made lists, recursively: what
+    `torch.load(weights_only=True)` reads back without unpickling any class (tensors are left as they are)."""
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> None:
@@ -58,9 +75,21 @@ def load_checkpoint(path: str | Path) -> dict:
             f"earlier checkpoint or start over"
         )
     try:
-        return torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
-    except Exception as e:  # the hash matched, so this is a version problem, not damage
-        raise SynthlocError(f"{path}: cannot unpickle checkpoint ({e})") from None
+        return torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except Exception as e:  # the hash matched, so not damage: a payload that is not tensors and plain values
+        raise SynthlocError(
+            f"{path}: checkpoint holds more than tensors and plain values ({_first_line(e)}); refusing to "
+            f"unpickle it (a planted file, or one from an older synthloc): delete it to start this training over"
+        ) from None
+
+
+def _first_line(e: Exception) -> str:
+    """torch's weights-only refusal as one line: the global it refused, else the message's first line."""
+    text = str(e)
+    m = re.search(r"Unsupported global: GLOBAL (\S+)", text)
+    if m:
+        return f"it asks for {m.group(1)}"
+    return (text.strip().splitlines() or [type(e).__name__])[0][:200]
 
 
 def checkpoints(ckpt_dir: str | Path) -> list[tuple[int, Path]]:

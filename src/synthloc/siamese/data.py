@@ -51,8 +51,17 @@ class IterationBatches:
 
 
 def _worker_init(worker_id: int) -> None:
-    """DataLoader workers: seed numpy/torch from the worker id (they draw nothing random; set for safety)."""
+    """DataLoader workers: seed numpy/torch from the worker id (they draw nothing random; set for safety), and
+    ignore SIGINT / SIGTERM. A Ctrl-C or a SIGTERM to the process group reaches the workers too; a worker that
+    died of it would make torch raise "DataLoader worker exited unexpectedly" in the trainer, anywhere in a step,
+    instead of letting the trainer finish its step and checkpoint. The trainer ends them when it stops (and torch's
+    watchdog ends a worker whose trainer died)."""
+    import signal
+
     import torch
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
 
     s = stable_seed("siamese-worker", worker_id)
     np.random.seed(s)

@@ -4,7 +4,9 @@
 sets, runs a `Trainer` to the configured number of iterations (resuming from checkpoints when there are some)
 and writes the outputs (model.pt, train_log.csv and loss.png, reproducible byte for byte on the CPU, the
 wall-clock timings in timing.json beside them, and init.pt: the branch at its seeded initialisation); it
-restores torch's deterministic-algorithms flag afterwards, since the trainer sets it for the run.
+restores torch's deterministic-algorithms flag afterwards, since the trainer sets it for the run. It holds the
+checkpoint folder's lock (`synthloc.folder_lock`) for the whole job, so a second trainer of the same net (a second
+Snakemake in the same working directory) stops at once instead of writing the same checkpoints.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import logging
 from contextlib import contextmanager
 from pathlib import Path
 
+from .. import folder_lock
 from ..shards import PairSet
 from ..utils import resolve_device
 from .outputs import INIT_FILE, TIMING_FILE
@@ -49,7 +52,7 @@ def train(
     metrics, or None when `stop_after` ended the run early (no outputs written).
     """
     cfg = Settings.from_config(cfg)
-    with _restoring_determinism():
+    with folder_lock.hold(ckpt_dir, f"Siamese {net} training"), _restoring_determinism():
         size = int(cfg.input_size)
         train_set = PairSet(train_dir, frames, size)
         val_set = PairSet(val_dir, frames, size)

@@ -11,9 +11,13 @@ Reproducibility and restarts: the initial weights are drawn from (seed, net), th
 drawn from (seed, t). Training is thus a pure function of the configuration, and since a checkpoint holds the
 weights, the optimiser, the grad scaler and the `TrainState`, resuming from the checkpoint of iteration k gives the
 same weights as never stopping (on the CPU, with the same threads and versions; on a GPU up to cuDNN's
-nondeterminism). Wall-clock time is kept apart from the logged metrics (`TrainState.timing`, written to
+nondeterminism: a checkpoint records torch's thread count, and a resume with another count warns, since the
+order of float sums, and so the last bits of the weights, follow the threads). Wall-clock time is kept apart from the logged metrics (`TrainState.timing`, written to
 timing.json), so that the outputs of a rerun compare byte for byte. init.pt, the untrained baseline, holds the
 weights of `initial_branch` (rebuilt from (seed, net) at the end, in a forked generator: training is untouched).
+
+Interruptions: the loop runs inside `interrupt.stoppable()`, so SIGINT / SIGTERM end it after the current step with
+a checkpoint of that step and an `Interrupted` (one line; the rerun resumes there).
 """
 
 from __future__ import annotations
@@ -25,10 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import interrupt
 from .. import precision as slprecision
 from ..shards import PairSet
 from ..utils import SynthlocError, progress, resolve_device, stable_seed
-from .checkpoint import checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
+from .checkpoint import checkpoints, fingerprint, load_checkpoint, pairs_digest, plain, save_checkpoint
 from .data import IterationBatches, make_loader
 from .model import (
     MODALITY_OF_NET,
@@ -200,13 +205,17 @@ class Trainer:
 
     # -- checkpoints ------------------------------------------------------------------------------------
     def _payload(self) -> dict:
+        """Tensors and plain values only (`plain`): what `load_checkpoint` reads with weights_only=True."""
+        import torch
+
         return {
             "fingerprint": self.fingerprint,
             "iteration": self.state.iteration,
+            "threads": torch.get_num_threads(),
             "model": self.branch.state_dict(),
             "optimizer": self.opt.state_dict(),
-            "scaler": self.scaler.state_dict(),
-            "state": self.state.__dict__,
+            "scaler": plain(self.scaler.state_dict()),
+            "state": plain(self.state.__dict__),
         }
 
     def save(self) -> Path:
@@ -242,7 +251,23 @@ class Trainer:
         self.state = TrainState(**ck["state"])
         self.state.split_timings()
         log.info("resumed from %s (iteration %d of %d)", path, self.state.iteration, self.iterations)
+        self._warn_threads(path, ck.get("threads"))
         return True
+
+    def _warn_threads(self, path: Path, written_with: int | None) -> None:
+        """One warning when this resume runs with another torch thread count than wrote the checkpoint: CPU
+        kernels split their sums by thread, so the weights will differ slightly from an uninterrupted run's."""
+        import torch
+
+        now = torch.get_num_threads()
+        if written_with is not None and int(written_with) != now and self.device.type == "cpu":
+            log.warning(
+                "%s was written with %d torch threads, this resume runs with %d: the weights will differ slightly "
+                "from an uninterrupted run's (resume with the same --cores / threads to repeat it exactly)",
+                path,
+                int(written_with),
+                now,
+            )
 
     # -- the loop ----------------------------------------------------------------------------------------
     def _augment(self, a, b, t: int):
@@ -320,24 +345,36 @@ class Trainer:
         self.branch.train()
         bar = progress(total=self.iterations, initial=start, desc=f"siamese {self.net}")
         t = start
-        tic = time.perf_counter()
-        for a, b, y in loader:
-            loss = self.step(t, a, b, y)
-            t += 1
-            now = time.perf_counter()
-            self.state.seconds += now - tic
-            self.state.images += 2 * len(y)
-            self.state.window.append(loss)
-            self.state.iteration = t
-            if t % every_val == 0 or t == self.iterations:
-                self._log_row(t)
-            if t % every_ck == 0 or t == self.iterations:
-                self.save()
-            bar.update(1)
-            bar.set_postfix(loss=f"{loss:.4f}", refresh=False)
+        with interrupt.stoppable():
             tic = time.perf_counter()
+            for a, b, y in loader:
+                loss = self.step(t, a, b, y)
+                t += 1
+                now = time.perf_counter()
+                self.state.seconds += now - tic
+                self.state.images += 2 * len(y)
+                self.state.window.append(loss)
+                self.state.iteration = t
+                if t % every_val == 0 or t == self.iterations:
+                    self._log_row(t)
+                saved = t % every_ck == 0 or t == self.iterations
+                if saved:
+                    self.save()
+                bar.update(1)
+                bar.set_postfix(loss=f"{loss:.4f}", refresh=False)
+                if interrupt.requested():
+                    self._stop(saved)
+                tic = time.perf_counter()
         bar.close()
         return self.state.iteration >= self.iterations
+
+    def _stop(self, saved: bool) -> None:
+        """A signal asked the loop to stop: checkpoint this step (unless just done) and raise `Interrupted`."""
+        path = self.ckpt_dir / f"iter_{self.state.iteration:07d}.pt" if saved else self.save()
+        raise interrupt.stop(
+            f"siamese {self.net}",
+            f"checkpoint {path} (iteration {self.state.iteration} of {self.iterations}); run again to resume",
+        )
 
     # -- outputs -----------------------------------------------------------------------------------------
     def meta(self) -> dict:
