@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -88,6 +90,17 @@ def stoppable() -> Iterator[None]:
         _STATE["signum"] = None
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+def exit_now(status: int) -> None:
+    """End the process with `status` once an `Interrupted` has unwound (its `finally` blocks ran, its files are
+    closed): flush the logs and stdio, then skip the interpreter's teardown, which takes seconds after torch has
+    been imported (2.4 s measured on a loaded 2-core machine) and does nothing a stopped job needs."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
 
 
 @contextlib.contextmanager

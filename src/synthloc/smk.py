@@ -49,5 +49,5 @@ def run(snakemake, main: Callable[[object], None]) -> None:
     except interrupt.Interrupted as e:
         log.error("%s", e)
         print(f"synthloc: rule {rule} interrupted: {e}", file=sys.__stderr__)
-        sys.exit(e.exit_status)
+        interrupt.exit_now(e.exit_status)
     log.info("rule %s done in %.1f s", rule, time.perf_counter() - t0)

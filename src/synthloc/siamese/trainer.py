@@ -11,9 +11,10 @@ Reproducibility and restarts: the initial weights are drawn from (seed, net), th
 drawn from (seed, t). Training is thus a pure function of the configuration, and since a checkpoint holds the
 weights, the optimiser, the grad scaler and the `TrainState`, resuming from the checkpoint of iteration k gives the
 same weights as never stopping (on the CPU, with the same threads and versions; on a GPU up to cuDNN's
-nondeterminism: a checkpoint records torch's thread count, and a resume with another count warns, since the
-order of float sums, and so the last bits of the weights, follow the threads). Wall-clock time is kept apart from the logged metrics (`TrainState.timing`, written to
-timing.json), so that the outputs of a rerun compare byte for byte. init.pt, the untrained baseline, holds the
+nondeterminism). A checkpoint records torch's thread count and a resume with another count warns: CPU kernels
+split their sums by thread, so the last bits of the weights follow the count. Wall-clock time is kept apart from
+the logged metrics (`TrainState.timing`, written to timing.json), so that the outputs of a rerun compare byte for
+byte. init.pt, the untrained baseline, holds the
 weights of `initial_branch` (rebuilt from (seed, net) at the end, in a forked generator: training is untouched).
 
 Interruptions: the loop runs inside `interrupt.stoppable()`, so SIGINT / SIGTERM end it after the current step with
@@ -344,7 +345,14 @@ class Trainer:
             self._log_row(0)  # the untrained net: what training adds is measured against it
         self.branch.train()
         bar = progress(total=self.iterations, initial=start, desc=f"siamese {self.net}")
-        t = start
+        self._loop(loader, start, bar, every_val, every_ck)
+        bar.close()
+        return self.state.iteration >= self.iterations
+
+    def _loop(self, loader, t: int, bar, every_val: int, every_ck: int) -> None:
+        """The steps from iteration t on: log rows, checkpoints, and a stop at a step boundary on a signal (the
+        loop's iterator lives on the frame's stack, not in a local, so a stop drops it, and ends the DataLoader's
+        workers, as it unwinds)."""
         with interrupt.stoppable():
             tic = time.perf_counter()
             for a, b, y in loader:
@@ -365,8 +373,6 @@ class Trainer:
                 if interrupt.requested():
                     self._stop(saved)
                 tic = time.perf_counter()
-        bar.close()
-        return self.state.iteration >= self.iterations
 
     def _stop(self, saved: bool) -> None:
         """A signal asked the loop to stop: checkpoint this step (unless just done) and raise `Interrupted`."""
