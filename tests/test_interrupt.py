@@ -299,6 +299,46 @@ def test_checkpoints_are_plain_tensors_and_values(pano, tmp_path):
     assert isinstance(ck["state"]["rows"][0]["val_auc"], float)
 
 
+# -- PoseNet --------------------------------------------------------------------------------------------------
+def test_a_signalled_posenet_training_stops_after_its_step(tmp_path, monkeypatch):
+    from test_posenet import K_TINY, circle_poses, tum_folder
+    from test_posenet import TINY as POSENET_TINY
+
+    from synthloc import posenet
+    from synthloc.posenet import training
+
+    npy, tsv = tmp_path / "train.npy", tmp_path / "train.tsv"
+    posenet.encode([tum_folder(tmp_path / "t00", circle_poses(16), K_TINY)], "single", [64, 48], None, npy, tsv)
+    calls = []
+    loss = training.posenet_loss
+
+    def signalling_loss(*a, **kw):  # SIGTERM arrives during the second step
+        calls.append(1)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return loss(*a, **kw)
+
+    monkeypatch.setattr(training, "posenet_loss", signalling_loss)
+    previous = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(interrupt.Interrupted) as e:
+        training.train(
+            "single",
+            npy,
+            tsv,
+            tmp_path / "model.pt",
+            tmp_path / "log.csv",
+            POSENET_TINY,
+            seed=1,
+            scene="box",
+            device="cpu",
+        )
+    assert signal.getsignal(signal.SIGTERM) is previous  # the loop gave the handler back
+    assert len(calls) == 2  # the step that was running finished, no other began
+    assert e.value.exit_status == 143
+    assert str(e.value).startswith("PoseNet single: stopped by SIGTERM; iteration 2 of ")
+    assert not (tmp_path / "model.pt").exists() and not (tmp_path / "log.csv").exists()
+
+
 # -- the pieces ------------------------------------------------------------------------------------------------
 def test_cancelling_pool_drops_its_queue_when_interrupted():
     done = []

@@ -20,6 +20,9 @@ inference re-resolves the model's configured policy on its own device (`inferenc
 model.pt (weights and meta) and train_log.csv hold no wall-clock time, so a rerun with the same seed on the CPU
 writes them byte for byte again; the timings go to the side file train_timing.json beside them (`TRAIN_TIMING`),
 which evaluation folds into the input's timing.json.
+
+Interruptions: the loop runs inside `interrupt.stoppable()`, so SIGINT / SIGTERM end it after the current step with
+one line. PoseNet keeps no checkpoints (its jobs are short and one per core), so the rerun trains it from the start.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .. import interrupt
 from .. import precision as slprecision
 from .. import schema as slschema
 from ..nets.googlenet import PoseNet, load_googlenet_weights
@@ -220,30 +224,35 @@ def train(
     log_every = max(1, per_epoch)
     it = 0
     t_wait = time.perf_counter()
-    for it, (xb, yb) in enumerate(progress(batches, total=iters, desc=f"train {kind}"), start=1):
-        t_data += time.perf_counter() - t_wait
-        epoch = (it - 1) / per_epoch
-        for g in opt.param_groups:
-            g["lr"] = lr_at(epoch, p)
-        x = data.to_input(xb, norm, dev, cl)
-        yb = yb.to(dev, non_blocking=True)
-        with policy.autocast():
-            heads = model(x)
-        loss, parts = posenet_loss(heads, yb[:, :3], yb[:, 3:], beta, weights)
-        opt.zero_grad(set_to_none=True)
-        scaler.scale(loss).backward()
-        scaler.step(opt)
-        scaler.update()
-        if it % log_every == 0 or it == iters:  # the only host syncs of the loop
-            value = loss.item()
-            if not math.isfinite(value):
-                raise SynthlocError(
-                    f"PoseNet ({kind}): the loss became {value} at iteration {it}; lower posenet.lr (now {p['lr']})"
+    with interrupt.stoppable():
+        for it, (xb, yb) in enumerate(progress(batches, total=iters, desc=f"train {kind}"), start=1):
+            t_data += time.perf_counter() - t_wait
+            epoch = (it - 1) / per_epoch
+            for g in opt.param_groups:
+                g["lr"] = lr_at(epoch, p)
+            x = data.to_input(xb, norm, dev, cl)
+            yb = yb.to(dev, non_blocking=True)
+            with policy.autocast():
+                heads = model(x)
+            loss, parts = posenet_loss(heads, yb[:, :3], yb[:, 3:], beta, weights)
+            opt.zero_grad(set_to_none=True)
+            scaler.scale(loss).backward()
+            scaler.step(opt)
+            scaler.update()
+            if it % log_every == 0 or it == iters:  # the only host syncs of the loop
+                value = loss.item()
+                if not math.isfinite(value):
+                    raise SynthlocError(
+                        f"PoseNet ({kind}): the loss became {value} at iteration {it}; lower posenet.lr (now {p['lr']})"
+                    )
+                ex, eq = parts[-1].tolist()
+                rows.append((it, it / per_epoch, opt.param_groups[0]["lr"], value, ex, eq))
+                elapsed.append(time.perf_counter() - t0)
+            t_wait = time.perf_counter()
+            if interrupt.requested():
+                raise interrupt.stop(
+                    f"PoseNet {kind}", f"iteration {it} of {iters}; no checkpoint: run again to train it from the start"
                 )
-            ex, eq = parts[-1].tolist()
-            rows.append((it, it / per_epoch, opt.param_groups[0]["lr"], value, ex, eq))
-            elapsed.append(time.perf_counter() - t0)
-        t_wait = time.perf_counter()
     if dev.type == "cuda":
         torch.cuda.synchronize()
     train_s = time.perf_counter() - t0
