@@ -22,11 +22,11 @@ Two implementations:
 from __future__ import annotations
 
 import logging
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from . import interrupt
 from .geometry import backproject, transform
 from .utils import SynthlocError, atomic_path, atomic_write, progress
 
@@ -44,7 +44,7 @@ def frame_points(seq, stride: int = 4, max_depth: float = 8.0, threads: int = 1)
         pts, _ = backproject(seq.depth(i), K, stride=stride, max_depth=max_depth)
         return transform(seq.poses[i], pts)
 
-    with ThreadPoolExecutor(max(1, int(threads))) as ex:
+    with interrupt.cancelling_pool(threads) as ex:
         return list(progress(ex.map(one, range(len(seq))), total=len(seq), desc="overlap: points"))
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interrupt
 from . import schema as slschema
 from .depth_noise import DepthNoise, kinect_noise
 from .geometry import Intrinsics, camera_rays, write_camera_yaml
@@ -475,7 +476,7 @@ def render_sequence(
             rgb = r.rgb(hits, level, frame_seed(seed, "rgb", scene, traj, i, lighting))
             write_rgb_png(tmp / "rgb" / names[i], rgb)
 
-        with ThreadPoolExecutor(max(1, int(threads))) as ex:
+        with interrupt.cancelling_pool(threads) as ex:
             for _ in progress(ex.map(one, range(len(T))), total=len(T), desc=f"render {scene}/{traj}/{lighting}"):
                 pass
         where = f"render {scene}/{traj}/{lighting} of {mesh_path} along {poses_path}"
