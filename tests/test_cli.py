@@ -21,11 +21,12 @@ from conftest import ROOT, SHARED_DATA, loop_sequence, snakemake
 
 from synthloc import cli
 from synthloc import config as slconfig
+from synthloc.plan import Plan
 from synthloc.schema import block_schema
 
 FR1 = {"dataset": "tum", "name": "fr1_desk", "format": "tum", "path": "tum/fr1_desk_9frames", "stride": 1}
 SMOKE = slconfig.load(ROOT / "config" / "config.yaml", overlays=(ROOT / "config" / "smoke.yaml",))
-SMOKE_PLAN = slconfig.Plan(SMOKE, ROOT)
+SMOKE_PLAN = Plan(SMOKE, ROOT)
 
 
 def run_cli(*args, cwd=None) -> subprocess.CompletedProcess:

@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from synthloc import config
+from synthloc.plan import ROLES, Plan
 from synthloc.utils import SynthlocError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,8 +20,8 @@ def base():
 @pytest.mark.parametrize("name", ["config.yaml", "smoke.yaml", "paper.yaml"])
 def test_shipped_configs_validate(name):
     c = config.load(ROOT / "config" / name)
-    plan = config.Plan(c)
-    assert plan.trajectories and set(plan.role_of.values()) <= set(config.ROLES)
+    plan = Plan(c)
+    assert plan.trajectories and set(plan.role_of.values()) <= set(ROLES)
     assert all(plan.role_of[t] for t in plan.trajectories)
 
 
@@ -36,7 +37,7 @@ def test_defaults_are_filled():
 
 def test_paper_config_has_134_trajectories_of_3000_poses():
     c = config.load(ROOT / "config" / "paper.yaml")
-    plan = config.Plan(c)
+    plan = Plan(c)
     assert len(plan.sequences("siamese_train", "siamese_val", "calibration", "evaluation")) == 134
     assert c["trajectory"]["n_poses"] == 3000 and c["trajectory"]["keep_every"] == 10
     assert c["siamese"]["input_size"] == 227 and c["siamese"]["iterations"] == 100000
@@ -66,7 +67,7 @@ def test_two_roles_rejected():
 def test_a_trajectory_may_have_no_role_but_unknown_ones_are_rejected():
     c = base()
     c["roles"]["evaluation"] = []
-    plan = config.Plan(config.validate(copy.deepcopy(c)))
+    plan = Plan(config.validate(copy.deepcopy(c)))
     assert plan.unassigned == ["smoke_room/t03"] and ("smoke_room", "t03", "on") in plan.renders()
     assert "smoke_room/t03" not in [k.id for k in plan.overlap_sequences()]
     c["roles"]["evaluation"] = ["smoke_room/t09"]
@@ -87,7 +88,7 @@ def _default():
 
 @pytest.mark.parametrize("name", ["config.yaml", "paper.yaml"])
 def test_shipped_validation_rooms_are_unseen_by_training_and_evaluation(name):
-    plan = config.Plan(config.load(ROOT / "config" / name))
+    plan = Plan(config.load(ROOT / "config" / name))
     rooms = {
         r: {s for s, _ in plan.with_role(r)} for r in ("siamese_train", "siamese_val", "calibration", "evaluation")
     }
@@ -105,7 +106,7 @@ def test_a_validation_trajectory_in_a_training_room_is_a_one_line_error():
     msg = str(e.value)
     assert "\n" not in msg and "roles.siamese_val" in msg and "'office_01'" in msg and "allow_seen_rooms" in msg
     c["allow_seen_rooms"] = True
-    assert [k.id for k in config.Plan(config.validate(c)).siamese_val()] == ["office_01/t01"]
+    assert [k.id for k in Plan(config.validate(c)).siamese_val()] == ["office_01/t01"]
 
 
 def test_an_evaluation_trajectory_in_the_validation_room_is_an_error():
@@ -150,7 +151,7 @@ def test_posenet_trajectories_must_be_in_posenet_scene():
 
 
 def test_plan_lists():
-    plan = config.Plan(config.validate(base()))
+    plan = Plan(config.validate(base()))
     assert ("smoke_room", "t05", "dim") in plan.renders()
     assert ("smoke_room", "t00", "dim") not in plan.renders()
     ids = [k.id for k in plan.eval_sequences()]
@@ -162,15 +163,15 @@ def test_plan_lists():
 
 
 def test_scene_seed_is_stable_and_name_dependent():
-    p1 = config.Plan(config.validate(base()))
-    p2 = config.Plan(config.validate(base()))
+    p1 = Plan(config.validate(base()))
+    p2 = Plan(config.validate(base()))
     assert p1.scene("smoke_room")["seed"] == p2.scene("smoke_room")["seed"]
     c = base()
     c["scenes"][0]["name"] = "other_room"
     for r, v in c["roles"].items():
         c["roles"][r] = [t.replace("smoke_room", "other_room") for t in v]
     c["posenet"]["scene"] = "other_room"
-    assert config.Plan(config.validate(c)).scene("other_room")["seed"] != p1.scene("smoke_room")["seed"]
+    assert Plan(config.validate(c)).scene("other_room")["seed"] != p1.scene("smoke_room")["seed"]
 
 
 KEYWORDS = {

@@ -211,7 +211,8 @@ def test_import_dataset_entry_errors(tmp_path, shared_data):
 
 
 def test_config_entries_checked_and_missing_source_named(tmp_path, shared_data):
-    from synthloc.config import Plan, validate
+    from synthloc.config import validate
+    from synthloc.plan import Plan
 
     base = yaml.safe_load((Path(__file__).parents[1] / "config" / "smoke.yaml").read_text())
     cfg = validate(dict(base, data_root=str(tmp_path / "absent")))

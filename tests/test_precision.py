@@ -322,7 +322,7 @@ def test_the_report_names_the_precision_of_every_network(tmp_path):
     )
     table = write(tmp_path / "pn/room/table2.csv", "method,input\n")
     rec = {"method": "PoseNet", "precision": {"training": "bf16", "inference": "fp32"}}
-    for kind, where in (("jet", "jet/posenet_test"), ("jet", "jet/extrapolation"), ("single", "single")):
+    for kind, where in (("jet", "jet/posenet_test"), ("jet", "jet/extrapolation"), ("single", "single/posenet_test")):
         write(tmp_path / f"pn/room/{where}/metrics.json", json.dumps({**rec, "input": kind}))
     inp = Inputs(nets=["depth", "rgb"], siamese_timings=t, meta=[meta], posenet_tables=[table])
     config = {"siamese": {"precision": "auto", "channels_last": "auto"}, "posenet": {"inputs": ["jet", "single"]}}
@@ -331,10 +331,12 @@ def test_the_report_names_the_precision_of_every_network(tmp_path):
     assert "descriptors depth: bf16 + channels-last" in line and "thumbnail" not in line
     assert "PoseNet training bf16, inference fp32 (`posenet.precision: auto`" in line  # jet, in two test sets
     assert line.endswith("; why (Siamese): auto: native bf16")
-    write(tmp_path / "pn/room/single/metrics.json", json.dumps({**rec, "input": "single", "precision": {}}))
-    assert "PoseNet training jet: bf16; single: fp32, inference" in precision_used(inp, config)
+    write(
+        tmp_path / "pn/room/single/posenet_test/metrics.json", json.dumps({**rec, "input": "single", "precision": {}})
+    )
+    assert "PoseNet training jet: bf16; single: not recorded, inference" in precision_used(inp, config)
     old = Inputs(nets=["depth"], siamese_timings=[write(tmp_path / "old.json", "{}")])
-    assert precision_used(old, {}).startswith("Siamese training depth: fp32")  # a record from before the policy
+    assert precision_used(old, {}).startswith("Siamese training depth: not recorded")  # a record without it
     assert precision_used(Inputs(), {}) is None
     doc = Doc(tmp_path / "report.md")
     section_provenance(doc, {"device": "cpu", "seed": 1}, "d", str(tmp_path), str(tmp_path / "b"), {}, line)

@@ -75,6 +75,8 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
                 bootstrap_pairs=100,
                 positive_overlap=0.3,
                 seed=1,
+                efficiency=0.95,
+                breakdown_point=0.5,
             )
             fits.append(str(out))
         jd = R / "joint"
@@ -113,6 +115,8 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
             models=["D", "I"],
             n_bootstrap=2,
             bootstrap_pairs=80,
+            efficiency=0.95,
+            breakdown_point=0.5,
             positive_overlap=0.3,
             seed=1,
         )
@@ -376,20 +380,13 @@ def test_report_without_posenet_real_data_or_joint(tmp_path, cfg):
 
 
 def test_report_without_timing_side_files_says_so(tmp_path, cfg):
-    """A run from before the side files: times its artefacts still carry are shown, the others are "not recorded"."""
+    """Without timing.json / timing.csv the times are "not recorded", never guessed from other files."""
     inp, R = fake_results(tmp_path, real=False, joint_on=False)
     inp.siamese_timings, inp.posenet_timings = [inp.siamese_timings[0]], []
-    Path(inp.siamese_timings[0]).unlink()  # depth: neither timing.json nor elapsed_s in its log
-    old = pd.read_csv(inp.train_logs[1]).assign(elapsed_s=[0.0, 5.0, 9.5], images_per_s=[np.nan, 30.0, 31.5])
-    old.to_csv(inp.train_logs[1], index=False)  # rgb: an old log that still holds its times
+    Path(inp.siamese_timings[0]).unlink()  # depth: no timing.json; rgb: none given
     text = report.build(inp, cfg, str(R / "report.md"), digest="x", root=str(tmp_path), bench_dir="none")
-    assert "Training time of the depth net: timing not recorded" in text
-    assert "| 9.500 | 31.500 |" in text
+    assert "Training time of the depth, rgb net: timing not recorded" in text
     assert "Training and inference times (train_s, infer_ms): timing not recorded" in text
-    table2 = pd.read_csv(inp.posenet_tables[0]).assign(train_s=7.0, infer_ms=2.0)  # an old Table II with its times
-    table2.to_csv(inp.posenet_tables[0], index=False)
-    text = report.build(inp, cfg, str(R / "report.md"), digest="x", root=str(tmp_path), bench_dir="none")
-    assert "| 7.000 | 2.000 |" in text and "(train_s, infer_ms): timing not recorded" not in text
 
 
 def test_departures_follow_config(cfg):

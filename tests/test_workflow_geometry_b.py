@@ -8,6 +8,7 @@ from synthloc import config as slconfig
 from synthloc.geometry import read_camera_yaml
 from synthloc.io import tum_folder
 from synthloc.io.images import read_depth_png
+from synthloc.plan import Plan
 
 pytestmark = pytest.mark.workflow
 
@@ -17,7 +18,7 @@ TUM_FILES = ("rgb.txt", "depth.txt", "groundtruth.txt", "associations.txt", "cam
 @pytest.fixture(scope="module")
 def plan():
     cfg = slconfig.load(ROOT / "config" / "smoke.yaml")
-    return cfg, slconfig.Plan(cfg, ROOT)
+    return cfg, Plan(cfg, ROOT)
 
 
 def test_render_folders_are_complete_tum_sequences(smoke_results, plan):

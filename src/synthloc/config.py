@@ -14,7 +14,7 @@ from pathlib import Path
 
 import yaml
 
-from .plan import ROLES, Plan, SeqKey  # noqa: F401  (re-exported: config.Plan is the plan's old home)
+from .plan import Plan
 from .schema import SCHEMA, _schema, _validator, block_schema, complete, explain  # noqa: F401  (re-exported)
 from .utils import SynthlocError
 

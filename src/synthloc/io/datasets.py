@@ -293,7 +293,7 @@ def source_fingerprint(folder: str | Path) -> dict:
 
 
 def source_folder(plan, dataset: str, sequence: str) -> str:
-    """The source folder of a config entry (a `synthloc.config.Plan`); a clear error naming data_root if absent."""
+    """The source folder of a config entry (a `synthloc.plan.Plan`); a clear error naming data_root if absent."""
     entry = plan.dataset(dataset, sequence)
     p = plan.data_path(entry["path"])
     if p.exists() and not p.is_dir():

@@ -29,16 +29,9 @@ PAPER_POSENET = {
 DEPTH_INPUTS = ("single", "triple", "normals", "jet")
 
 
-def with_test_set(t: pd.DataFrame) -> pd.DataFrame:
-    """Table II with a `test_set` column (an old one without it is one test set, "test")."""
-    return t if "test_set" in t.columns else t.assign(test_set="test")
-
-
 def posenet_times(t: pd.DataFrame, timing_csv: str | None) -> tuple[pd.DataFrame, bool]:
     """Table II with its `train_s` / `infer_ms` columns from the room's timing.csv (by test set, method and input),
-    and whether times were found: a table2.csv from before timing.csv carries them itself, otherwise not recorded."""
-    if {"train_s", "infer_ms"} <= set(t.columns):
-        return t, True
+    and whether times were found (not recorded without timing.csv)."""
     times = read_csv(timing_csv)
     if times is None:
         return t, False
@@ -49,7 +42,7 @@ def posenet_times(t: pd.DataFrame, timing_csv: str | None) -> tuple[pd.DataFrame
 def paper_set(config: dict, t: pd.DataFrame) -> str:
     """The test set that stands beside the paper's Table II: the first of source posenet_test in the table (the
     paper's test trajectories were recorded like its training ones), else the table's first."""
-    present = list(dict.fromkeys(with_test_set(t)["test_set"]))
+    present = list(dict.fromkeys(t["test_set"]))
     for s in config.get("posenet", {}).get("test_sets", []):
         if s.get("source") == "posenet_test" and s.get("name") in present:
             return s["name"]
@@ -121,7 +114,6 @@ def section_posenet(doc: Doc, inp: Inputs, config: dict) -> dict:
         if t is None:
             doc.add(f"Room {room}: no Table II ({tp} missing).")
             continue
-        t = with_test_set(t)
         timing_csv = nth(inp.posenet_timings, k)
         t, timed = posenet_times(t.copy(), timing_csv)
         paper = paper_set(config, t)
@@ -162,7 +154,6 @@ def findings(pn_res: dict) -> list[dict]:
     for room, t in pn_res.get("tables", {}).items():
         if "input" not in t or "median_t_m" not in t:
             continue
-        t = with_test_set(t)
         paper = pn_res.get("paper_sets", {}).get(room, t["test_set"].iloc[0])
         ps = t[t["test_set"] == paper]
         by = _posenet_rows(ps).drop_duplicates("input").set_index("input")

@@ -2,7 +2,7 @@
 
 The precision line (`precision_used`) reports what the networks' forward passes ran in (`synthloc.precision`),
 read from the stages' records: each Siamese net's timing.json, the descriptors' meta.yaml and each PoseNet
-input's metrics.json; a record from before the policy counts as fp32.
+input's metrics.json; a stage that did not record it shows "not recorded".
 
 The wall-time table reads Snakemake's benchmark TSVs and groups rules by stage (`STAGE_OF_RULE`; a test keeps it
 complete against workflow/rules/).
@@ -150,7 +150,9 @@ def precision_used(inp: Inputs, config: dict) -> str | None:
     """One line on the precision the networks ran in (Siamese training, descriptors, PoseNet training and
     inference) and the config keys that chose it, or None when no network ran."""
     parts = []
-    nets = {net: read_json(nth(inp.siamese_timings, k)).get("precision", "fp32") for k, net in enumerate(inp.nets)}
+    nets = {
+        net: read_json(nth(inp.siamese_timings, k)).get("precision", "not recorded") for k, net in enumerate(inp.nets)
+    }
     if nets:
         sc = config.get("siamese", {})
         parts.append(
@@ -161,18 +163,18 @@ def precision_used(inp: Inputs, config: dict) -> str | None:
     for path in inp.meta:
         for m, info in (read_yaml(path).get("methods") or {}).items():
             if isinstance(info, dict) and "modality" in info:  # the Siamese nets' descriptors
-                desc.setdefault(m, info.get("precision", "fp32"))
+                desc.setdefault(m, info.get("precision", "not recorded"))
     if desc:
         parts.append(f"descriptors {_grouped(desc)}")
     train, infer = {}, {}
-    for table in inp.posenet_tables:  # each room's input folders: <input>/<test set>/metrics.json (or older
-        room = Path(table).parent  # runs' <input>/metrics.json), whose "input" names the input
-        for path in sorted([*room.glob("*/metrics.json"), *room.glob("*/*/metrics.json")]):
+    for table in inp.posenet_tables:  # each room's input folders: <input>/<test set>/metrics.json, whose "input"
+        room = Path(table).parent  # names the input
+        for path in sorted(room.glob("*/*/metrics.json")):
             m = read_json(path)
             rec, kind = m.get("precision"), m.get("input")
             if m.get("method") == "PoseNet" and kind and isinstance(rec, dict):
-                train.setdefault(kind, rec.get("training", "fp32"))
-                infer.setdefault(kind, rec.get("inference", "fp32"))
+                train.setdefault(kind, rec.get("training", "not recorded"))
+                infer.setdefault(kind, rec.get("inference", "not recorded"))
     if train:
         pc = config.get("posenet", {})
         parts.append(

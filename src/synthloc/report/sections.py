@@ -116,10 +116,7 @@ def section_data(doc: Doc, inp: Inputs, config: dict) -> None:
 
 
 def shards_table(shards: pd.DataFrame) -> pd.DataFrame:
-    """The split totals of shards/summary.csv (its `all` rows) transposed, a column per split; a summary from before
-    the totals (no `all` row) as it is."""
-    if "trajectory" not in shards or not (shards["trajectory"] == "all").any():
-        return shards
+    """The split totals of shards/summary.csv (its `all` rows) transposed, a column per split."""
     tot = shards[shards["trajectory"] == "all"].drop(columns=["trajectory"]).set_index("split")
     rows = [
         {
@@ -182,7 +179,7 @@ def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
             row["best val_auc"] = t["val_auc"].max()
             first = t[t["iteration"] == 0] if "iteration" in t else t.iloc[:0]
             row["untrained val_auc"] = first["val_auc"].iloc[0] if len(first) else np.nan
-        row["train s"], row["images/s"] = siamese_timing(nth(inp.siamese_timings, k), last)
+        row["train s"], row["images/s"] = siamese_timing(nth(inp.siamese_timings, k))
         if not np.isfinite(row["train s"]):
             untimed.append(net)
         row["log"] = doc.link(lp)
@@ -206,13 +203,10 @@ def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
         doc.add("No Siamese training curves in this run.")
 
 
-def siamese_timing(path: str | None, last_row: pd.Series) -> tuple[float, float]:
-    """(training seconds, images/s) of a Siamese net from its timing.json, else from the last train_log.csv row
-    of a run from before timing.json (which logged elapsed_s, images_per_s), else NaN: not recorded."""
-    t = read_json(path)
-    if t:
-        return _num(t.get("train_seconds")), _num(t.get("images_per_s"))
-    return _num(last_row.get("elapsed_s")), _num(last_row.get("images_per_s"))
+def siamese_timing(path: str | None) -> tuple[float, float]:
+    """(training seconds, images/s) of a Siamese net from its timing.json; NaN where it is missing (not recorded)."""
+    t = read_json(path) or {}
+    return _num(t.get("train_seconds")), _num(t.get("images_per_s"))
 
 
 def _num(x) -> float:
