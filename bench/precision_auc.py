@@ -27,9 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def weights_sha256(path: Path) -> str:
-    import torch
+    """A digest of a model.pt's weights (read without running code from the file)."""
+    from synthloc.nets.weights_io import load_torch_file
 
-    sd = torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
+    sd = load_torch_file(path, "synthloc Siamese model")["state_dict"]
     h = hashlib.sha256()
     for k in sorted(sd):
         h.update(k.encode())

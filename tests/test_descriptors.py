@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -39,8 +41,8 @@ def seq_setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("desc")
     folder = tum_folder(root / "seq", n=5)
     seq = read_sequence(folder)
-    shards.encode_sequence(seq, root / "hha.npy", "hha", SIZE)
-    shards.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE)
+    shards.encode_sequence(seq, root / "hha.npy", "hha", SIZE, info_path=root / "hha.json")
+    shards.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE, info_path=root / "rgb.json")
     return {
         "root": root,
         "seq": folder,
@@ -148,6 +150,7 @@ def test_places_weights_give_the_places_intensity(seq_setup, tmp_path):
 def test_frame_count_mismatch_and_wrong_modality_are_clear_errors(seq_setup, tmp_path):
     short = tmp_path / "short.npy"
     np.save(short, np.load(seq_setup["hha"])[:3])
+    shutil.copy(seq_setup["hha"].with_suffix(".json"), short.with_suffix(".json"))
     s = dict(seq_setup, hha=short)
     with pytest.raises(SynthlocError, match=rf"{short}: holds 3 frames but the sequence .* has 5"):
         _extract(s, tmp_path / "x")

@@ -185,10 +185,11 @@ def places_features(model, info: dict, seq, layer: str, device, batch: int = 32,
     return np.concatenate(out).astype(np.float32)
 
 
-def _check_frames(path: str | Path, n: int, size: int, seq_dir) -> np.ndarray:
+def _check_frames(path: str | Path, n: int, size: int, seq_dir, modality: str) -> np.ndarray:
+    """The frames file of `modality` (checked by its sidecar), `size` px, one frame per frame of the sequence."""
     from .shards import open_frames
 
-    arr = open_frames(path, size)
+    arr = open_frames(path, size, modality)
     if arr.shape[0] != n:
         raise SynthlocError(
             f"{path}: holds {arr.shape[0]} frames but the sequence {seq_dir} has {n} "
@@ -206,7 +207,7 @@ def _siamese_descriptor(model_path, frames_path, n, seq_dir, layer, device, batc
         raise SynthlocError(
             f"{model_path}: a Siamese net trained on {meta.get('modality')!r} frames, expected {expect_modality!r}"
         )
-    frames = _check_frames(frames_path, n, int(meta["input_size"]), seq_dir)
+    frames = _check_frames(frames_path, n, int(meta["input_size"]), seq_dir, expect_modality)
     policy = precision.from_settings("siamese", meta.get("siamese", {}), device)
     x = siamese_features(branch, frames, layer, device, batch, desc=name, policy=policy)
     info = {
@@ -467,7 +468,7 @@ def _extract(
     }
     if "hha_thumbnail" in out:
         w, h = hha_thumbnail_size
-        hha = _check_frames(hha_frames, n, depth_info["input_size"], seq_dir)
+        hha = _check_frames(hha_frames, n, depth_info["input_size"], seq_dir, "hha")
         desc["hha_thumbnail"] = np.stack([hha_thumbnail(hha[i], hha_thumbnail_size) for i in range(n)])
         methods["hha_thumbnail"] = {
             "network": "none (learning-free)",

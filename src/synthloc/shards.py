@@ -145,11 +145,42 @@ def encode_frames(
     )
 
 
-def open_frames(path: str | Path, size: int | None = None) -> np.ndarray:
-    """Memory-map a frames file read-only, checking it is uint8 N x S x S x 3 (and S == `size` when given)."""
+def frames_info(path: str | Path) -> Path:
+    """The sidecar of a frames file: `hha.npy` -> `hha.json` (what `encode_sequence` writes with `info_path`)."""
+    return Path(path).with_suffix(".json")
+
+
+def check_frames_modality(path: str | Path, modality: str) -> None:
+    """The frames file `path` holds `modality` frames, as its sidecar JSON (`frames_info`) records.
+
+    Why: HHA and RGB frames are both uint8 N x S x S x 3, so frames of one modality handed in for the other (the
+    CLI's --hha-frames and --rgb-frames swapped) would run and give wrong descriptors; only the sidecar knows.
+    A frames file without its sidecar is refused rather than guessed at."""
+    path, info = Path(path), frames_info(path)
+    if not info.is_file():
+        raise SynthlocError(
+            f"{path}: no {info.name} beside it to say which modality its frames are (expected {modality!r}; "
+            f"encode_frames and `synthloc hha --size` write it): cannot check they are {modality} frames"
+        )
+    try:
+        found = json.loads(info.read_text()).get("modality")
+    except (OSError, ValueError, AttributeError) as e:
+        raise SynthlocError(f"{info}: not a frames info file ({type(e).__name__}: {e})") from None
+    if found != modality:
+        raise SynthlocError(
+            f"{path}: holds {found!r} frames ({info.name}), expected {modality!r} frames (are the HHA and RGB "
+            f"frames files swapped?)"
+        )
+
+
+def open_frames(path: str | Path, size: int | None = None, modality: str | None = None) -> np.ndarray:
+    """Memory-map a frames file read-only, checking it is uint8 N x S x S x 3 (and S == `size` when given, and
+    of `modality` by its sidecar when given: `check_frames_modality`)."""
     path = Path(path)
     if not path.exists():
         raise SynthlocError(f"{path}: frames file not found (run the encode_frames rule for this sequence)")
+    if modality is not None:
+        check_frames_modality(path, modality)
     try:
         arr = np.load(path, mmap_mode="r")
     except (ValueError, OSError, EOFError) as e:

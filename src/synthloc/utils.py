@@ -106,6 +106,34 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def check_writable(path: str | os.PathLike, replaced: bool = False) -> None:
+    """Fail early, in one line, when the output folder `path` cannot be written (read-only, no space left).
+
+    Why: a stage that computes for minutes and then finds its folder read-only ends in an OSError traceback and
+    has wasted the work. The check writes (and removes) a 4 KiB probe where the outputs will go: in `path` when
+    it exists, else in its nearest existing ancestor (where it will be created); with `replaced` (an output
+    folder built beside `path` and moved onto it, `atomic_dir`) in its parent's. Nothing stays behind.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise SynthlocError(f"{path}: exists and is not a folder; the outputs go into a folder")
+    base = path.parent if replaced or not path.exists() else path
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise SynthlocError(f"{path}: cannot create it ({base} is not a folder)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".synthloc-write-probe.", dir=base)
+        try:
+            os.write(fd, b"\0" * 4096)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as e:
+        raise SynthlocError(f"{path}: cannot write there ({base}: {e.strerror or e})") from None
+
+
 def atomic_torch_save(obj, path: str | os.PathLike) -> None:
     """`torch.save` `obj` onto `path` atomically, the same bytes for the same object.
 

@@ -12,7 +12,8 @@ options (defaults from the schema), so that the same inputs give the same files:
 - `relocalise`: a TUM folder + a trained PoseNet -> TUM (evo-readable) predictions (`synthloc.posenet.evaluate`).
 
 Errors in the input (a missing file, a value out of range) end the command with one line on stderr and exit
-status 1 (a malformed command line: status 2), never a traceback.
+status 1 (a malformed command line: status 2), never a traceback. OUT is checked writable before any work
+(`utils.check_writable`), and an OSError while writing (a full disk) is one line naming the file too.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import argparse
 import logging
 import sys
 
-from ..utils import SynthlocError, set_threads, setup_logging
+from ..utils import SynthlocError, check_writable, set_threads, setup_logging
 
 PROG = "synthloc"
 
@@ -58,9 +59,14 @@ def main(argv: list[str] | None = None) -> int:
         ap.exit(2, f"{PROG} {args.stage}: error: --threads must be >= 1, got {args.threads}\n")
     set_threads(getattr(args, "threads", 1))
     try:
+        check_writable(args.out, replaced=args.stage == "import")  # before any work (import replaces OUT)
         args.run(args)
     except SynthlocError as e:
         print(f"{PROG} {args.stage}: error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # the disk filled up or a file vanished while writing: the file and why, no traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"{PROG} {args.stage}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"{PROG} {args.stage}: interrupted", file=sys.stderr)

@@ -17,7 +17,8 @@ Depth-untrained (init.pt) and ORB-BoW (a vocabulary .npz) baselines.
 input:  SEQ, a TUM folder; --depth-model, a depth Siamese model.pt (results/models/siamese/depth/); and
         --rgb-model (results/models/siamese/rgb/model.pt) or --intensity-weights (Places AlexNet).
         The HHA / RGB frames at the nets' input size are encoded into OUT/frames/ as the encode_frames rule
-        does, unless --hha-frames / --rgb-frames give those files.
+        does, unless --hha-frames / --rgb-frames give those files (each with its .json beside it, which
+        says its modality: a swapped pair is refused). Models are read without running code from them.
 output: OUT/<method>.npy (float32 N x F, one row per frame in depth.txt order) for depth, intensity, thumbnail,
         hha_thumbnail [, depth_untrained, orb_bow]; OUT/frames.csv (index, timestamp, rgb, depth);
         OUT/meta.yaml (networks, layer, normalisation, SHA-256 of the models).
@@ -53,8 +54,15 @@ def register(sub) -> None:
     )
     g.add_argument("--untrained-model", help="the depth net's init.pt: also write the Depth-untrained baseline")
     g.add_argument("--bow-vocabulary", help="an ORB-BoW vocabulary.npz (train_bow rule): also write ORB-BoW")
-    g.add_argument("--hha-frames", help="the sequence's HHA frames file (encode_frames) instead of encoding them")
-    g.add_argument("--rgb-frames", help="the sequence's RGB frames file (encode_frames) instead of encoding them")
+    g.add_argument(
+        "--hha-frames",
+        help="the sequence's HHA frames file (encode_frames' hha.npy, its hha.json beside it recording the "
+        "modality) instead of encoding them",
+    )
+    g.add_argument(
+        "--rgb-frames",
+        help="the sequence's RGB frames file (encode_frames' rgb.npy, its rgb.json beside it) instead of encoding them",
+    )
     g.add_argument("--key", help="the sequence's name in meta.yaml (default: the folder's last two path parts)")
     add_block(p, "descriptors")
     add_block(p, "intensity", prefix="intensity-")
@@ -82,14 +90,41 @@ def _key(seq: Path) -> str:
     return f"{r.parent.name}/{r.name}"
 
 
-def _frames(seq: str, model: str, modality: str, given: str | None, out: Path, threads: int) -> str:
-    """The sequence's frames file for a Siamese model: `given`, or encoded into out/frames/ at its input size."""
-    from ..shards import encode_frames
+def _check_inputs(args, inten: dict) -> dict:
+    """Read every model, weights and frames file given before any work, so a bad one (a planted payload, a
+    garbage file, a swapped frames file) stops the command in one line naming it and nothing is written.
+    Returns {flag: the Siamese model's meta} for the Siamese models given. No file runs code when read:
+    Siamese models by `siamese.load_model`, Places weights by `places.check_file` (`weights_io`)."""
+    from ..bow import Vocabulary
+    from ..nets import places
+    from ..shards import check_frames_modality
     from ..siamese import load_model
+
+    metas = {}
+    for flag in ("depth_model", "rgb_model", "untrained_model"):
+        path = getattr(args, flag)
+        if path:
+            metas[flag] = load_model(path)[1]
+    if args.bow_vocabulary:
+        Vocabulary.load(args.bow_vocabulary)
+    if inten["mean"]:
+        places.load_mean(inten["mean"])
+    if inten["weights"]:
+        places.check_file(inten["weights"], inten["layout"], bool(inten["allow_pickle"]))
+    for flag, modality in (("hha_frames", "hha"), ("rgb_frames", "rgb")):
+        if getattr(args, flag):
+            check_frames_modality(getattr(args, flag), modality)
+    return metas
+
+
+def _frames(seq: str, meta: dict, modality: str, given: str | None, out: Path, threads: int) -> str:
+    """The sequence's frames file for a Siamese model (`meta`): `given`, or encoded into out/frames/ at its
+    input size."""
+    from ..shards import encode_frames
 
     if given:
         return given
-    size = int(load_model(model)[1]["input_size"])
+    size = int(meta["input_size"])
     path = out / "frames" / f"{modality}.npy"
     encode_frames(seq, path, modality, size, threads=threads, info_path=path.with_suffix(".json"))
     return str(path)
@@ -113,8 +148,9 @@ def run_descriptors(args) -> None:
     seq, out = Path(args.seq), Path(args.out)
     if not seq.is_dir():
         raise SynthlocError(f"{seq}: sequence folder not found")
-    hha = _frames(args.seq, args.depth_model, "hha", args.hha_frames, out, args.threads)
-    rgb = None if inten["weights"] else _frames(args.seq, args.rgb_model, "rgb", args.rgb_frames, out, args.threads)
+    metas = _check_inputs(args, inten)
+    hha = _frames(args.seq, metas["depth_model"], "hha", args.hha_frames, out, args.threads)
+    rgb = None if inten["weights"] else _frames(args.seq, metas["rgb_model"], "rgb", args.rgb_frames, out, args.threads)
     methods = ["depth", "intensity", "thumbnail", "hha_thumbnail"]
     methods += ["depth_untrained"] if args.untrained_model else []
     methods += ["orb_bow"] if args.bow_vocabulary else []
@@ -160,7 +196,7 @@ def run_relocalise(args) -> None:
     if not Path(args.model).is_file():
         raise SynthlocError(f"--model {args.model}: file not found")
     cap = read_block(args, "posenet")["max_test_frames"]
-    meta = load_model(args.model, torch.device("cpu"))[1]
+    meta = load_model(args.model, torch.device("cpu"))[1]  # runs no code from the file (weights_io)
     kind, size = meta["input"], tuple(int(v) for v in meta["frame_size"])
     out = Path(args.out)
     frames, table = out / "frames" / f"test_{kind}.npy", out / "frames" / f"test_{kind}.tsv"

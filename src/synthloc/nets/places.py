@@ -405,6 +405,9 @@ def load_mean(mean: str | Path | np.ndarray) -> np.ndarray:
             mean = np.load(p, allow_pickle=False)
         except Exception as e:  # noqa: BLE001
             raise SynthlocError(f"{p}: cannot read the mean image ({e})") from None
+        if not isinstance(mean, np.ndarray):  # a zip archive (.npz, a torch file) loads as an NpzFile
+            mean.close()
+            raise SynthlocError(f"{p}: not a .npy array (a zip archive); expected the mean image as .npy")
     m = np.asarray(mean, dtype=np.float32)
     while m.ndim > 3 and m.shape[0] == 1:
         m = m[0]

@@ -72,10 +72,10 @@ def container_of(path: str | Path) -> str | None:
 class RefusedGlobal(SynthlocError):
     """A weights file names a global the safe reader does not admit (it would run code)."""
 
-    def __init__(self, path, name: str, key: str):
+    def __init__(self, path, name: str, key: str | None):
+        remedy = f"set {key}: true only for a file you trust" if key else "synthloc writes no such file; not loaded"
         super().__init__(
-            f"{path}: refuses to load global {name}: weight files are loaded without running code; "
-            f"set {key}: true only for a file you trust"
+            f"{path}: refuses to load global {name}: weight files are loaded without running code; {remedy}"
         )
         self.name = name
 
@@ -250,6 +250,26 @@ def read_weights(
         return _unwrap_0d(np.load(path, allow_pickle=True, encoding="latin1")), kind
     with open(path, "rb") as fh:
         return pickle.load(fh, encoding="latin1"), kind
+
+
+def load_torch_file(path: str | Path, what: str):
+    """The object of a torch file that synthloc wrote (a model.pt, init.pt): read as `read_weights` reads a
+    torch file, so no code from the file runs, with every failure one line naming the file and `what` it should be.
+
+    Why: these files are handed to the CLIs (`--depth-model`, `--model`) and could come from anywhere; a plain
+    `torch.load` would run whatever a pickle names. synthloc's own files hold tensors, dicts, lists, strings and
+    numbers only, which torch's weights-only loader reads; a file holding anything else is not one of them.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SynthlocError(f"{path}: {what} not found")
+    try:
+        return _torch_read(path, False, None)
+    except SynthlocError as e:
+        raise SynthlocError(f"{e} (expected a {what})") from None
+    except Exception as e:  # noqa: BLE001 - torch and pickle raise many kinds for a file that is not theirs
+        first = (str(e).strip().splitlines() or [""])[0][:200]
+        raise SynthlocError(f"{path}: not a {what}: unreadable as a torch file ({type(e).__name__}: {first})") from None
 
 
 # ------------------------------------------------------------------------------------------------ shapes only

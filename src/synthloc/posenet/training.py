@@ -35,6 +35,7 @@ import torch
 from .. import precision as slprecision
 from .. import schema as slschema
 from ..nets.googlenet import PoseNet, load_googlenet_weights
+from ..nets.weights_io import load_torch_file
 from ..utils import SynthlocError, atomic_json, atomic_torch_save, atomic_write, progress, resolve_device, stable_seed
 from . import data
 from .inputs import NON_TRAINING_KEYS
@@ -307,12 +308,13 @@ def train(
 def load_model(path: str | Path, device: torch.device) -> tuple[PoseNet, dict]:
     """A trained PoseNet (eval mode, on `device`) and its meta from `model.pt`."""
     path = Path(path)
+    ck = load_torch_file(path, "synthloc PoseNet model")  # runs no code from the file; one-line errors
     try:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
         meta = ck["meta"]
         model = PoseNet(**meta["net"])
         model.load_state_dict(ck["state_dict"])
-    except (OSError, KeyError, RuntimeError, TypeError) as e:
-        raise SynthlocError(f"{path}: not a synthloc PoseNet model ({type(e).__name__}: {e})") from None
+    except (KeyError, RuntimeError, TypeError, ValueError, IndexError) as e:
+        first = (str(e).strip().splitlines() or [""])[0][:300]
+        raise SynthlocError(f"{path}: not a synthloc PoseNet model ({type(e).__name__}: {first})") from None
     model = model.to(device, memory_format=inference_policy(meta, device).memory_format).eval()
     return model, meta

@@ -5,8 +5,10 @@ baseline).
 `model.pt` is {"format", "state_dict", "meta"}; the meta records the AlexNet constructor arguments, the modality
 and the input size, so `load_model` (the descriptors stage's way in) rebuilds the branch without the training
 configuration, and holds the last validation row (`final`) beside that of iteration 0 (`untrained_val`: init.pt on the
-same pairs), and refuses a file of another format with a clear error. `init.pt` has model.pt's format; its
-meta is model.pt's with `iterations: 0`, `untrained: true` and, as `final`, the validation row of iteration 0.
+same pairs), and refuses a file of another format with a clear error. It is read by
+`weights_io.load_torch_file` (torch's weights-only loader: tensors and plain data), so a planted file runs no
+code. `init.pt` has model.pt's format; its meta is model.pt's with `iterations: 0`, `untrained: true` and, as
+`final`, the validation row of iteration 0.
 model.pt, init.pt, train_log.csv and loss.png hold no wall-clock time, so a rerun with the same seed on the CPU
 writes them byte for byte again (and the descriptors' meta.yaml, which records model.pt's SHA-256, with them);
 the timings go to `timing.json` beside them (`write_timing`). All five files are written atomically.
@@ -97,22 +99,22 @@ def plot_loss(rows: list, path: str | Path, title: str) -> None:
 
 def load_model(path: str | Path, device="cpu"):
     """(AlexNet branch in eval mode, meta) of a `model.pt` written by `train`, with clear errors."""
-    import torch
+    from ..nets.weights_io import load_torch_file
 
     path = Path(path)
     if not path.exists():
         raise SynthlocError(f"{path}: Siamese model not found (run the train_siamese rule)")
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:
-        raise SynthlocError(f"{path}: cannot read Siamese model ({e})") from None
+    obj = load_torch_file(path, "synthloc Siamese model")  # runs no code from the file
     if not isinstance(obj, dict) or obj.get("format") != MODEL_FORMAT:
         found = obj.get("format") if isinstance(obj, dict) else type(obj).__name__
         raise SynthlocError(f"{path}: not a synthloc Siamese model (format {found!r}, expected {MODEL_FORMAT!r})")
-    meta = obj["meta"]
-    branch = build_branch(meta["arch_args"])
+    meta = obj.get("meta")
+    if not isinstance(meta, dict) or not isinstance(obj.get("state_dict"), dict):
+        raise SynthlocError(f"{path}: not a synthloc Siamese model (no meta or state_dict)")
     try:
+        branch = build_branch(meta["arch_args"])
         branch.load_state_dict(obj["state_dict"])
-    except RuntimeError as e:
-        raise SynthlocError(f"{path}: weights do not fit the recorded architecture ({e})") from None
+    except (RuntimeError, KeyError, TypeError, ValueError) as e:
+        first = (str(e).strip().splitlines() or [""])[0][:300]
+        raise SynthlocError(f"{path}: weights do not fit the recorded architecture ({first})") from None
     return branch.to(device).eval(), meta
