@@ -10,9 +10,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import pickle
+import shutil
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from test_descriptors import SIZE, _model
@@ -166,3 +170,223 @@ def test_models_written_by_the_current_code_still_load(tiny):
 
 def _state(path):
     return torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+
+
+# -- case 4: silent wrong results -----------------------------------------------------------------------------
+def test_swapped_hha_and_rgb_frames_are_refused_in_one_line(tiny, tmp_path):
+    out = tmp_path / "out"
+    one_line_error(
+        descriptors_args(tiny, out, **{"--hha-frames": tiny["rgb"], "--rgb-frames": tiny["hha"]}),
+        tiny["rgb"],
+        "'rgb' frames",
+        "expected 'hha'",
+    )
+    assert not out.exists()
+    bare = tmp_path / "bare.npy"  # a frames file without its sidecar says nothing of its modality: refused
+    shutil.copy(tiny["hha"], bare)
+    one_line_error(descriptors_args(tiny, out, **{"--hha-frames": bare}), bare, "bare.json")
+    assert not out.exists()
+    # the package function behind the extract_descriptors rule refuses the swap too
+    from synthloc import descriptors
+
+    with pytest.raises(SynthlocError, match="expected 'rgb' frames"):
+        descriptors.extract(
+            "tiny/seq",
+            tiny["seq"],
+            tiny["hha"],
+            tiny["depth"],
+            {m: out / f"{m}.npy" for m in ("depth", "intensity", "thumbnail")},
+            out / "frames.csv",
+            out / "meta.yaml",
+            layer="fc6",
+            batch_size=2,
+            device="cpu",
+            rgb_frames=tiny["hha"],
+            rgb_model=tiny["rgb_model"],
+        )
+    assert not out.exists()
+
+
+def zero_depth(seq: Path, frames) -> None:
+    """Overwrite the depth PNGs of `frames` (indices in depth.txt order) with no valid pixel."""
+    from synthloc.io.images import write_depth_png
+
+    s = read_sequence(seq)
+    for i in frames:
+        write_depth_png(s.depth_paths[i], np.zeros((60, 80)))
+
+
+def test_hha_of_depth_without_valid_pixels_is_an_error_or_a_warning_below_the_limit(tmp_path):
+    seq = tum_folder(tmp_path / "seq", n=5)
+    zero_depth(seq, range(5))
+    out = tmp_path / "hha"
+    one_line_error(["hha", seq, out], seq, "5 of 5 frames have no 3D point", "checks.max_frames_without_points")
+    assert not out.exists()
+    seq2 = tum_folder(tmp_path / "seq2", n=5)
+    zero_depth(seq2, [3])  # 1 of 5 = 20 %: past the default 5 %, within a limit of 50 %
+    one_line_error(["hha", seq2, out], "1 of 5 frames", "(frames 3)")
+    rc, err = exit_of(["hha", seq2, out, "--max-frames-without-points", "0.5", "--threads", "1"])
+    assert rc == 0 and len(list(out.glob("*.png"))) == 5
+    assert "1 of 5 frames have no 3D point (frames 3): their HHA images would be black" in err
+
+
+# -- case 5: an evaluation without pairs, an output folder that cannot be written -----------------------------
+def evaluate_args(tmp_path: Path, n: int, gap: float) -> list:
+    import pandas as pd
+    from conftest import loop_sequence
+
+    loop = loop_sequence(max(n, 2), seed=3)
+    np.save(tmp_path / "overlap.npy", loop["overlap"][:n, :n])
+    np.save(tmp_path / "mine.npy", loop["depth"][:n])
+    pd.DataFrame({"index": range(n), "timestamp": np.arange(n) * 0.5}).to_csv(tmp_path / "frames.csv", index=False)
+    return [
+        "evaluate",
+        tmp_path / "out",
+        "--overlap",
+        tmp_path / "overlap.npy",
+        "--frames",
+        tmp_path / "frames.csv",
+        "--key",
+        "loop/seq",
+        "--revisit-gap-s",
+        gap,
+        "--n-bootstrap",
+        "10",
+        "--descriptor",
+        f"Mine={tmp_path / 'mine.npy'}",
+    ]
+
+
+@pytest.mark.parametrize("n, gap, protocols", [(12, 100.0, ["revisit"]), (1, 3.0, ["revisit", "all_pairs"])])
+def test_an_evaluation_without_revisit_pairs_writes_its_tables_and_says_why(tmp_path, n, gap, protocols):
+    import pandas as pd
+
+    rc, err = exit_of(evaluate_args(tmp_path, n, gap))
+    assert rc == 0, err
+    out = tmp_path / "out"
+    fs = pd.read_csv(out / "fscores.csv")
+    for protocol in protocols:
+        rows = fs[fs["protocol"] == protocol]
+        assert (rows["n_pairs"] == 0).all() and rows["best_f1"].isna().all()
+        assert (rows["best_f1_note"] == "no pairs").all()
+        said = [ln for ln in err.splitlines() if f"its {protocol} rows are blank" in ln]  # the log, on stderr
+        assert len(said) == 1 and "WARNING synthloc.evaluate: loop/seq: no pair of its" in said[0]
+    for png in ("fig2.png", "fig2_all_pairs.png", "pr_curves.png", "gap_curve.png"):
+        assert (out / png).stat().st_size > 1000, png
+
+
+CLI_RUNS = {
+    "import": lambda t, out: ["import", t["seq"], out, "--format", "tum"],
+    "overlap": lambda t, out: ["overlap", t["seq"], out],
+    "hha": lambda t, out: ["hha", t["seq"], out],
+    "descriptors": lambda t, out: descriptors_args(t, out),
+    "relocalise": lambda t, out: ["relocalise", t["seq"], out, "--model", t["depth"]],
+    "evaluate": lambda t, out: [
+        "evaluate",
+        out,
+        "--overlap",
+        t["root"] / "O.npy",
+        "--score",
+        f"S={t['root']}/O.npy",
+        "--revisit-gap-s",
+        "1",
+    ],
+}
+
+
+@pytest.mark.parametrize("stage", sorted(CLI_RUNS))
+@pytest.mark.parametrize("fault", ["read-only", "disk full"])
+def test_every_cli_checks_its_output_folder_before_any_work(tiny, tmp_path, monkeypatch, stage, fault):
+    import errno
+    import tempfile
+
+    np.save(tiny["root"] / "O.npy", np.eye(5, dtype=np.float32))
+    err = OSError(errno.EROFS, "Read-only file system") if fault == "read-only" else None
+
+    def no_probe(*a, **k):
+        raise err
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    if fault == "read-only":
+        monkeypatch.setattr(tempfile, "mkstemp", no_probe)
+    else:
+        monkeypatch.setattr(os, "fsync", full)
+    for name in ("read_sequence", "compute_overlap", "extract", "load_model", "run_job", "import_dataset"):
+        for mod in (
+            "synthloc.io.tum_folder",
+            "synthloc.overlap",
+            "synthloc.descriptors",
+            "synthloc.evaluate",
+            "synthloc.io.datasets",
+            "synthloc.siamese",
+            "synthloc.posenet.training",
+        ):
+            if hasattr(sys.modules.get(mod), name):  # no stage may start its work
+                monkeypatch.setattr(sys.modules[mod], name, lambda *a, **k: pytest.fail("work before the check"))
+    out = tmp_path / "out"
+    why = "Read-only file system" if fault == "read-only" else "No space left on device"
+    one_line_error(CLI_RUNS[stage](tiny, out), out, "cannot write there", why)
+    assert not out.exists()
+
+
+def test_a_disk_filling_up_while_writing_is_one_line_naming_the_file(tiny, tmp_path, monkeypatch):
+    import errno
+
+    import synthloc.overlap
+
+    target = tmp_path / "out" / "overlap.npy"
+
+    def fill(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(target))
+
+    monkeypatch.setattr(synthloc.overlap, "compute_overlap", fill)
+    one_line_error(["overlap", tiny["seq"], tmp_path / "out"], target, "No space left on device")
+
+
+def test_the_write_probe_leaves_nothing_behind(tmp_path):
+    from synthloc.utils import check_writable
+
+    check_writable(tmp_path / "a" / "b")
+    check_writable(tmp_path, replaced=True)
+    assert list(tmp_path.iterdir()) == [] and not list(tmp_path.parent.glob(".synthloc-write-probe*"))
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(SynthlocError, match="is not a folder"):
+        check_writable(tmp_path / "f")
+
+
+# -- case 8: the CLI keeps every frame of a user's folder -------------------------------------------------------
+def test_import_keeps_every_frame_unless_told_and_the_workflow_default_is_unchanged(tmp_path, capsys):
+    from synthloc.schema import complete
+
+    seq = tum_folder(tmp_path / "seq", n=12)
+    assert exit_of(["import", seq, tmp_path / "all", "--format", "tum", "--threads", "1"])[0] == 0
+    assert len(read_sequence(tmp_path / "all")) == 12
+    assert exit_of(["import", seq, tmp_path / "some", "--format", "tum", "--stride", "5", "--threads", "1"])[0] == 0
+    assert len(read_sequence(tmp_path / "some")) == 3
+    entry = {"dataset": "d", "name": "s", "format": "tum", "path": "p"}
+    assert complete(entry, "datasets[]")["stride"] == 10  # a config entry keeps the schema's default
+    with pytest.raises(SystemExit):
+        cli.main(["import", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--stride STRIDE" in text and "(default here: 1; the config key's default is 10)" in text
+
+
+# -- case 9: a duplicate timestamp -----------------------------------------------------------------------------
+def test_a_duplicate_timestamp_names_the_file_and_both_lines(tmp_path):
+    seq = tum_folder(tmp_path / "seq", n=5)
+    lines = (seq / "depth.txt").read_text().splitlines()
+    first = next(k for k, ln in enumerate(lines) if not ln.startswith("#"))
+    stamp = lines[first + 1].split()[0]
+    lines[first + 2] = f"{stamp} {lines[first + 2].split()[1]}"  # the third frame takes the second's timestamp
+    (seq / "depth.txt").write_text("\n".join(lines) + "\n")
+    where = f"{seq / 'depth.txt'}:{first + 3}: timestamp {stamp} repeats line {first + 2}'s"
+    for args in (
+        ["import", seq, tmp_path / "imp", "--format", "tum"],
+        ["overlap", seq, tmp_path / "ov"],
+        ["hha", seq, tmp_path / "hha"],
+    ):
+        err = one_line_error(args, where)
+        assert "no rgb" not in err
+        assert not (tmp_path / args[2]).exists()

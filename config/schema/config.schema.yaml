@@ -171,7 +171,7 @@ properties:
         minimum: 0
         maximum: 1
         default: 0.05
-        description: Overlap stops when a larger share of a sequence's frames has no 3D point (fewer are warned about).
+        description: Overlap (and `synthloc hha`) stops when a larger share of a sequence's frames has no 3D point, i.e. no valid depth pixel (fewer are warned about).
 
   render:
     type: object
@@ -578,7 +578,7 @@ properties:
         name: {type: string, pattern: "^[A-Za-z0-9_]+$"}
         format: {enum: [tum, icl_nuim, icl_nuim_povray, 7scenes, sun3d]}
         path: {type: string, description: "Relative to data_root unless absolute."}
-        stride: {type: integer, minimum: 1, default: 10}
+        stride: {type: integer, minimum: 1, default: 10, description: "Keep every k-th frame of the sequence (`synthloc import` keeps every frame unless --stride is given)."}
         roles:
           type: array
           items: {enum: [evaluation, calibration, posenet_train, posenet_test]}

@@ -86,8 +86,12 @@ def check_depth(
         )
 
 
-def check_points(counts, checks: Checks, where: str) -> None:
-    """Warn about frames without any 3D point; raise when more than `checks.max_frames_without_points` have none."""
+def check_points(
+    counts, checks: Checks, where: str, consequence: str = "their overlap would be 0 with every frame"
+) -> None:
+    """Warn about frames without any 3D point; raise when more than `checks.max_frames_without_points` have none.
+
+    counts: per frame, its 3D points (or valid depth pixels); `consequence` says what such a frame gives."""
     counts = np.asarray(counts)
     empty = np.flatnonzero(counts == 0)
     if not empty.size:
@@ -98,6 +102,6 @@ def check_points(counts, checks: Checks, where: str) -> None:
     if share > checks.max_frames_without_points:
         raise SynthlocError(
             f"{msg}: more than checks.max_frames_without_points ({100 * checks.max_frames_without_points:g} %); "
-            f"their overlap would be 0 with every frame. Check the depth files and the depth scale"
+            f"{consequence}. Check the depth files and the depth scale"
         )
-    log.warning("%s: their overlap with every frame is 0", msg)
+    log.warning("%s: %s", msg, consequence)

@@ -412,14 +412,18 @@ def _extract(
 
     from . import bow
     from .io.tum_folder import read_sequence
+    from .shards import check_frames_modality
 
     seq = read_sequence(seq_dir)
     n = len(seq)
     if n == 0:
         raise SynthlocError(f"{seq_dir}: sequence has no frames")
 
-    # first: a missing or unreadable vocabulary fails before the nets run
+    # first: a missing or unreadable vocabulary, or frames of the wrong modality, fail before the nets run
     vocab = bow.Vocabulary.load(bow_vocabulary) if bow_vocabulary else None
+    check_frames_modality(hha_frames, "hha")
+    if rgb_frames is not None and not intensity_weights:
+        check_frames_modality(rgb_frames, "rgb")
 
     x, depth_info, depth_meta = _siamese_descriptor(
         depth_model, hha_frames, n, seq_dir, layer, dev, batch_size, "hha", NAME_SIAMESE_DEPTH

@@ -49,7 +49,10 @@ def plot_fig2(
         )
     floors = df.drop_duplicates("key").set_index("key").reindex(keys)["floor_f1"].to_numpy(float)
     for xi, f in zip(x, floors):
-        ax.hlines(f, xi - 0.45, xi + 0.45, colors="k", linestyles="--", lw=1.2)
+        if np.isfinite(f):
+            ax.hlines(f, xi - 0.45, xi + 0.45, colors="k", linestyles="--", lw=1.2)
+        else:  # no pairs under this protocol: blank, and said so
+            ax.text(xi, 0.5, "no pairs", ha="center", va="center", rotation=90, fontsize=7)
     ax.plot([], [], "k--", lw=1.2, label="all-positive floor 2p/(1+p)")
     ax.set_xticks(x)
     ax.set_xticklabels(keys, rotation=30, ha="right", fontsize=8)
@@ -80,8 +83,13 @@ def _finish(plt, fig, axes, n: int, ncol: int, bottom: float, path: str | Path) 
     """Blank the unused panels, one legend below them all, and write the PNG atomically."""
     for a in axes.ravel()[n:]:
         a.axis("off")
-    handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(ncol, len(labels)))
+    handles, labels = [], []
+    for a in axes.ravel()[:n]:  # the first panel with lines (a sequence without pairs has none)
+        handles, labels = a.get_legend_handles_labels()
+        if labels:
+            break
+    if labels:
+        fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(ncol, len(labels)))
     fig.tight_layout(rect=(0, bottom + 0.02 * (len(labels) // ncol), 1, 1))
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
@@ -106,6 +114,8 @@ def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path, proto
             a.plot([r["best_recall"]], [r["best_precision"]], "o", color=cmap(k % 10), ms=3)
         role = fscores.loc[fscores["key"] == key, "role"].iloc[0]
         p = fscores.loc[fscores["key"] == key, "positive_rate"].iloc[0]
+        if not (fscores.loc[fscores["key"] == key, "n_pairs"] > 0).any():
+            _no_pairs(a, protocol)
         a.axhline(p, color="0.6", lw=0.8, ls=":")
         a.set_title(f"{key} ({role}, {protocol})", fontsize=8)
         a.set_xlim(0, 1)
@@ -116,9 +126,21 @@ def plot_pr(curves: pd.DataFrame, fscores: pd.DataFrame, path: str | Path, proto
     _finish(plt, fig, axes, len(keys), 4, 0.08, path)
 
 
+def _no_pairs(ax, protocol: str) -> None:
+    """Say on a panel that its sequence has no pairs under `protocol` (instead of an empty plot)."""
+    what = "farther apart than the revisit gap" if protocol == "revisit" else "at least 2 frames apart"
+    ax.text(0.5, 0.5, f"no pairs {what}", ha="center", va="center", fontsize=7, transform=ax.transAxes)
+
+
 def plot_gap_curve(curve: pd.DataFrame, gap_s: float, path: str | Path) -> None:
     """Best F1 against the revisit gap, one panel per sequence, one line per method, the floor dashed and the
-    chosen gap marked: how each method holds up as the pairs it gets for free are taken away."""
+    chosen gap marked: how each method holds up as the pairs it gets for free are taken away. Without a single
+    pair at any gap (sequences of 1 or 2 frames) the figure is one panel that says so."""
+    if curve.empty:
+        plt, fig, axes = _panels(1, 2.9)
+        _no_pairs(axes[0, 0], "all_pairs")
+        _finish(plt, fig, axes, 1, 5, 0.1, path)
+        return
     keys = list(dict.fromkeys(curve["key"]))
     methods = list(dict.fromkeys(curve["method"]))
     plt, fig, axes = _panels(len(keys), 2.9)

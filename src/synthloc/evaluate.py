@@ -448,6 +448,24 @@ def evaluate(seqs: Sequence[SequenceData], models: dict | None, st: EvalSettings
 
 
 # -- entry point -------------------------------------------------------------------------------------------------
+def _say_empty_protocols(fscores: pd.DataFrame, gap: float) -> None:
+    """One warning line per sequence and protocol without a single pair (a revisit gap longer than the sequence,
+    a 1-frame sequence): its rows stay in the tables, blank and noted "no pairs", and the figures say so.
+
+    Why: the evaluation used to crash in matplotlib after writing the tables, which named nothing."""
+    rows = fscores.groupby(["key", "protocol"], sort=False).agg(n_pairs=("n_pairs", "max"), n_frames=("n_frames", "max"))
+    for (key, protocol), r in rows[rows["n_pairs"] == 0].iterrows():
+        why = f"farther apart than the revisit gap ({gap:g} s)" if protocol == "revisit" else "at least 2 frames apart"
+        log.warning(
+            "%s: no pair of its %d frames is %s: its %s rows are blank (noted 'no pairs') and the figures show no "
+            "curve for it",
+            key,
+            int(r["n_frames"]),
+            why,
+            protocol,
+        )
+
+
 def run_job(
     keys: Sequence[str],
     roles: Sequence[str],
@@ -517,6 +535,7 @@ def run_job(
     ):
         with atomic_write(out[name], "w") as fh:
             table.to_csv(fh, index=False, float_format="%.8g")
+    _say_empty_protocols(fscores, gap)
     plot_pr(curves, fscores, out["pr_png"])
     plot_fig2(fscores, out["fig2"], "Best F-score per method, revisit protocol", protocol="revisit")
     plot_fig2(fscores, out["fig2_all"], "Best F-score per method, all pairs |i - j| >= 2 (Fig. 2)", "all_pairs")

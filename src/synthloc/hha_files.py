@@ -28,8 +28,32 @@ def png_names(seq) -> list[str]:
     return names
 
 
-def write_hha(seq, out_dir: str | Path, size: int | None = None, threads: int = 1, source: str | None = None) -> dict:
-    """Write the HHA PNG of every frame of `seq` to `out_dir` (and, with `size`, hha.npy and hha.json there).
+def check_valid_depth(seq, checks: dict | None, threads: int = 1, where: str | None = None) -> None:
+    """Stop before any HHA is written when more than `checks.max_frames_without_points` of the frames have no
+    valid depth pixel (their HHA would be black), warn about fewer: what overlap does with frames without points.
+
+    Why: all-zero depth (a wrong folder, a failed export) gave black images and exit status 0."""
+    from .checks import Checks, check_points
+
+    def valid(i: int) -> int:
+        d = seq.depth(i)
+        return int(np.count_nonzero(np.isfinite(d) & (d > 0)))
+
+    with ThreadPoolExecutor(max(1, int(threads))) as ex:
+        counts = list(ex.map(valid, range(len(seq))))
+    check_points(counts, Checks.from_config(checks), f"HHA of {where or seq.name}", "their HHA images would be black")
+
+
+def write_hha(
+    seq,
+    out_dir: str | Path,
+    size: int | None = None,
+    threads: int = 1,
+    source: str | None = None,
+    checks: dict | None = None,
+) -> dict:
+    """Write the HHA PNG of every frame of `seq` to `out_dir` (and, with `size`, hha.npy and hha.json there),
+    after `check_valid_depth` (config block `checks`).
 
     Returns {"frames", "size", "gravity", "files"}."""
     from .encodings import hha
@@ -39,9 +63,10 @@ def write_hha(seq, out_dir: str | Path, size: int | None = None, threads: int = 
     n = len(seq)
     if n == 0:
         raise SynthlocError(f"{seq.name}: no frames")
+    names = png_names(seq)
+    check_valid_depth(seq, checks, threads, source)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    names = png_names(seq)
     if size is not None:
         encode_sequence(
             seq, out / "hha.npy", "hha", int(size), threads=threads, info_path=out / "hha.json", source=source

@@ -157,6 +157,8 @@ def check_frames_modality(path: str | Path, modality: str) -> None:
     CLI's --hha-frames and --rgb-frames swapped) would run and give wrong descriptors; only the sidecar knows.
     A frames file without its sidecar is refused rather than guessed at."""
     path, info = Path(path), frames_info(path)
+    if not path.exists():
+        raise SynthlocError(f"{path}: frames file not found (run the encode_frames rule for this sequence)")
     if not info.is_file():
         raise SynthlocError(
             f"{path}: no {info.name} beside it to say which modality its frames are (expected {modality!r}; "

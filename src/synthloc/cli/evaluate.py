@@ -161,6 +161,7 @@ def run_evaluate(args) -> None:
         {k: out / f for k, f in OUT_FILES.items()},
         scores=scores,
     )
-    head = fs[fs["protocol"] == "revisit"].sort_values("best_f1", ascending=False)
+    head = fs[(fs["protocol"] == "revisit") & fs["best_f1"].notna()].sort_values("best_f1", ascending=False)
     best = ", ".join(f"{r.key} {r.method} {r.best_f1:.3f}" for r in head.drop_duplicates("key").itertuples())
+    best = best or "none (no pair farther apart than the revisit gap)"
     print(f"{out}: {n} sequence(s), {fs['method'].nunique()} methods; best revisit F1: {best}")

@@ -18,7 +18,8 @@ input:  SOURCE, the dataset's sequence folder (tum: rgb.txt/depth.txt/groundtrut
 output: OUT, a TUM RGB-D folder: rgb/ (colour as given, or PNG), depth/ (uint16 PNG, 5000 = 1 m, z-depth),
         rgb.txt, depth.txt, associations.txt, groundtruth.txt (camera-to-world, OpenCV axes), camera.yaml,
         gravity.txt when the dataset knows gravity, and import.yaml (where it came from, frame counts, quirks).
-Reader options a format does not take are refused with the list of those it takes.
+Reader options a format does not take are refused with the list of those it takes. Every frame is kept
+(--stride 1) unless --stride says otherwise; a config `datasets:` entry's stride defaults to 10.
 """
 
 OVERLAP_HELP = """\
@@ -41,6 +42,8 @@ input:  DEPTH, a TUM folder (gravity from its poses when it has gravity.txt, els
 output: OUT/<depth file stem>.png, RGB uint8 (R = disparity, G = height, B = angle; 0 where depth is missing),
         at full resolution; with --size S the workflow's Siamese frames instead: OUT/hha.npy (N x S x S x 3 uint8,
         the encode_frames rule's file byte for byte), OUT/hha.json, and S x S PNGs of the same arrays.
+A frame without any valid depth pixel would give a black image: more than --max-frames-without-points of them
+stop the command before anything is written (fewer are warned about).
 """
 
 
@@ -77,6 +80,7 @@ def register(sub) -> None:
             "max_dt",
         ],
         title="reader options (a `datasets:` entry)",
+        defaults={"stride": 1},  # a folder of the user's own: every frame unless told (the workflow's is 10)
     )
     add_block(p, "checks")
     add_common(p)
@@ -133,6 +137,7 @@ def register(sub) -> None:
         help=f"the workflow's square Siamese frames of S px (config siamese.input_size, "
         f"default {size}) instead of full size",
     )
+    add_block(p, "checks", keys=["max_frames_without_points"])
     add_common(p)
     p.set_defaults(run=run_hha)
 
@@ -218,5 +223,6 @@ def run_hha(args) -> None:
         from ..io.depth_folder import read_depth_folder
 
         seq = read_depth_folder(src, camera, args.depth_scale, args.pattern, args.gravity)
-    info = write_hha(seq, args.out, size=args.size, threads=args.threads, source=str(src))
+    checks = read_block(args, "checks")
+    info = write_hha(seq, args.out, size=args.size, threads=args.threads, source=str(src), checks=checks)
     print(f"{args.out}: {info['frames']} HHA images (gravity: {info['gravity']})")

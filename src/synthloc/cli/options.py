@@ -69,10 +69,12 @@ def schema_default(path: str):
     return block_schema(path).get("default")
 
 
-def _help(sub: dict, default, extra: str = "") -> str:
-    """A key's help: its schema description and the schema's default."""
+def _help(sub: dict, default, extra: str = "", own: bool = False) -> str:
+    """A key's help: its schema description and the default (the schema's, or the command's `own`)."""
     text = " ".join(str(sub.get("description", "")).split()).replace("%", "%%")
     shown = "none" if default is None else (default if not isinstance(default, str) else default)
+    if own:
+        return f"{text}{extra} (default here: {shown}; the config key's default is {sub.get('default')})".strip()
     return f"{text}{extra} (default: {shown})".strip()
 
 
@@ -82,10 +84,16 @@ def add_block(
     keys: list[str] | None = None,
     prefix: str = "",
     title: str | None = None,
+    defaults: dict | None = None,
 ) -> None:
-    """Add `--<prefix><key>` for each key of the config block `block` (all keys, or `keys` in that order)."""
+    """Add `--<prefix><key>` for each key of the config block `block` (all keys, or `keys` in that order).
+
+    `defaults`: the command's own default of a key where it must differ from the workflow's (the schema's), e.g.
+    `import` keeps every frame of a user's folder (stride 1) while a `datasets:` entry's stride is 10; its help
+    shows both. Such a value counts as given (validated like one)."""
+    defaults = defaults or {}
     props = block_schema(block).get("properties") or {}
-    unknown = sorted(set(keys or []) - set(props))
+    unknown = sorted((set(keys or []) | set(defaults)) - set(props))
     if unknown:
         raise SynthlocError(f"config schema: block {block!r} has no key {', '.join(unknown)}")
     group = parser.add_argument_group(title or f"{block} settings (config block `{block.removesuffix('[]')}`)")
@@ -93,6 +101,16 @@ def add_block(
         sub = props[key]
         dest, flag, default = _dest(block, key, prefix), _flag(key, prefix), sub.get("default")
         kind = sub.get("type")
+        if key in defaults:
+            group.add_argument(
+                flag,
+                dest=dest,
+                type=_scalar_type(kind) or _yaml_value,
+                metavar=key.upper(),
+                default=defaults[key],
+                help=_help(sub, defaults[key], own=True),
+            )
+            continue
         if "enum" in sub and kind in (None, "string"):
             group.add_argument(
                 flag, dest=dest, choices=sub["enum"], default=argparse.SUPPRESS, help=_help(sub, default)

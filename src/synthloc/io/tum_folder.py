@@ -32,13 +32,16 @@ ASSOCIATION_FILES = ("associations.txt", "associate.txt")
 
 # -- file lists -----------------------------------------------------------------------------------------------
 def read_list(path: str | Path) -> tuple[np.ndarray, list[str]]:
-    """Rows `timestamp filename [...]` of a TUM list file, sorted by timestamp (stable); comments skipped."""
+    """Rows `timestamp filename [...]` of a TUM list file, sorted by timestamp (stable); comments skipped.
+
+    Two rows with one timestamp are an error naming both lines: association would keep one and drop the other
+    as unmatched ("no rgb"), which names neither the file nor the cause."""
     path = Path(path)
     try:
         lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as e:
         raise SynthlocError(f"{path}: cannot read file list ({e})") from None
-    stamps, names = [], []
+    stamps, names, rows = [], [], []
     for k, line in enumerate(lines, 1):
         s = line.strip()
         if not s or s.startswith("#"):
@@ -51,10 +54,18 @@ def read_list(path: str | Path) -> tuple[np.ndarray, list[str]]:
         except ValueError:
             raise SynthlocError(f"{path}:{k}: timestamp {parts[0]!r} is not a number") from None
         names.append(parts[1])
+        rows.append(k)
     t = np.asarray(stamps, dtype=np.float64)
     if not np.all(np.isfinite(t)):
         raise SynthlocError(f"{path}: non-finite timestamps")
     order = np.argsort(t, kind="stable")
+    same = np.flatnonzero(t[order][1:] == t[order][:-1])
+    if same.size:
+        a, b = sorted((rows[order[same[0]]], rows[order[same[0] + 1]]))
+        raise SynthlocError(
+            f"{path}:{b}: timestamp {stamps[order[same[0]]]:.6f} repeats line {a}'s ({same.size} repeated in all): "
+            f"each frame needs its own timestamp"
+        )
     return t[order], [names[i] for i in order]
 
 
