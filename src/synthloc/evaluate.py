@@ -453,7 +453,9 @@ def _say_empty_protocols(fscores: pd.DataFrame, gap: float) -> None:
     a 1-frame sequence): its rows stay in the tables, blank and noted "no pairs", and the figures say so.
 
     Why: the evaluation used to crash in matplotlib after writing the tables, which named nothing."""
-    rows = fscores.groupby(["key", "protocol"], sort=False).agg(n_pairs=("n_pairs", "max"), n_frames=("n_frames", "max"))
+    rows = fscores.groupby(["key", "protocol"], sort=False).agg(
+        n_pairs=("n_pairs", "max"), n_frames=("n_frames", "max")
+    )
     for (key, protocol), r in rows[rows["n_pairs"] == 0].iterrows():
         why = f"farther apart than the revisit gap ({gap:g} s)" if protocol == "revisit" else "at least 2 frames apart"
         log.warning(
