@@ -227,7 +227,7 @@ def test_hha_of_depth_without_valid_pixels_is_an_error_or_a_warning_below_the_li
     one_line_error(["hha", seq2, out], "1 of 5 frames", "(frames 3)")
     rc, err = exit_of(["hha", seq2, out, "--max-frames-without-points", "0.5", "--threads", "1"])
     assert rc == 0 and len(list(out.glob("*.png"))) == 5
-    assert "1 of 5 frames have no 3D point (frames 3): their HHA images would be black" in err
+    assert "1 of 5 frames have no 3D point (frames 3): their HHA images are black" in err
 
 
 # -- case 5: an evaluation without pairs, an output folder that cannot be written -----------------------------

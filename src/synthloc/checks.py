@@ -87,11 +87,16 @@ def check_depth(
 
 
 def check_points(
-    counts, checks: Checks, where: str, consequence: str = "their overlap would be 0 with every frame"
+    counts,
+    checks: Checks,
+    where: str,
+    consequence: str = "their overlap would be 0 with every frame",
+    warning: str = "their overlap with every frame is 0",
 ) -> None:
     """Warn about frames without any 3D point; raise when more than `checks.max_frames_without_points` have none.
 
-    counts: per frame, its 3D points (or valid depth pixels); `consequence` says what such a frame gives."""
+    counts: per frame, its 3D points (or valid depth pixels); `consequence` (in the error) and `warning` say what
+    such a frame gives."""
     counts = np.asarray(counts)
     empty = np.flatnonzero(counts == 0)
     if not empty.size:
@@ -104,4 +109,4 @@ def check_points(
             f"{msg}: more than checks.max_frames_without_points ({100 * checks.max_frames_without_points:g} %); "
             f"{consequence}. Check the depth files and the depth scale"
         )
-    log.warning("%s: %s", msg, consequence)
+    log.warning("%s: %s", msg, warning)

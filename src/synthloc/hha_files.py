@@ -41,7 +41,8 @@ def check_valid_depth(seq, checks: dict | None, threads: int = 1, where: str | N
 
     with ThreadPoolExecutor(max(1, int(threads))) as ex:
         counts = list(ex.map(valid, range(len(seq))))
-    check_points(counts, Checks.from_config(checks), f"HHA of {where or seq.name}", "their HHA images would be black")
+    where = f"HHA of {where or seq.name}"
+    check_points(counts, Checks.from_config(checks), where, "their HHA would be black", "their HHA images are black")
 
 
 def write_hha(
