@@ -185,10 +185,11 @@ def places_features(model, info: dict, seq, layer: str, device, batch: int = 32,
     return np.concatenate(out).astype(np.float32)
 
 
-def _check_frames(path: str | Path, n: int, size: int, seq_dir) -> np.ndarray:
+def _check_frames(path: str | Path, n: int, size: int, seq_dir, modality: str) -> np.ndarray:
+    """The frames file of `modality` (checked by its sidecar), `size` px, one frame per frame of the sequence."""
     from .shards import open_frames
 
-    arr = open_frames(path, size)
+    arr = open_frames(path, size, modality)
     if arr.shape[0] != n:
         raise SynthlocError(
             f"{path}: holds {arr.shape[0]} frames but the sequence {seq_dir} has {n} "
@@ -206,7 +207,7 @@ def _siamese_descriptor(model_path, frames_path, n, seq_dir, layer, device, batc
         raise SynthlocError(
             f"{model_path}: a Siamese net trained on {meta.get('modality')!r} frames, expected {expect_modality!r}"
         )
-    frames = _check_frames(frames_path, n, int(meta["input_size"]), seq_dir)
+    frames = _check_frames(frames_path, n, int(meta["input_size"]), seq_dir, expect_modality)
     policy = precision.from_settings("siamese", meta.get("siamese", {}), device)
     x = siamese_features(branch, frames, layer, device, batch, desc=name, policy=policy)
     info = {
@@ -411,14 +412,18 @@ def _extract(
 
     from . import bow
     from .io.tum_folder import read_sequence
+    from .shards import check_frames_modality
 
     seq = read_sequence(seq_dir)
     n = len(seq)
     if n == 0:
         raise SynthlocError(f"{seq_dir}: sequence has no frames")
 
-    # first: a missing or unreadable vocabulary fails before the nets run
+    # first: a missing or unreadable vocabulary, or frames of the wrong modality, fail before the nets run
     vocab = bow.Vocabulary.load(bow_vocabulary) if bow_vocabulary else None
+    check_frames_modality(hha_frames, "hha")
+    if rgb_frames is not None and not intensity_weights:
+        check_frames_modality(rgb_frames, "rgb")
 
     x, depth_info, depth_meta = _siamese_descriptor(
         depth_model, hha_frames, n, seq_dir, layer, dev, batch_size, "hha", NAME_SIAMESE_DEPTH
@@ -467,7 +472,7 @@ def _extract(
     }
     if "hha_thumbnail" in out:
         w, h = hha_thumbnail_size
-        hha = _check_frames(hha_frames, n, depth_info["input_size"], seq_dir)
+        hha = _check_frames(hha_frames, n, depth_info["input_size"], seq_dir, "hha")
         desc["hha_thumbnail"] = np.stack([hha_thumbnail(hha[i], hha_thumbnail_size) for i in range(n)])
         methods["hha_thumbnail"] = {
             "network": "none (learning-free)",
