@@ -9,10 +9,8 @@ data_root: ../shared/data
 camera: {width: 640, height: 480, fx: 525.0, fy: 525.0, cx: 319.5, cy: 239.5}
 
 # Procedural rooms of the paper's three types (SceneNet is not redistributable; see config/README.md).
-# The five Siamese training rooms have 4 trajectories each (20 in all; issue 14 part 4, docs/study_depth.md: on
-# the validation room twice the trajectories from the same rooms raised the depth net's ROC-AUC by +0.020
-# [-0.007, +0.059] and twice the rooms by +0.001, for about 3 minutes more job time; the calibration sequence
-# did not move). The evaluation and calibration rooms keep 2.
+# The five Siamese training rooms have 4 trajectories each (20 in all; config/README.md "How much training data"
+# says which data chose it). The evaluation rooms keep 2, the validation and calibration rooms 1.
 scenes:
   - {name: bathroom_00, type: bathroom, trajectories: 4}
   - {name: bathroom_01, type: bathroom, trajectories: 4}
@@ -79,15 +77,9 @@ posenet:
   rooms:
     - {scene: living_00}
     - {scene: redkitchen_fused, test_sets: [{name: real, source: held_out}], inputs: [single, triple, normals, jet]}
-  # The CPU default trains GoogLeNet-PoseNet from scratch (no pre-trained weights can be downloaded) within about
-  # 4 minutes an input on one core, so it departs from the paper (config/paper.yaml) in three ways, measured here:
-  # - Adam, lr 1e-3, cosine decay, 40 epochs: the paper's SGD at lr 1e-5 fine-tunes pre-trained weights; from
-  #   scratch it stays at the mean pose (smoke room: 0.80 m / 92 deg, as the mean pose; Adam 0.50 m / 17 deg).
-  # - frames 85x64, crop 56 (paper 341x256, crop 224) and channel width 0.25 without LRN: a width-0.5 net at
-  #   170x128, crop 112 trains at ~33 images/s on one core, so 40 epochs of 600 frames would take 12 min; this
-  #   one trains at 85-370 images/s (depending on the load): 1.3-4.5 min. LRN makes a step 1.2-1.6x slower.
-  # - beta stays the paper's 300. From scratch it starves translation (the trunk learns mostly rotation): beta 3
-  #   gave 0.21 m instead of 0.27 m median (jet) here; see config/README.md "PoseNet".
+  # The CPU default trains GoogLeNet-PoseNet from scratch (no pre-trained weights can be had) in a few minutes
+  # an input: Adam with a cosine rate, small frames and a narrow net, the paper's beta; config/README.md "PoseNet"
+  # gives the measurements behind each departure from config/paper.yaml.
   resize: [85, 64]
   crop: 56
   width: 0.25
