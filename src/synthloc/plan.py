@@ -392,11 +392,16 @@ class Plan(PoseNetPlanning):
             "joint": ("siamese_train", "siamese_val", "calibration"),
             "overlap": ("siamese_train, siamese_val, calibration or evaluation",),
             "posenet": ("posenet_train", "posenet_test"),
+            "revisit_gap": ("siamese_train", "siamese_val"),
         }.get(stage)
         if need is None:
             return None
         listed = ", ".join(f"roles.{r}" for r in need)
         return f"target {stage!r} has nothing to build: it needs {listed} (a dataset entry's roles count too)"
+
+    def needs_revisit_gap(self) -> bool:
+        """Whether any stage reads the revisit gap: the evaluation, the joint model's blocks or the shards."""
+        return bool(self.descriptor_sequences()) or self.joint_enabled() or self.shards_use_revisit_gap()
 
     def shards_use_revisit_gap(self) -> bool:
         """Whether build_shards takes the positives' minimum time gap from the evaluation's revisit gap

@@ -1,36 +1,10 @@
 # evaluate stage: place recognition that tells a useful method from a trivial one (Sizikova et al. 2016, section 4
 # and Fig. 2, plus a revisit protocol): Depth, Depth-untrained, HHA-thumbnail, Thumbnail, Intensity, ORB-BoW,
 # Time and the joint models on every evaluation and calibration sequence, with moving-block bootstrap intervals
-# over frames and paired differences. The revisit gap is chosen on calibration and validation sequences only.
+# over frames and paired differences, at the revisit gap of revisit_gap.smk.
 
 EVAL_SEQS = PLAN.descriptor_sequences()
 EVAL_METHODS = PLAN.descriptor_files()  # method -> descriptor file stem
-GAP_SEQS = PLAN.gap_sequences()
-
-
-rule choose_revisit_gap:
-    input:
-        overlap=[overlap_file(k=k) for k in GAP_SEQS],
-        seqs=[seq_dir(k.dataset, k.sequence) for k in GAP_SEQS],
-    output:
-        gap=revisit_gap_file(),
-    log:
-        log_of("choose_revisit_gap", "all"),
-    benchmark:
-        bench_of("choose_revisit_gap", "all")
-    conda:
-        "../../envs/stats.yaml"
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        sequences=[k.id for k in GAP_SEQS],
-        positive_overlap=config["eval"]["positive_overlap"],
-        fixed=config["eval"]["revisit_gap_s"],
-        code=code("protocols", "pairs", "io.tum_folder"),
-    script:
-        "../scripts/choose_revisit_gap.py"
 
 
 EVAL_INPUTS = {m: [descriptor_file(f"{stem}.npy", k) for k in EVAL_SEQS] for m, stem in EVAL_METHODS.items()}
@@ -123,7 +97,7 @@ rule evaluate_place_recognition:
         "../scripts/evaluate_place_recognition.py"
 
 
-TARGETS["evaluate"] = [res(f"eval/{f}") for f in EVAL_FILES.values()] + [revisit_gap_file()] if EVAL_SEQS else []
+TARGETS["evaluate"] = [res(f"eval/{f}") for f in EVAL_FILES.values()] if EVAL_SEQS else []
 
 
 rule evaluate:
