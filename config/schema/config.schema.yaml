@@ -154,7 +154,8 @@ properties:
     default: {}
     description: >
       Plausibility checks that stop a run with a clear message instead of letting impossible numbers flow on
-      (a wrong depth scale reads every pixel as kilometres). Applied at dataset import, at rendering and in overlap.
+      (a wrong depth scale reads every pixel as kilometres, a mesh in centimetres is a 500 m room). Applied at
+      dataset import, to user meshes before their free space is sampled, at rendering and in overlap.
     properties:
       median_depth_m:
         $ref: "#/definitions/range2"
@@ -172,6 +173,41 @@ properties:
         maximum: 1
         default: 0.05
         description: Overlap stops when a larger share of a sequence's frames has no 3D point (fewer are warned about).
+      mesh_extent_m:
+        $ref: "#/definitions/range2"
+        default: [0.5, 200.0]
+        description: >
+          The largest side (m, after `scale`) of a user mesh's bounding box must lie in this range (a room to a
+          building floor); checked before the free space is sampled, whose cost grows with the mesh's size.
+      mesh_area_m2:
+        $ref: "#/definitions/range2"
+        default: [0.25, 40000.0]
+        description: A user mesh's surface area (m2, after `scale`) must lie in this range.
+      mesh_triangles:
+        $ref: "#/definitions/range2"
+        default: [2, 20000000]
+        description: A user mesh's triangle count must lie in this range.
+      free_space_max_cells:
+        type: integer
+        minimum: 10000
+        default: 16000000
+        description: >
+          Most cells of a user mesh's free-space grid; past it the grid's resolution is coarsened (with a warning)
+          so that memory stays bounded whatever the mesh.
+      free_space_max_samples:
+        type: integer
+        minimum: 10000
+        default: 50000000
+        description: >
+          Most surface samples rasterised into a user mesh's free-space grid (their cost is time; memory is chunked);
+          past it the resolution is coarsened (with a warning).
+      fusion_max_voxels:
+        type: integer
+        minimum: 1000
+        default: 100000000
+        description: >
+          Most voxels of a fused scene's TSDF (8 bytes each), checked before it is allocated (poses in millimetres
+          would ask for terabytes).
 
   render:
     type: object

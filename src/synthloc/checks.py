@@ -5,7 +5,10 @@ file reads every pixel as kilometres, which later stages drop, so overlap writes
 evaluation. These checks run where depth enters the pipeline (dataset import, rendering of a user mesh) and where
 it is consumed (overlap): the median depth of a sequence must lie in `checks.median_depth_m` (default 0.2-10 m,
 indoor RGB-D), a minimum share of pixels must hold depth, and at most `checks.max_frames_without_points` of a
-sequence's frames may have no 3D point. The limits are config keys, so a user with unusual data can widen them.
+sequence's frames may have no 3D point. A user mesh is checked the same way before its free space is sampled
+(`check_mesh`: the largest side of its bounding box, its area and its triangle count; a Habitat GLB given
+`scale: 100` is a 1 km room whose sampling would need tens of GB). The limits are config keys, so a user with
+unusual data can widen them.
 """
 
 from __future__ import annotations
@@ -31,11 +34,28 @@ class Checks:
     median_depth_m: tuple
     min_valid_fraction: float
     max_frames_without_points: float
+    mesh_extent_m: tuple = (0.5, 200.0)
+    mesh_area_m2: tuple = (0.25, 40000.0)
+    mesh_triangles: tuple = (2, 20_000_000)
+    free_space_max_cells: int = 16_000_000
+    free_space_max_samples: int = 50_000_000
+    fusion_max_voxels: int = 100_000_000
 
     @classmethod
     def from_config(cls, block: dict | None) -> Checks:
+        """The block completed with the schema's defaults (the dataclass defaults above only serve tests)."""
         c = slschema.complete(block, "checks")
-        return cls(tuple(c["median_depth_m"]), float(c["min_valid_fraction"]), float(c["max_frames_without_points"]))
+        return cls(
+            tuple(c["median_depth_m"]),
+            float(c["min_valid_fraction"]),
+            float(c["max_frames_without_points"]),
+            tuple(c["mesh_extent_m"]),
+            tuple(c["mesh_area_m2"]),
+            tuple(c["mesh_triangles"]),
+            int(c["free_space_max_cells"]),
+            int(c["free_space_max_samples"]),
+            int(c["fusion_max_voxels"]),
+        )
 
 
 def frame_stats(depth_m: np.ndarray) -> tuple[float, float]:
@@ -45,8 +65,10 @@ def frame_stats(depth_m: np.ndarray) -> tuple[float, float]:
     return (float(np.median(d[valid])) if valid.any() else 0.0), float(valid.mean()) if d.size else 0.0
 
 
-def suggest_scale(median_m: float, scale: float, lo: float, hi: float, per_metre: bool = True) -> float | None:
-    """The common scale that would put the median depth in [lo, hi], closest (in log) to 2 m; None if none.
+def suggest_scale(
+    median_m: float, scale: float, lo: float, hi: float, per_metre: bool = True, target: float = 2.0
+) -> float | None:
+    """The common scale that would put the median depth in [lo, hi], closest (in log) to `target` m; None if none.
 
     per_metre: `scale` counts stored units per metre (a depth file's depth_scale: metres = raw / scale);
     otherwise it multiplies to metres (a mesh's `scale`: metres = raw * scale).
@@ -54,7 +76,7 @@ def suggest_scale(median_m: float, scale: float, lo: float, hi: float, per_metre
     raw = median_m * scale if per_metre else median_m / scale
     options = COMMON_SCALES if per_metre else tuple(1.0 / c for c in COMMON_SCALES)
     ok = [c for c in options if lo <= (raw / c if per_metre else raw * c) <= hi and c != scale]
-    return min(ok, key=lambda c: abs(np.log((raw / c if per_metre else raw * c) / 2.0))) if ok else None
+    return min(ok, key=lambda c: abs(np.log((raw / c if per_metre else raw * c) / target))) if ok else None
 
 
 def check_depth(
@@ -101,3 +123,55 @@ def check_points(counts, checks: Checks, where: str) -> None:
             f"their overlap would be 0 with every frame. Check the depth files and the depth scale"
         )
     log.warning("%s: their overlap with every frame is 0", msg)
+
+
+def check_mesh(verts: np.ndarray, faces: np.ndarray, checks: Checks, where: str, scale: float, scale_key: str) -> None:
+    """Raise a SynthlocError naming `where` when a mesh (in metres, after `scale`) is implausibly large or small.
+
+    Cheap (one pass over the triangles) and run before anything whose cost grows with the mesh's size or area:
+    the triangle count, the largest side of the bounding box and the surface area against `checks.mesh_*`.
+    A wrong size suggests the common scale (m, cm, mm) that would fit, as `check_depth` does for depth.
+    """
+    n = len(faces)
+    lo, hi = checks.mesh_triangles
+    if not lo <= n <= hi:
+        raise SynthlocError(
+            f"{where}: {n:,} triangles, outside the plausible {lo:,.0f}-{hi:,.0f} (checks.mesh_triangles): "
+            + ("decimate the mesh or raise checks.mesh_triangles" if n > hi else "is it a room?")
+        )
+    V = np.asarray(verts, dtype=np.float64)
+    side = float(np.max(V.max(axis=0) - V.min(axis=0)))
+    lo, hi = checks.mesh_extent_m
+    _check_size(
+        side,
+        "m",
+        "on the largest side of its bounding box",
+        (lo, hi),
+        "checks.mesh_extent_m",
+        where,
+        scale,
+        scale_key,
+        1,
+    )
+    tri = V[np.asarray(faces)]
+    area = float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+    _check_size(area, "m2", "of surface", checks.mesh_area_m2, "checks.mesh_area_m2", where, scale, scale_key, 2)
+
+
+def _check_size(value, unit, what, limits, key, where, scale, scale_key, power) -> None:
+    """Raise when `value` (a length, power 1, or an area, power 2) lies outside `limits`, with a scale hint."""
+    lo, hi = limits
+    if lo <= value <= hi:
+        return
+    root = value ** (1 / power)
+    s = suggest_scale(
+        root,
+        scale,
+        lo ** (1 / power),
+        hi ** (1 / power),
+        per_metre=False,
+        target=float(np.sqrt(lo * hi)) ** (1 / power),
+    )
+    hint = f": is {scale_key} {scale:g} meant to be {s:g}?" if s else f": check {scale_key} ({scale:g})"
+    shown = f"{value:,.0f}" if value >= 100 else f"{value:.3g}"
+    raise SynthlocError(f"{where}: {shown} {unit} {what}, outside the plausible {lo:g}-{hi:g} {unit} ({key}){hint}")

@@ -42,6 +42,17 @@ def fail(message):
     sys.exit(f"synthloc: invalid configuration: {message}")
 
 
+def source_files(folder, fmt, where):
+    """A dataset folder's fingerprint (a rule parameter: a frame changed in place reruns the job); a broken link or
+    unreadable file the reader needs stops at DAG time with one line naming it and the config entry."""
+    from synthloc.io.fingerprint import source_fingerprint
+
+    try:
+        return source_fingerprint(folder, fmt, where)
+    except SynthlocError as e:
+        fail(e)
+
+
 # -- path helpers: each file between stages is spelled here once ---------------------------------------------
 # `k` is a SeqKey, a "dataset/sequence" string, or left out for the rule's wildcards {dataset}/{sequence}.
 SEQ = "{dataset}/{sequence}"

@@ -31,7 +31,11 @@ rule import_dataset:
         entry=lambda wc: {k: v for k, v in PLAN.dataset(wc.dataset, wc.sequence).items() if k != "roles"},
         checks=config["checks"],
         # the source's file list, sizes and mtimes: a frame changed in place re-imports the sequence
-        source_files=lambda wc: sl_datasets.source_fingerprint(sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence)),
+        source_files=lambda wc: source_files(
+            sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence),
+            PLAN.dataset(wc.dataset, wc.sequence)["format"],
+            f"datasets entry {wc.dataset}/{wc.sequence}",
+        ),
         code=code(
             "io.datasets",
             "checks",

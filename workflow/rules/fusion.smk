@@ -4,8 +4,6 @@
 # results/fusion/{scene}/observed.npy (voxel states: 0 unobserved, 1 observed free, 2 behind a surface) and
 # results/fusion/{scene}/test/, the held-out frames as a TUM folder with poses in the scene's z-up frame.
 
-from synthloc.io import datasets as sl_datasets
-
 FUSION_FILES = ("observed.npy", "test")
 
 
@@ -38,8 +36,11 @@ rule fuse_scene:
         entry=lambda wc: PLAN.fusion(wc.scene),
         seed=lambda wc: PLAN.scene(wc.scene)["seed"],
         z_range=config["scene_gen"]["obstacle_heights"],
+        checks=config["checks"],
         # the source's file list, sizes and mtimes: a frame changed in place fuses the scene again
-        source_files=lambda wc: sl_datasets.source_fingerprint(PLAN.fusion_source(wc.scene)),
+        source_files=lambda wc: source_files(
+            PLAN.fusion_source(wc.scene), PLAN.fusion(wc.scene)["format"], f"fusion entry {wc.scene}"
+        ),
         code=code(
             "fusion",
             "schema",

@@ -31,7 +31,9 @@ rule make_scene:
         # the scene's config entry with its seed filled in; its trajectory count does not change the scene
         scene=lambda wc: {k: v for k, v in PLAN.scene(wc.scene).items() if k != "trajectories"},
         scene_gen=config["scene_gen"],
-        code=code("scenes", "schema", "io.mesh"),
+        # a user mesh's size is checked before its free space is sampled
+        checks=config["checks"],
+        code=code("scenes", "schema", "io.mesh", "checks"),
     script:
         "../scripts/make_scene.py"
 

@@ -14,6 +14,7 @@ def main(smk):
         smk.output.test,
         z_range=tuple(smk.params.z_range),
         seed=int(smk.params.seed),
+        checks=dict(smk.params.checks),
     )
 
 

@@ -12,6 +12,7 @@ def main(smk):
         smk.output.yaml,
         smk.output.free,
         mesh_path=mesh,
+        checks=dict(smk.params.checks),
     )
 
 

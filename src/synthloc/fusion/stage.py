@@ -169,8 +169,22 @@ def camera_height_band(heights: np.ndarray) -> list[float]:
 
 
 # -- the stage -------------------------------------------------------------------------------------------------------
-def fuse_frames(seq, idx, T_wc, settings: dict) -> tuple[TSDFVolume, dict]:
-    """Integrate frames `idx` of `seq` seen from poses T_wc (N, 4, 4, the aligned frame) into a new volume."""
+def check_volume(lo, hi, voxel: float, max_voxels: int, where: str) -> None:
+    """Raise before the TSDF is allocated when the box [lo, hi] holds more than `max_voxels` voxels
+    (checks.fusion_max_voxels): poses in millimetres, or a whole building at 1 cm, would not fit in memory."""
+    n = int(np.prod(np.ceil((np.asarray(hi, np.float64) - lo) / voxel) + 1))
+    if n > max_voxels:
+        size = " x ".join(f"{x:,.1f}" for x in np.asarray(hi) - np.asarray(lo))
+        raise SynthlocError(
+            f"{where}: the fused frames span {size} m, {n:,} voxels of {voxel:g} m, more than "
+            f"checks.fusion_max_voxels ({max_voxels:,}): are the poses in metres? Else raise voxel or narrow "
+            f"depth_range"
+        )
+
+
+def fuse_frames(seq, idx, T_wc, settings: dict, max_voxels: int | None = None, where: str = "fusion") -> tuple:
+    """Integrate frames `idx` of `seq` seen from poses T_wc (N, 4, 4, the aligned frame) into a new volume
+    (TSDFVolume, timings); a volume of more than `max_voxels` voxels is an error before anything is allocated."""
     K = seq.intrinsics
     rng = tuple(float(x) for x in settings["depth_range"])
     t0 = time.perf_counter()
@@ -178,6 +192,8 @@ def fuse_frames(seq, idx, T_wc, settings: dict) -> tuple[TSDFVolume, dict]:
     t_read = time.perf_counter() - t0
     lo, hi = backprojected_bounds(depths, K, T_wc, rng)
     pad = float(settings["truncation"]) + float(settings["voxel"])
+    if max_voxels is not None:
+        check_volume(lo - pad, hi + pad, float(settings["voxel"]), max_voxels, where)
     vol = TSDFVolume.empty(lo - pad, hi + pad, float(settings["voxel"]), float(settings["truncation"]))
     log.info(
         "TSDF %s voxels of %.3f m (%.1f M), truncation %.3f m, depth %s m",
@@ -206,14 +222,17 @@ def fuse_scene(
     out_test,
     z_range=(0.2, 2.0),
     seed: int = 0,
+    checks: dict | None = None,
 ) -> dict:
     """Fuse the config `fusion:` entry `entry` (schema defaults filled in) read from `source`; write the scene
     (mesh.ply, scene.yaml, free_space.png), the voxel states (observed.npy) and the held-out TUM folder.
 
     Returns the scene.yaml content. `z_range` (scene_gen.obstacle_heights) is recorded in the free-space block
-    like every scene's; `seed` is the scene's seed (recorded; fusion draws nothing at random).
+    like every scene's; `seed` is the scene's seed (recorded; fusion draws nothing at random); `checks` the config's
+    `checks` block (the TSDF's size, `fusion_max_voxels`).
     """
     from .. import schema as slschema
+    from ..checks import Checks
     from ..io.datasets import import_sequence, read_dataset
     from ..io.mesh import make_trimesh, save_mesh_ply
     from ..scenes.scene_file import write_scene_yaml
@@ -239,7 +258,8 @@ def fuse_scene(
     R = gravity_rotation(seq.gravity)
     A = np.eye(4)
     A[:3, :3] = R
-    vol, timing = fuse_frames(seq, fuse_idx, A @ seq.poses[fuse_idx], e)
+    max_voxels = Checks.from_config(checks).fusion_max_voxels
+    vol, timing = fuse_frames(seq, fuse_idx, A @ seq.poses[fuse_idx], e, max_voxels, where)
     t_mesh = time.perf_counter()
     verts, faces = vol.extract_mesh(int(e["min_component_faces"]))
     floor = round(estimate_floor_z(verts, faces), 4)

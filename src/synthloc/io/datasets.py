@@ -28,6 +28,7 @@ import numpy as np
 
 from ..geometry import write_camera_yaml
 from ..utils import SynthlocError, atomic_dir, atomic_write, progress
+from .fingerprint import source_fingerprint  # noqa: F401  (the rules' parameter: `sl_datasets.source_fingerprint`)
 from .sequence import Sequence
 
 log = logging.getLogger(__name__)
@@ -272,24 +273,6 @@ def check_entries(entries: list) -> None:
                 f"config key datasets[{k}] ({e['dataset']}/{e['name']}): format {e['format']!r} "
                 f"takes no option {', '.join(extra)} (it takes: {', '.join(sorted(known))})"
             )
-
-
-def source_fingerprint(folder: str | Path) -> dict:
-    """What a dataset folder holds, cheaply: the number of files and a digest of every file's relative path,
-    size and modification time (no file is read). A rule parameter, so that a frame fixed in place, added or
-    removed re-imports the sequence; the rule's input, the folder itself, does not change when its files do."""
-    import hashlib
-
-    root = Path(folder)
-    h, n = hashlib.sha256(), 0
-    for dirpath, dirnames, filenames in os.walk(root):
-        dirnames.sort()
-        for name in sorted(filenames):
-            st = os.stat(os.path.join(dirpath, name))
-            rel = os.path.relpath(os.path.join(dirpath, name), root)
-            h.update(f"{rel}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
-            n += 1
-    return {"files": n, "digest": h.hexdigest()[:16]}
 
 
 def source_folder(plan, dataset: str, sequence: str) -> str:

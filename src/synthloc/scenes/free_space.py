@@ -11,6 +11,7 @@ it must not pull in the room generator.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,8 @@ import numpy as np
 
 from ..utils import SynthlocError, atomic_path
 from .rounding import _r
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -165,34 +168,98 @@ def estimate_floor_z(verts: np.ndarray, faces: np.ndarray) -> float:
     return float(z[order][min(int(np.searchsorted(cw, 0.02)), len(z) - 1)])
 
 
+def longest_edges(tri: np.ndarray) -> np.ndarray:
+    """The longest edge of each triangle (T, 3, 3) -> (T,)."""
+    return np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+
+
+def barycentric_chunks(kv: int, budget: int):
+    """The barycentric grid (i / kv, j / kv, 1 - (i + j) / kv), i + j <= kv, in row-major order, in pieces of at most
+    `budget` points: one huge triangle (a mesh in centimetres) must not build a grid of billions of points at once."""
+    starts = np.concatenate([[0], np.cumsum(kv + 1 - np.arange(kv + 1))])  # row i holds kv - i + 1 points
+    for a in range(0, int(starts[-1]), budget):
+        t = np.arange(a, min(a + budget, int(starts[-1])))
+        i = np.searchsorted(starts, t, side="right") - 1
+        ai, bj = i / kv, (t - starts[i]) / kv
+        yield np.stack([ai, bj, 1.0 - ai - bj], axis=1)
+
+
 def surface_samples(verts: np.ndarray, faces: np.ndarray, spacing: float, budget: int = 2_000_000):
-    """Points on every triangle on a barycentric grid finer than `spacing`, yielded in chunks (deterministic)."""
+    """Points on every triangle on a barycentric grid finer than `spacing`, yielded in chunks of about `budget`
+    points whatever the triangles' sizes (deterministic)."""
     tri = verts[faces]
-    L = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
-    k = np.maximum(1, np.ceil(L / spacing)).astype(np.int64)
+    k = np.maximum(1, np.ceil(longest_edges(tri) / spacing)).astype(np.int64)
     for kv in np.unique(k):
-        i, j = np.meshgrid(np.arange(kv + 1), np.arange(kv + 1), indexing="ij")
-        m = (i + j) <= kv
-        a, b = i[m] / kv, j[m] / kv
-        B = np.stack([a, b, 1.0 - a - b], axis=1)
         idx = np.nonzero(k == kv)[0]
-        step = max(1, budget // len(B))
-        for s in range(0, len(idx), step):
-            yield np.einsum("mk,nkd->nmd", B, tri[idx[s : s + step]]).reshape(-1, 3)
+        for B in barycentric_chunks(int(kv), budget):
+            step = max(1, budget // len(B))
+            for s in range(0, len(idx), step):
+                yield np.einsum("mk,nkd->nmd", B, tri[idx[s : s + step]]).reshape(-1, 3)
 
 
-def free_space_from_mesh(mesh, resolution: float, z_range=(0.2, 2.0), floor_z: float | None = None) -> FreeSpace:
+def sample_count(edges: np.ndarray, spacing: float) -> int:
+    """How many points `surface_samples` yields for triangles with these longest edges."""
+    k = np.maximum(1, np.ceil(edges / spacing))
+    return int(((k + 1) * (k + 2) // 2).sum())
+
+
+def bounded_resolution(verts: np.ndarray, faces: np.ndarray, resolution: float, max_cells, max_samples) -> float:
+    """`resolution`, or a coarser one when the mesh's grid would exceed `max_cells` cells or its surface sampling
+    `max_samples` points (checks.free_space_max_cells / _max_samples), with a warning: the grid's memory and the
+    sampling's time then stay bounded whatever the mesh (the samples themselves come in chunks). The sample
+    count cannot fall below 3 a triangle, so a mesh of many small triangles keeps its resolution."""
+    r = float(resolution)
+    if max_cells is None and max_samples is None:
+        return r
+    max_cells, max_samples = max_cells or np.inf, max_samples or np.inf
+    ext = np.ptp(verts[:, :2], axis=0)
+    edges = longest_edges(verts[faces])
+    floor = 3 * len(faces)
+
+    def sizes(r):
+        return int(np.prod(np.ceil((ext + 8 * r) / r))), sample_count(edges, r / 2)
+
+    cells, samples = sizes(r)
+    new = r
+    while cells > max_cells or samples > max(max_samples, floor):
+        new *= max(1.1, min(4.0, np.sqrt(max(cells / max_cells, samples / max(max_samples, floor)))))
+        cells, samples = sizes(new)
+    if new > r:
+        new = float(np.ceil(new * 1e4) / 1e4)
+        c0, s0 = sizes(r)
+        log.warning(
+            "free space: %s cells and %s surface samples at %g m exceed checks.free_space_max_cells (%s) or "
+            "checks.free_space_max_samples (%s): the grid is coarsened to %g m",
+            f"{c0:,}",
+            f"{s0:,}",
+            r,
+            f"{max_cells:,.0f}",
+            f"{max_samples:,.0f}",
+            new,
+        )
+    return new
+
+
+def free_space_from_mesh(
+    mesh,
+    resolution: float,
+    z_range=(0.2, 2.0),
+    floor_z: float | None = None,
+    max_cells: int | None = None,
+    max_samples: int | None = None,
+) -> FreeSpace:
     """Free space of an arbitrary z-up mesh: inside its footprint and clear of geometry in the height band.
 
     The footprint is the set of cells any part of the mesh projects onto, closed and hole-filled (so a floor with
     gaps, or walls alone, still enclose the room); blocked are cells holding surface samples between
-    floor_z + z_range[0] and floor_z + z_range[1]. The largest connected free region is kept.
+    floor_z + z_range[0] and floor_z + z_range[1]. The largest connected free region is kept. With `max_cells` /
+    `max_samples` the resolution is coarsened where the grid or the sampling would exceed them (`bounded_resolution`).
     """
     from scipy import ndimage
 
     V, F = np.asarray(mesh.vertices, float), np.asarray(mesh.faces)
     fz = estimate_floor_z(V, F) if floor_z is None else float(floor_z)
-    r = float(resolution)
+    r = bounded_resolution(V, F, resolution, max_cells, max_samples)
     lo = V[:, :2].min(axis=0) - 4 * r
     n = np.ceil((V[:, :2].max(axis=0) + 4 * r - lo) / r).astype(np.int64)
     foot = np.zeros((n[1], n[0]), bool)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import schema as slschema
+from ..checks import Checks, check_mesh
 from ..io.mesh import load_mesh, make_trimesh, mesh_to_world, save_mesh_ply
 from ..utils import SynthlocError
 from ..utils import rng as make_rng
@@ -54,12 +55,15 @@ def build_room(room_type: str, seed: int, size, textures: bool = True) -> Room:
     return room
 
 
-def make_scene(name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_free, mesh_path=None) -> dict:
+def make_scene(
+    name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_free, mesh_path=None, checks: dict | None = None
+) -> dict:
     """Build one scene (procedural room or user mesh) and write mesh.ply, scene.yaml and free_space.png.
 
-    `scene` is the scene's config entry (with `seed` filled in), `scene_gen` the `scene_gen` block;
-    `mesh_path` the resolved path of `scene["mesh"]` for user meshes; keys either leaves out take the schema's
-    defaults. Returns the scene.yaml content.
+    `scene` is the scene's config entry (with `seed` filled in), `scene_gen` the `scene_gen` block, `checks` the
+    `checks` block (a user mesh's size, before its free space is sampled); `mesh_path` the resolved path of
+    `scene["mesh"]` for user meshes; keys these leave out take the schema's defaults. Nothing is written before
+    every check passed. Returns the scene.yaml content.
     """
     scene = slschema.complete({"name": name, **scene}, "scenes[]")
     scene_gen = slschema.complete(scene_gen, "scene_gen")
@@ -68,7 +72,7 @@ def make_scene(name: str, scene: dict, scene_gen: dict, out_mesh, out_yaml, out_
     if not z_range[0] < z_range[1]:
         raise SynthlocError(f"config key scene_gen.obstacle_heights: {list(z_range)} must be increasing")
     if "mesh" in scene:
-        mesh, meta, fs = _user_scene(name, scene, mesh_path, res, z_range)
+        mesh, meta, fs = _user_scene(name, scene, mesh_path, res, z_range, Checks.from_config(checks))
     else:
         mesh, meta, fs = _procedural_scene(name, scene, scene_gen, res, z_range)
     if not fs.free.any():
@@ -125,14 +129,19 @@ def _procedural_scene(name: str, scene: dict, scene_gen: dict, res: float, z_ran
     return mesh, meta, fs
 
 
-def _user_scene(name: str, scene: dict, mesh_path, res: float, z_range):
+def _user_scene(name: str, scene: dict, mesh_path, res: float, z_range, checks: Checks):
+    """A user mesh in metres, z up, checked for a plausible size (`check_mesh`) before its free space is sampled."""
     import hashlib
 
     if mesh_path is None:
         raise SynthlocError(f"scene {name}: a mesh scene needs the mesh file path")
     scale, up = float(scene["scale"]), scene["up_axis"]
     mesh = load_mesh(mesh_path, scale=scale, up_axis=up, colour=scene.get("colour"))
-    fs = free_space_from_mesh(mesh, res, z_range, scene.get("floor_z"))
+    V, F = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    check_mesh(V, F, checks, f"scene {name} ({mesh_path})", scale, f"scenes[{name}].scale")
+    fs = free_space_from_mesh(
+        mesh, res, z_range, scene.get("floor_z"), checks.free_space_max_cells, checks.free_space_max_samples
+    )
     bb = fs.bbox()
     meta = {
         "name": name,
