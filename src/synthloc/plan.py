@@ -8,6 +8,7 @@ and evaluated, which nets and PoseNet rooms exist) makes it unit-testable withou
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,18 @@ class SeqKey:
     @property
     def id(self) -> str:
         return f"{self.dataset}/{self.sequence}"
+
+
+def rule_path(p: str | Path | None, cwd: str | Path | None = None) -> str | None:
+    """A path as a rule records it (inputs and params go into .snakemake/metadata): relative to the working
+    directory when it lies inside it, so it moves with the run folder; else its real absolute path (links and
+    `..` resolved), which stays the same when the run folder is copied or moved and the data stays where it is.
+    A path spelled `<project>/../shared/data/x` would otherwise change with the project's folder, and every job
+    that reads it would plan again ("Set of input files has changed")."""
+    if p is None:
+        return None
+    real, here = os.path.realpath(p), os.path.realpath(cwd or os.getcwd())
+    return os.path.relpath(real, here) if real == here or real.startswith(here.rstrip(os.sep) + os.sep) else real
 
 
 class Plan(PoseNetPlanning):

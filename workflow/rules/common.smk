@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from synthloc import config as slconfig
-from synthloc.plan import Plan, SeqKey
+from synthloc.plan import Plan, SeqKey, rule_path
 from synthloc.utils import SynthlocError, source_hash
 
 try:
@@ -40,6 +40,16 @@ def code(*modules):
 def fail(message):
     """Stop at DAG time with a one-line configuration error."""
     sys.exit(f"synthloc: invalid configuration: {message}")
+
+
+def rule_paths(paths):
+    """`rule_path` of each path (a list, a dict's values, or one path): what a rule may record, so that a copied or
+    moved run folder plans nothing."""
+    if isinstance(paths, dict):
+        return {k: rule_path(v) for k, v in paths.items()}
+    if isinstance(paths, (list, tuple)):
+        return [rule_path(p) for p in paths]
+    return rule_path(paths)
 
 
 def source_files(folder, fmt, where):
@@ -152,7 +162,7 @@ def posenet_rooms():
 def pn_split_folders(wc):
     """The TUM folders of a room's training split or of one of its test sets."""
     room = posenet_rooms()[wc.scene]
-    return room["train"] if wc.split == "train" else room["tests"][wc.split]
+    return rule_paths(room["train"] if wc.split == "train" else room["tests"][wc.split])
 
 
 def pn_room_sets(wc):

@@ -8,7 +8,7 @@ from synthloc.io import datasets as sl_datasets
 
 rule import_dataset:
     input:
-        source=lambda wc: sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence),
+        source=lambda wc: rule_path(sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence)),
     output:
         report(
             directory(res("datasets/{dataset}/{sequence}")),

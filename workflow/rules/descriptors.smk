@@ -40,7 +40,7 @@ rule extract_descriptors:
                 f"{wc.dataset}/{wc.sequence}",
                 seq_dir(wc.dataset, wc.sequence),
                 R,
-                *PLAN.places_files(),
+                *rule_paths(PLAN.places_files()),
                 baselines=True,
             )
         ),

@@ -13,7 +13,7 @@ ruleorder: fuse_scene > make_scene
 
 rule fuse_scene:
     input:
-        source=lambda wc: PLAN.fusion_source(wc.scene),
+        source=lambda wc: rule_path(PLAN.fusion_source(wc.scene)),
     output:
         mesh=res("scenes/{scene}/mesh.ply"),
         yaml=res("scenes/{scene}/scene.yaml"),

@@ -92,7 +92,7 @@ rule train_posenet:
     input:
         frames=posenet_file("frames/train_{input}.npy"),
         table=posenet_file("frames/train_{input}.tsv"),
-        weights=PLAN.posenet_weights(),
+        weights=rule_paths(PLAN.posenet_weights()),
     output:
         model=posenet_file("{input}/model.pt"),
         log=posenet_file("{input}/train_log.csv"),

@@ -79,7 +79,7 @@ rule write_report:
         posenet_rooms=[Path(r).name for r in REPORT_POSENET],
         config=config,
         digest=slconfig.digest(config),
-        root=workflow.basedir,
+        root=rule_path(workflow.basedir),
         bench_dir="benchmarks",
         code=code("report", "manifest", "descriptors"),
     script:

@@ -7,7 +7,7 @@ SCENE_FILES = ("mesh.ply", "scene.yaml", "free_space.png")
 rule make_scene:
     input:
         # user-mesh scenes depend on their mesh file (resolved against the project root); procedural ones on nothing
-        unpack(lambda wc: {"mesh": PLAN.scene_meshes()[wc.scene]} if wc.scene in PLAN.scene_meshes() else {}),
+        unpack(lambda wc: {"mesh": rule_path(PLAN.scene_meshes()[wc.scene])} if wc.scene in PLAN.scene_meshes() else {}),
     output:
         mesh=res("scenes/{scene}/mesh.ply"),
         yaml=res("scenes/{scene}/scene.yaml"),

@@ -11,7 +11,7 @@ rule plan_trajectory:
         scene=res("scenes/{scene}/scene.yaml"),
         free=res("scenes/{scene}/free_space.png"),
         # a user's TUM pose file used instead of planning (resolved against the project root)
-        poses=lambda wc: PLAN.user_poses().get(f"{wc.scene}/{wc.traj}", []),
+        poses=lambda wc: rule_paths(PLAN.user_poses().get(f"{wc.scene}/{wc.traj}", [])),
     output:
         groundtruth=res("trajectories/{scene}/{traj}/groundtruth.txt"),
         full=res("trajectories/{scene}/{traj}/trajectory_full.txt"),
