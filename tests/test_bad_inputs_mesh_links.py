@@ -244,3 +244,24 @@ def test_a_path_that_walks_the_disk_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(fingerprint, "MAX_FILES", 3)
     with pytest.raises(SynthlocError, match=r"holds more than 3 files: not a dataset sequence folder"):
         datasets.source_fingerprint(src, "icl_nuim")
+
+
+def test_a_fusion_source_with_poses_in_millimetres_stops_before_the_tsdf_is_allocated(tmp_path):
+    """The fused scene's TSDF from poses in mm would ask for petabytes: one line naming the entry and the key."""
+    from synthloc.fusion import stage
+
+    src = tmp_path / "kitchen"
+    shutil.copytree(SHARED_DATA / "7scenes" / "redkitchen", src, ignore=shutil.ignore_patterns("seq-01-all-poses"))
+    for f in (src / "seq-01").glob("*.pose.txt"):
+        T = np.loadtxt(f)
+        T[:3, 3] *= 1000.0
+        np.savetxt(f, T)
+    out = tmp_path / "out"
+    entry = {"name": "kitchen", "format": "7scenes", "path": "k", "every": 20, "test_offset": 10}
+    files = [out / f for f in ("mesh.ply", "scene.yaml", "free_space.png", "observed.npy", "test")]
+    with pytest.raises(SynthlocError) as e:
+        stage.fuse_scene("kitchen", entry, src, *files)
+    msg = str(e.value)
+    assert msg.startswith("fusion entry kitchen: the fused frames span ") and "\n" not in msg
+    assert "more than checks.fusion_max_voxels (100,000,000): are the poses in metres?" in msg
+    assert not out.exists()
