@@ -52,6 +52,8 @@ def test_rule_path_is_relative_inside_the_run_and_real_outside(tmp_path):
     assert rule_path(run / ".." / "run" / "meshes", run) == "meshes"
     os.symlink(SHARED_DATA.parent, tmp_path / "shared")
     assert rule_path(run / ".." / "shared" / "data" / "tum", run) == os.path.realpath(SHARED_DATA / "tum")
+    os.symlink(tmp_path / "scratch", run / "results")  # results/ on another disk: kept as the rules spell it
+    assert rule_path("results/render/a", run) == os.path.join("results", "render", "a")
     assert rule_path(None) is None
 
 

@@ -40,8 +40,12 @@ def rule_path(p: str | Path | None, cwd: str | Path | None = None) -> str | None
     that reads it would plan again ("Set of input files has changed")."""
     if p is None:
         return None
-    real, here = os.path.realpath(p), os.path.realpath(cwd or os.getcwd())
-    return os.path.relpath(real, here) if real == here or real.startswith(here.rstrip(os.sep) + os.sep) else real
+    here = os.path.abspath(cwd or os.getcwd())
+    full = os.path.join(here, p)  # relative paths are relative to the working directory
+    for path, base in ((os.path.normpath(full), here), (os.path.realpath(full), os.path.realpath(here))):
+        if path == base or path.startswith(base.rstrip(os.sep) + os.sep):  # lexically first: results/ may be a link
+            return os.path.relpath(path, base)
+    return os.path.realpath(full)
 
 
 class Plan(PoseNetPlanning):
