@@ -34,16 +34,16 @@ class Checks:
     median_depth_m: tuple
     min_valid_fraction: float
     max_frames_without_points: float
-    mesh_extent_m: tuple = (0.5, 200.0)
-    mesh_area_m2: tuple = (0.25, 40000.0)
-    mesh_triangles: tuple = (2, 20_000_000)
-    free_space_max_cells: int = 16_000_000
-    free_space_max_samples: int = 50_000_000
-    fusion_max_voxels: int = 100_000_000
+    mesh_extent_m: tuple
+    mesh_area_m2: tuple
+    mesh_triangles: tuple
+    free_space_max_cells: int
+    free_space_max_samples: int
+    fusion_max_voxels: int
 
     @classmethod
     def from_config(cls, block: dict | None) -> Checks:
-        """The block completed with the schema's defaults (the dataclass defaults above only serve tests)."""
+        """The block completed with the schema's defaults (the one source of them)."""
         c = slschema.complete(block, "checks")
         return cls(
             tuple(c["median_depth_m"]),
