@@ -7,7 +7,7 @@ from pathlib import Path
 
 from synthloc import config as slconfig
 from synthloc.contracts import revisit_gap
-from synthloc.plan import Plan, SeqKey
+from synthloc.plan import Plan, SeqKey, rule_path
 from synthloc.utils import SynthlocError, source_hash
 
 try:
@@ -46,6 +46,27 @@ def code(*modules):
 def fail(message):
     """Stop at DAG time with a one-line configuration error."""
     sys.exit(f"synthloc: invalid configuration: {message}")
+
+
+def rule_paths(paths):
+    """`rule_path` of each path (a list, a dict's values, or one path): what a rule may record, so that a copied or
+    moved run folder plans nothing."""
+    if isinstance(paths, dict):
+        return {k: rule_path(v) for k, v in paths.items()}
+    if isinstance(paths, (list, tuple)):
+        return [rule_path(p) for p in paths]
+    return rule_path(paths)
+
+
+def source_files(folder, fmt, where):
+    """A dataset folder's fingerprint (a rule parameter: a frame changed in place reruns the job); a broken link or
+    unreadable file the reader needs stops at DAG time with one line naming it and the config entry."""
+    from synthloc.io.fingerprint import source_fingerprint
+
+    try:
+        return source_fingerprint(folder, fmt, where)
+    except SynthlocError as e:
+        fail(e)
 
 
 # -- path helpers: each file between stages is spelled here once ---------------------------------------------
@@ -147,7 +168,7 @@ def posenet_rooms():
 def pn_split_folders(wc):
     """The TUM folders of a room's training split or of one of its test sets."""
     room = posenet_rooms()[wc.scene]
-    return room["train"] if wc.split == "train" else room["tests"][wc.split]
+    return rule_paths(room["train"] if wc.split == "train" else room["tests"][wc.split])
 
 
 def pn_room_sets(wc):

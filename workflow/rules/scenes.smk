@@ -7,7 +7,7 @@ SCENE_FILES = ("mesh.ply", "scene.yaml", "free_space.png")
 rule make_scene:
     input:
         # user-mesh scenes depend on their mesh file (resolved against the project root); procedural ones on nothing
-        unpack(lambda wc: {"mesh": PLAN.scene_meshes()[wc.scene]} if wc.scene in PLAN.scene_meshes() else {}),
+        unpack(lambda wc: {"mesh": rule_path(PLAN.scene_meshes()[wc.scene])} if wc.scene in PLAN.scene_meshes() else {}),
     output:
         mesh=res("scenes/{scene}/mesh.ply"),
         yaml=res("scenes/{scene}/scene.yaml"),
@@ -31,7 +31,9 @@ rule make_scene:
         # the scene's config entry with its seed filled in; its trajectory count does not change the scene
         scene=lambda wc: {k: v for k, v in PLAN.scene(wc.scene).items() if k != "trajectories"},
         scene_gen=config["scene_gen"],
-        code=code("scenes", "schema", "io.mesh"),
+        # a user mesh's size is checked before its free space is sampled
+        checks=config["checks"],
+        code=code("scenes", "schema", "io.mesh", "checks"),
     script:
         "../scripts/make_scene.py"
 
