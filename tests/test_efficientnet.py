@@ -191,3 +191,15 @@ def test_pickle_payload_does_not_run(state, tmp_path):
     # the payload is live: an unrestricted load runs it (so the refusal above is what kept it from running)
     torch.load(tmp_path / "payload_False.pth", weights_only=False)
     assert marker.exists()
+
+
+def test_folded_batchnorm_is_the_same_function(model, image_logits):
+    logits, x = image_logits
+    folded = effnet.fold_batchnorm(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())  # a copy: the model is unchanged
+    with torch.no_grad():
+        np.testing.assert_allclose(folded(x).numpy(), logits, atol=1e-4, rtol=0)
+        cl = folded.to(memory_format=torch.channels_last)
+        f = cl.features(x.contiguous(memory_format=torch.channels_last)).numpy()
+        np.testing.assert_allclose(f, model.features(x).numpy(), atol=1e-5, rtol=0)

@@ -67,9 +67,19 @@ def _same_pad(size: int, k: int, s: int) -> tuple[int, int]:
 
 
 class SameConv2d(nn.Conv2d):
-    """Conv2d with TF "SAME" padding computed from the input size (asymmetric for stride 2 at even sizes)."""
+    """Conv2d with TF "SAME" padding. At stride 1 (odd kernels) SAME is the symmetric k // 2, which the
+    convolution pads itself; at stride 2 it is computed from the input size (asymmetric at even sizes) and
+    applied with F.pad."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.native = all(s == 1 for s in self.stride) and all(k % 2 for k in self.kernel_size)
+        if self.native:
+            self.padding = tuple(k // 2 for k in self.kernel_size)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.native:
+            return F.conv2d(x, self.weight, self.bias, self.stride, self.padding, self.dilation, self.groups)
         (kh, kw), (sh, sw) = self.kernel_size, self.stride
         top, bottom = _same_pad(x.shape[-2], kh, sh)
         left, right = _same_pad(x.shape[-1], kw, sw)
@@ -138,6 +148,44 @@ class EfficientNetLite0(nn.Module):
         if self.num_classes is None:
             raise RuntimeError("EfficientNetLite0 built without a classifier (num_classes=None): use features()")
         return self._fc(self._dropout(self.features(x)))
+
+
+def _conv_bn_pairs(model: EfficientNetLite0):
+    """(owner, conv name, bn name) of every convolution and the BatchNorm after it."""
+    yield model, "_conv_stem", "_bn0"
+    for b in model._blocks:
+        if b.expand != 1:
+            yield b, "_expand_conv", "_bn0"
+        yield b, "_depthwise_conv", "_bn1"
+        yield b, "_project_conv", "_bn2"
+    yield model, "_conv_head", "_bn1"
+
+
+@torch.no_grad()
+def fold_batchnorm(model: EfficientNetLite0) -> EfficientNetLite0:
+    """A copy of `model` for inference with every BatchNorm folded into the convolution before it (w * g / s,
+    b = beta - mean * g / s, s = sqrt(var + eps)): the same function within float rounding, without BN's pass
+    over every activation (15% of the CPU forward). The copy is in eval mode; do not train it."""
+    import copy
+
+    out = copy.deepcopy(model).eval()
+    for owner, conv_name, bn_name in _conv_bn_pairs(out):
+        conv, bn = getattr(owner, conv_name), getattr(owner, bn_name)
+        scale = bn.weight.double() / torch.sqrt(bn.running_var.double() + bn.eps)
+        conv.weight.copy_((conv.weight.double() * scale.view(-1, 1, 1, 1)).float())
+        bias = bn.bias.double() - bn.running_mean.double() * scale
+        conv.bias = nn.Parameter(bias.float())
+        setattr(owner, bn_name, nn.Identity())
+    return out
+
+
+def inference_model(model: EfficientNetLite0, channels_last: bool = True) -> EfficientNetLite0:
+    """The model as the descriptor stage runs it: BatchNorm folded (`fold_batchnorm`) and, by default, in the
+    channels-last memory format (feed it channels-last inputs). On the 2-core CPU of bench/bench_efficientnet.py
+    both together made the fp32 batch-16 forward about 2.4x cheaper than the plain NCHW network (folding 1.3x,
+    NHWC 1.7x: torch's depthwise convolutions are much faster in NHWC); outputs agree within 1e-5."""
+    out = fold_batchnorm(model)
+    return out.to(memory_format=torch.channels_last) if channels_last else out
 
 
 # ------------------------------------------------------------------------------------------------ weights
