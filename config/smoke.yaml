@@ -40,6 +40,9 @@ siamese:
   # bf16 path has its own unit tests (tests/test_precision.py)
   precision: fp32
 
+descriptors:
+  imagenet: true          # smoke exercises Intensity-ImageNet (EfficientNet-Lite0); the default run leaves it off
+
 joint:
   n_bootstrap: 5
   bootstrap_pairs: 200

@@ -285,6 +285,10 @@ def test_train_bow_job_reads_the_training_folders_at_full_resolution(shared_data
 def _extract(s, out: Path, **kw):
     out.mkdir(parents=True, exist_ok=True)
     files = {m: out / f"{m}.npy" for m in kw.pop("methods", descriptors.ALL_METHODS)}
+    if "intensity_imagenet" in files:  # Intensity-ImageNet: the wheel's EfficientNet-Lite0 weights
+        from synthloc.nets.efficientnet import weights_path
+
+        kw.setdefault("imagenet_weights", weights_path())
     meta = descriptors.extract(
         "tiny/seq",
         s["seq"],

@@ -156,3 +156,47 @@ def test_frame_count_mismatch_and_wrong_modality_are_clear_errors(seq_setup, tmp
         _extract(s, tmp_path / "y")
     with pytest.raises(SynthlocError, match="intensity.weights"):
         _extract(seq_setup, tmp_path / "z", intensity_weights=tmp_path / "missing.pth")
+
+
+def test_imagenet_descriptor_is_the_pooled_efficientnet_features(seq_setup, tmp_path):
+    """Intensity-ImageNet: the plain EfficientNet-Lite0's pooled features of the RGB frames, L2-normalised (the
+    stage's folded, channels-last net gives the same), only when its weights are given."""
+    from synthloc.nets import efficientnet
+
+    weights = efficientnet.weights_path()
+    out = tmp_path / "i"
+    out.mkdir()
+    files = {m: out / f"{m}.npy" for m in ("depth", "intensity", "thumbnail", "intensity_imagenet")}
+
+    def run(**kw):
+        return descriptors.extract(
+            "tiny/seq",
+            seq_setup["seq"],
+            seq_setup["hha"],
+            seq_setup["depth_model"],
+            files,
+            out / "frames.csv",
+            out / "meta.yaml",
+            batch_size=2,
+            device="cpu",
+            rgb_frames=seq_setup["rgb"],
+            rgb_model=seq_setup["rgb_model"],
+            **kw,
+        )
+
+    meta = run(imagenet_weights=weights)
+    x = np.load(out / "intensity_imagenet.npy")
+    assert x.shape == (5, 1280) and x.dtype == np.float32
+    seq = read_sequence(seq_setup["seq"])
+    model, _ = efficientnet.load_efficientnet_lite0()
+    with torch.no_grad():
+        ref = model.features(efficientnet.preprocess(np.stack([seq.rgb(i) for i in range(len(seq))]))).numpy()
+    np.testing.assert_allclose(x, descriptors.l2_normalise(ref), atol=1e-5)
+    m = meta["methods"]["intensity_imagenet"]
+    assert m["network"] == efficientnet.NAME and m["dim"] == 1280 and m["sha256"] == descriptors.file_sha256(weights)
+    assert meta["intensity_network"] == "Siamese RGB (synthetic)"  # the intensity term is unchanged
+    with pytest.raises(SynthlocError, match="an output path for intensity_imagenet but no imagenet_weights"):
+        run()
+    d = descriptors.rule_inputs("a/b", "s", "results", imagenet=True)
+    assert d["imagenet_weights"] == str(weights)
+    assert "imagenet_weights" not in descriptors.rule_inputs("a/b", "s", "results")

@@ -139,6 +139,7 @@ def write(tmp_path, key, seed, n=48):
         depth_untrained=g.normal(size=(n, 16)).astype(np.float32),
         hha_thumbnail=data["thumbnail"] + g.normal(0, 0.5, data["thumbnail"].shape).astype(np.float32),
         orb_bow=data["intensity"],
+        intensity_imagenet=data["intensity"] + g.normal(0, 0.3, data["intensity"].shape).astype(np.float32),
     )
     for k, v in data.items():
         out[k] = str(folder / f"{k}.npy")
@@ -281,3 +282,31 @@ def test_planted_answers_through_the_whole_evaluation():
         assert win.loc["Depth - Time", "win"] and win.loc["Depth - Time", "low"] > 0
     t = fs.loc[("revisit", "Time")]
     assert t["best_f1"] > t["floor_f1"] + 0.02  # a constant (floor-level) score fails this
+
+
+def test_intensity_imagenet_is_compared_with_intensity_thumbnail_and_depth():
+    """With Intensity-ImageNet present: it minus Intensity and minus Thumbnail, and Depth minus it, are paired
+    differences (a planted oracle Intensity-ImageNet wins against a random Intensity); without it, none."""
+    s = loop_sequence(96, 0, loops=3.0)
+    O = s["overlap"].astype(np.float64)
+    R = np.random.default_rng(2).normal(size=(96, 8))
+    dist = {
+        "Depth": pairs.distance_matrix(R),
+        "Thumbnail": pairs.distance_matrix(R[:, :4]),
+        "Intensity": pairs.distance_matrix(R[:, 4:]),
+        "Intensity-ImageNet": 1.0 - O,
+    }
+    seq = ev.SequenceData("a/b", "evaluation", "procedural synthetic", dist, O, np.arange(96) / 3.0)
+    methods = ev.methods_for(seq, None)
+    assert [m.name for m in methods][:4] == ["Depth", "Thumbnail", "Intensity", "Intensity-ImageNet"]
+    comps = ev.comparisons(methods)
+    added = [("Intensity-ImageNet", "Intensity"), ("Intensity-ImageNet", "Thumbnail"), ("Depth", "Intensity-ImageNet")]
+    assert all(c in comps for c in added)
+    st = ev.EvalSettings.from_config({"n_bootstrap": 100, "block_s": 1.0}, gap_s=2.0, seed=0)
+    _, _, diffs = ev.evaluate_sequence(seq, methods, {m.name: ev.similarity(seq, m, None) for m in methods}, st, {})
+    d = pd.DataFrame(diffs)
+    d = d[(d["protocol"] == "revisit") & (d["metric"] == "average_precision")].set_index("comparison")
+    assert d.loc["Intensity-ImageNet - Intensity", "win"] and d.loc["Depth - Intensity-ImageNet", "loss"]
+    assert ev.label_of(methods[3], "x").startswith("Intensity-ImageNet (EfficientNet-Lite0")
+    without = [m for m in methods if m.name != "Intensity-ImageNet"]
+    assert not [c for c in ev.comparisons(without) if "Intensity-ImageNet" in c]

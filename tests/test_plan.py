@@ -29,6 +29,18 @@ def test_nets_and_frame_modalities_follow_the_intensity_choice(smoke):
     assert plan.places_files() == (str(ROOT / "w/places.pth"), str(ROOT / "w/mean.npy"))
 
 
+def test_imagenet_method_follows_its_switch(smoke):
+    """Intensity-ImageNet is an evaluated method only with descriptors.imagenet (on in smoke, off by default)."""
+    assert smoke["descriptors"]["imagenet"] is True
+    assert Plan(smoke, ROOT).imagenet_descriptor()
+    assert Plan(smoke, ROOT).descriptor_files()["Intensity-ImageNet"] == "intensity_imagenet"
+    c = copy.deepcopy(smoke)
+    c["descriptors"]["imagenet"] = False
+    assert "Intensity-ImageNet" not in Plan(c, ROOT).descriptor_files() and not Plan(c, ROOT).imagenet_descriptor()
+    default = config.validate(yaml.safe_load((ROOT / "config" / "config.yaml").read_text()))
+    assert not Plan(default, ROOT).imagenet_descriptor()
+
+
 def test_frame_keys_list_each_sequence_once_training_first(smoke):
     plan = Plan(smoke, ROOT)
     ids = [k.id for k in plan.frame_keys()]

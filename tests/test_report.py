@@ -51,7 +51,12 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
             dd.mkdir(parents=True)
             for m in ("depth", "intensity", "thumbnail"):
                 np.save(dd / f"{m}.npy", s[m])
-            for m, src in (("depth_untrained", "thumbnail"), ("hha_thumbnail", "depth"), ("orb_bow", "intensity")):
+            for m, src in (
+                ("depth_untrained", "thumbnail"),
+                ("hha_thumbnail", "depth"),
+                ("orb_bow", "intensity"),
+                ("intensity_imagenet", "intensity"),
+            ):
                 np.save(dd / f"{m}.npy", s[src])
             pd.DataFrame({"index": range(30), "timestamp": np.arange(30) / 3.0}).to_csv(dd / "frames.csv", index=False)
             (dd / "meta.yaml").write_text(

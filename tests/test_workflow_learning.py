@@ -111,7 +111,10 @@ def test_descriptors_for_every_evaluated_sequence(smoke_run, smoke_results, plan
             assert x.dtype == np.float32 and x.shape[0] == n and np.isfinite(x).all()
         assert np.allclose(np.linalg.norm(np.load(d / "depth.npy"), axis=1), 1, atol=1e-4)
         assert np.load(d / "thumbnail.npy").shape[1] == 32 * 24
+        imagenet = np.load(d / "intensity_imagenet.npy")  # smoke.yaml: descriptors.imagenet: true
+        assert imagenet.shape == (n, 1280) and np.allclose(np.linalg.norm(imagenet, axis=1), 1, atol=1e-4)
         meta = yaml.safe_load((d / "meta.yaml").read_text())
+        assert meta["methods"]["intensity_imagenet"]["network"] == "EfficientNet-Lite0 (ImageNet)"
         assert meta["intensity_network"] == "Siamese RGB (synthetic)"
         assert meta["layer"] == "fc6" and meta["l2_normalise"] is True and meta["departures"]
         log = (smoke_run / "logs" / "extract_descriptors" / f"{key.id}.log").read_text()

@@ -87,9 +87,9 @@ def test_joint_and_evaluation_contents(smoke_results):
     assert models["mm"]["efficiency"] == 0.95 and models["mm"]["breakdown_point"] == 0.5
     fs = pd.read_csv(smoke_results / "eval/fscores.csv")
     assert set(fs["key"]) == {k.id for k in PLAN.eval_sequences()}
-    methods = {"Depth", "Depth-untrained", "HHA-thumbnail", "Thumbnail", "Intensity", "ORB-BoW", "Time"} | {
-        f"Joint-{e} ({m})" for m in SMOKE["joint"]["eval_models"] for e in ("OLS", "MM")
-    }
+    methods = {"Depth", "Depth-untrained", "HHA-thumbnail", "Thumbnail", "Intensity", "ORB-BoW", "Time"}
+    methods |= {"Intensity-ImageNet"}  # smoke.yaml turns descriptors.imagenet on
+    methods |= {f"Joint-{e} ({m})" for m in SMOKE["joint"]["eval_models"] for e in ("OLS", "MM")}
     assert set(fs["method"]) == methods and set(fs["protocol"]) == {"revisit", "all_pairs"}
     assert fs["positive_rate"].between(0, 1).all()
     gap = json.loads((smoke_results / "eval/revisit_gap.json").read_text())
@@ -103,6 +103,7 @@ def test_joint_and_evaluation_contents(smoke_results):
     assert (rv < fs[fs["protocol"] == "all_pairs"].groupby("key")["n_pairs"].first()).any()
     diffs = pd.read_csv(smoke_results / "eval/differences.csv")
     assert {"Depth - Time", "Depth - Depth-untrained", "Joint-MM (I + D:I) - Intensity"} <= set(diffs["comparison"])
+    assert {"Intensity-ImageNet - Intensity", "Depth - Intensity-ImageNet"} <= set(diffs["comparison"])
 
 
 CATEGORIES = ("Scenes", "Render", "Overlap", "Siamese", "Descriptors", "Joint", "Place recognition", "PoseNet")

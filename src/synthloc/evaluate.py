@@ -1,17 +1,18 @@
 """Place-recognition evaluation (Sizikova et al. 2016, section 4) that tells a useful method from a trivial one.
 
 Every method scores the frame pairs of a sequence with a similarity s (higher = more alike): minus a descriptor
-distance (Depth, Depth-untrained, HHA-thumbnail, Thumbnail, Intensity, ORB-BoW), minus the time between the
-frames (`Time`: no image at all, the bar every method must clear), or a joint model's predicted overlap. The
-ground truth is the 3D overlap, positive when O >= `positive_overlap`. Two protocols (`synthloc.protocols`):
-`revisit`, the headline, judges only pairs more than the revisit gap apart, with causal retrieval; `all_pairs`
-is the paper's (|i - j| >= 2). Per protocol, sequence and method: best F1 over K thresholds, the all-positive
-floor 2p/(1+p), average precision, Recall@N, F1 at the calibration threshold.
+distance (Depth, Depth-untrained, HHA-thumbnail, Thumbnail, Intensity, Intensity-ImageNet, ORB-BoW), minus the time
+between the frames (`Time`: no image at all, the bar every method must clear), or a joint model's predicted
+overlap. The ground truth is the 3D overlap, positive when O >= `positive_overlap`. Two protocols
+(`synthloc.protocols`): `revisit`, the headline, judges only pairs more than the revisit gap apart, with causal
+retrieval; `all_pairs` is the paper's (|i - j| >= 2). Per protocol, sequence and method: best F1 over K
+thresholds, the all-positive floor 2p/(1+p), average precision, Recall@N, F1 at the calibration threshold.
 
 Intervals respect how the data were drawn: a moving-block bootstrap over frames (`synthloc.blockboot`) draws
 the same frame multiplicities for every method and measure of a sequence, so paired differences (each method
-minus Time, Depth minus Depth-untrained, each joint model minus Intensity) have intervals too. A win counts only
-when its interval excludes 0 on a sequence that can rank methods (floor <= `max_floor`); the summary counts
+minus Time, Depth minus Depth-untrained, each joint model minus Intensity; see `comparisons`) have intervals
+too. A win counts only when its interval excludes 0 on a sequence that can rank methods (floor <= `max_floor`);
+the summary counts
 procedural synthetic and benchmark / real sequences apart and says how many wins chance alone would give.
 """
 
@@ -44,6 +45,7 @@ LABELS = {
     "HHA-thumbnail": "HHA-thumbnail (no learning)",
     "Thumbnail": "Thumbnail (32x24 grey, no learning)",
     "ORB-BoW": "ORB-BoW (DBoW2-style TF-IDF)",
+    "Intensity-ImageNet": "Intensity-ImageNet (EfficientNet-Lite0, ImageNet weights)",
     "Time": "Time (-|t_i - t_j|, no image)",
 }
 
@@ -191,10 +193,15 @@ def label_of(method: Method, network: str) -> str:
 
 def comparisons(methods: Sequence[Method]) -> list[tuple[str, str]]:
     """The paired differences a sceptic asks for: each method minus Time, Depth minus Depth-untrained and minus
-    HHA-thumbnail, each joint model minus Intensity."""
+    HHA-thumbnail, each joint model minus Intensity; with Intensity-ImageNet, it minus Intensity (a generic
+    pretrained net against the one trained on the synthetic rooms) and minus Thumbnail, and Depth minus it (the
+    paper's depth against a pretrained intensity CNN)."""
     names = [m.name for m in methods]
     out = [(m, "Time") for m in names if m != "Time"]
     out += [("Depth", b) for b in ("Depth-untrained", "HHA-thumbnail") if "Depth" in names and b in names]
+    if "Intensity-ImageNet" in names:
+        out += [("Intensity-ImageNet", b) for b in ("Intensity", "Thumbnail") if b in names]
+        out += [("Depth", "Intensity-ImageNet")] if "Depth" in names else []
     out += [(m, "Intensity") for m in names if m.startswith("Joint-") and "Intensity" in names]
     return out
 

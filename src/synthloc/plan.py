@@ -373,7 +373,13 @@ class Plan(PoseNetPlanning):
         branch): the learned ones and the baselines a sceptic asks for."""
         from .descriptors import FILES
 
-        return dict(FILES) if self.siamese_enabled() else {}
+        if not self.siamese_enabled():
+            return {}
+        return {m: f for m, f in FILES.items() if m != "Intensity-ImageNet" or self.imagenet_descriptor()}
+
+    def imagenet_descriptor(self) -> bool:
+        """Whether extract_descriptors also writes Intensity-ImageNet (EfficientNet-Lite0; descriptors.imagenet)."""
+        return self.siamese_enabled() and bool(self.config["descriptors"]["imagenet"])
 
     def descriptor_sequences(self) -> list[SeqKey]:
         """The sequences that get descriptors and are scored: the evaluated ones, when there are nets to use."""

@@ -1,11 +1,16 @@
 # descriptors stage: per-frame depth (Siamese fc6 on HHA), intensity (Places AlexNet fc6 when
 # intensity.weights names a file, else the RGB Siamese net) and the baselines' descriptors (Depth-untrained,
-# HHA-thumbnail, grey thumbnail, ORB-BoW with a vocabulary learnt on the Siamese training trajectories' RGB) of
-# every evaluated sequence.
+# HHA-thumbnail, grey thumbnail, ORB-BoW with a vocabulary learnt on the Siamese training trajectories' RGB, and
+# Intensity-ImageNet when descriptors.imagenet) of every evaluated sequence.
 
 from synthloc.descriptors import ALL_METHODS as DESCRIPTOR_METHODS
 from synthloc.descriptors import BOW_VOCABULARY
 from synthloc.descriptors import rule_inputs as descriptor_inputs
+
+# Intensity-ImageNet (descriptors.imagenet): an output, and the wheel's weights an input, only when asked for
+IMAGENET_OUTPUT = (
+    {"intensity_imagenet": descriptor_file("intensity_imagenet.npy")} if PLAN.imagenet_descriptor() else {}
+)
 
 
 rule train_bow:
@@ -42,9 +47,11 @@ rule extract_descriptors:
                 R,
                 *PLAN.places_files(),
                 baselines=True,
+                imagenet=PLAN.imagenet_descriptor(),
             )
         ),
     output:
+        **IMAGENET_OUTPUT,
         depth=descriptor_file("depth.npy"),
         intensity=descriptor_file("intensity.npy"),
         thumbnail=descriptor_file("thumbnail.npy"),
@@ -79,7 +86,8 @@ rule extract_descriptors:
 TARGETS["descriptors"] = [
     descriptor_file(f, k)
     for k in PLAN.descriptor_sequences()
-    for f in [f"{m}.npy" for m in DESCRIPTOR_METHODS] + ["frames.csv", "meta.yaml"]
+    for f in [f"{m}.npy" for m in DESCRIPTOR_METHODS if m != "intensity_imagenet" or IMAGENET_OUTPUT]
+    + ["frames.csv", "meta.yaml"]
 ]
 
 

@@ -26,6 +26,7 @@ def main(smk):
         untrained_model=inp.get("untrained_model"),
         bow_vocabulary=inp.get("bow_vocabulary"),
         hha_thumbnail_size=smk.params.get("hha_thumbnail_size", descriptors.HHA_THUMB_SIZE),
+        imagenet_weights=inp.get("imagenet_weights"),
     )
 
 

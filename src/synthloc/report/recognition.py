@@ -100,7 +100,13 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
         f"method, so differences are paired); a sequence of fewer than {e['min_blocks']} blocks gets none. "
         f"Baselines: Time (-|t_i - t_j|, no image), Depth-untrained (the Siamese net at its seeded "
         f"initialisation: what training adds), HHA-thumbnail and Thumbnail (no learning), ORB-BoW (the "
-        f"DBoW2-style loop-closure score of SLAM systems: a baseline users know, not a substitute for PlacesNet).",
+        f"DBoW2-style loop-closure score of SLAM systems: a baseline users know, not a substitute for PlacesNet)"
+        + (
+            "; Intensity-ImageNet: EfficientNet-Lite0 with ImageNet weights, a generic pretrained intensity net "
+            "that never saw these rooms."
+            if "Intensity-ImageNet" in set(fs["method"])
+            else "."
+        ),
         "",
         "Which data chose the evaluation's defaults: the revisit gap and the bootstrap block length, the "
         "calibration and validation sequences above; everything else was set before any evaluation result was "
@@ -175,6 +181,15 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
     return out
 
 
+COMPARED = (
+    "Depth - Time",
+    "Depth - Depth-untrained",
+    "Intensity - Time",
+    "Intensity-ImageNet - Intensity",
+    "Depth - Intensity-ImageNet",
+)
+
+
 def verdicts(res: dict) -> list[dict]:
     """The findings the evaluation supports, computed from the paired differences (revisit protocol; best F1 and
     AP; a win needs its block-bootstrap interval to exclude 0 on a sequence that can rank methods)."""
@@ -186,7 +201,8 @@ def verdicts(res: dict) -> list[dict]:
     out = []
     for metric in ("best_f1", "average_precision"):
         m = d[d["metric"] == metric]
-        for comp in ("Depth - Time", "Depth - Depth-untrained", "Intensity - Time"):
+        # Intensity-ImageNet's rows exist only with descriptors.imagenet (none otherwise: no claim)
+        for comp in COMPARED:
             x = m[m["comparison"] == comp]
             for group, g in x.groupby(groups[x.index], sort=False):
                 w, n, ci = int(g["win"].sum()), len(g), int(np.isfinite(g["low"]).sum())
