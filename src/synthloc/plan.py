@@ -80,9 +80,14 @@ class Plan(PoseNetPlanning):
         return out
 
     def check_weights(self) -> None:
-        """Check the shapes of the configured Places and GoogLeNet weights from their file headers, at DAG time:
+        """Check the shapes of the configured Places and GoogLeNet weights from their file headers (and that the
+        EfficientNet-Lite0 wheel is installed when descriptors.imagenet asks for it), at DAG time:
         a wrong file fails before the run starts (not 20 minutes in), naming the file, key and shapes. Reads
         no weights (cached by path, size and mtime), and refuses files that would run code unless allow_pickle."""
+        if self.imagenet_descriptor():  # Intensity-ImageNet: the wheel that holds its weights is installed
+            from .nets import efficientnet
+
+            efficientnet.weights_path()
         weights, _ = self.places_files()
         if weights:
             from .nets import places
