@@ -18,6 +18,7 @@ import pytest
 import torch
 
 from synthloc.nets import efficientnet as effnet
+from synthloc.nets.places import IMAGENET_MEAN, IMAGENET_STD
 from synthloc.utils import SynthlocError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,6 +86,16 @@ def test_top_classes_are_plausible(image_logits):
     assert tum[0] == 526 and prob[0, 526] > 0.5 and {664, 527} <= set(tum), [IMAGENET.get(i, i) for i in tum]
     assert 526 in kitchen[:2], [IMAGENET.get(i, i) for i in kitchen]
     assert sun[0] == 743 and prob[2, 743] > 0.5 and {498, 884} <= set(sun), [IMAGENET.get(i, i) for i in sun]
+
+
+def test_tf_lite_normalisation_gives_the_same_top_class(model, image_logits):
+    """TF's Lite builder normalises 0..255 with mean 127 / std 128; the ImageNet mean / std (the reference's) gives
+    the same top-1 class on every shared frame: the choice does not hinge on a preprocessing mismatch."""
+    mean, std = torch.tensor(IMAGENET_MEAN), torch.tensor(IMAGENET_STD)
+    x01 = image_logits[1] * std.view(1, 3, 1, 1) + mean.view(1, 3, 1, 1)  # back to 0..1
+    with torch.no_grad():
+        tf = model((x01 * 255.0 - 127.0) / 128.0).numpy()
+    assert (tf.argmax(1) == image_logits[0].argmax(1)).all()
 
 
 def test_features_are_the_classifier_input(model, image_logits):

@@ -21,8 +21,9 @@ Descriptor (`features`): the head's 1280-channel ReLU6 output, globally average-
 classifier); the descriptor stage L2-normalises it like the other net descriptors. Input (`preprocess`): the
 RGB frame as the project's torchvision-layout nets take it (`places.preprocess`: resized to 256 x 256, centre
 crop 224, 0..1, ImageNet mean / std), the reference package's own preprocessing (its README and the demo in
-its model.py normalise with the ImageNet mean / std; TF's Lite builder uses mean 127 / std 128 on 0..255,
-and tests/test_efficientnet.py checks that both give the same top classes on the shared images).
+its model.py normalise with the ImageNet mean / std; TF's Lite builder uses mean 127 / std 128 on 0..255:
+on the three shared-data frames of tests/test_efficientnet.py both give the same top-1 class, the ImageNet one
+with higher confidence on two of them: 0.95 against 0.87 on TUM's desk, 0.86 against 0.70 on SUN's corridor).
 """
 
 from __future__ import annotations
