@@ -97,9 +97,14 @@ class Plan(PoseNetPlanning):
         return out
 
     def check_weights(self) -> None:
-        """Check the shapes of the configured Places and GoogLeNet weights from their file headers, at DAG time:
+        """Check the shapes of the configured Places and GoogLeNet weights from their file headers (and that the
+        EfficientNet-Lite0 wheel is installed when descriptors.imagenet asks for it), at DAG time:
         a wrong file fails before the run starts (not 20 minutes in), naming the file, key and shapes. Reads
         no weights (cached by path, size and mtime), and refuses files that would run code unless allow_pickle."""
+        if self.imagenet_descriptor():  # Intensity-ImageNet: the wheel that holds its weights is installed
+            from .nets import efficientnet
+
+            efficientnet.weights_path()
         weights, _ = self.places_files()
         if weights:
             from .nets import places
@@ -390,7 +395,13 @@ class Plan(PoseNetPlanning):
         branch): the learned ones and the baselines a sceptic asks for."""
         from .descriptors import FILES
 
-        return dict(FILES) if self.siamese_enabled() else {}
+        if not self.siamese_enabled():
+            return {}
+        return {m: f for m, f in FILES.items() if m != "Intensity-ImageNet" or self.imagenet_descriptor()}
+
+    def imagenet_descriptor(self) -> bool:
+        """Whether extract_descriptors also writes Intensity-ImageNet (EfficientNet-Lite0; descriptors.imagenet)."""
+        return self.siamese_enabled() and bool(self.config["descriptors"]["imagenet"])
 
     def descriptor_sequences(self) -> list[SeqKey]:
         """The sequences that get descriptors and are scored: the evaluated ones, when there are nets to use."""
