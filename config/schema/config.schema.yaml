@@ -565,6 +565,64 @@ properties:
         trajectories: {type: integer, minimum: 0, maximum: 1000, description: "Trajectories t00.. planned in the fused scene (default trajectory.per_scene)."}
         seed: {type: integer, minimum: 0, description: "Scene seed (recorded); default derived from `seed` and the name."}
 
+  scan:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Bring your scan (`synthloc scan MAP QUERY`): fuse the mapping frames, take coarse candidates by retrieval over
+      them, rank the candidates by rendered-depth agreement, refine the best by multi-scale point-to-plane ICP
+      (small_gicp) and refuse a query whose confidence is below a threshold chosen on the mapping frames only.
+    properties:
+      map_voxel: {type: number, minimum: 0.005, maximum: 0.2, default: 0.02, description: "TSDF voxel (m) of the fused map."}
+      map_truncation: {type: number, exclusiveMinimum: 0, maximum: 1.0, default: 0.06, description: "TSDF truncation (m) of the fused map, at least 1.5 voxels."}
+      min_component_faces: {type: integer, minimum: 0, default: 200, description: "Mesh pieces with fewer faces are dropped from the map (depth-noise specks)."}
+      depth_range: {$ref: "#/definitions/range2", default: [0.2, 4.0], description: "Depth (m) outside this range is neither fused nor aligned."}
+      map_points: {type: integer, minimum: 1000, default: 400000, description: "Points sampled on the fused mesh (area-weighted, seeded) before the ICP levels downsample them."}
+      normal_neighbors: {type: integer, minimum: 5, default: 20, description: "Neighbours per normal estimate of the map points."}
+      icp_voxels:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 1
+        default: [0.08, 0.04, 0.02]
+        description: "ICP levels, coarse to fine: the voxel (m) both clouds are downsampled to."
+      icp_max_distances:
+        type: array
+        items: {type: number, exclusiveMinimum: 0}
+        minItems: 1
+        default: [0.25, 0.1, 0.04]
+        description: "Per ICP level, the largest correspondence distance (m); one value a level."
+      icp_max_iterations: {type: integer, minimum: 1, default: 30, description: "Gauss-Newton iterations per ICP level at most."}
+      inlier_distance: {type: number, exclusiveMinimum: 0, default: 0.03, description: "A query point within this distance (m) of the map after refinement is an inlier (inlier fraction, residual, confidence)."}
+      query_stride: {type: integer, minimum: 1, default: 4, description: "Pixel stride of the query's back-projected points."}
+      min_points: {type: integer, minimum: 3, default: 200, description: "A query with fewer points at the finest ICP voxel is not refined (confidence 0)."}
+      descriptor: {enum: [depth_thumbnail, hha_thumbnail], default: depth_thumbnail, description: "Learning-free descriptor of the coarse retrieval over the mapping frames."}
+      thumbnail_size:
+        type: array
+        items: {type: integer, minimum: 2, maximum: 640}
+        minItems: 2
+        maxItems: 2
+        default: [32, 24]
+        description: "Width and height (px) the descriptor's image is area-resized to."
+      candidates: {type: integer, minimum: 1, default: 50, description: "Coarse candidates per query: the top-k database frames by descriptor similarity (all of them when the database is smaller)."}
+      candidate_yaws:
+        type: array
+        items: {type: number, minimum: -180, maximum: 180}
+        minItems: 1
+        default: [-60, -40, -20, 0, 20, 40, 60]
+        description: "Each candidate pose is also tried turned by these angles (deg) about its camera's y axis (image down, near gravity for a handheld camera), at the same camera centre."
+      refine_top: {type: integer, minimum: 1, default: 5, description: "The best-ranked candidates (rendered-depth agreement) refined by ICP."}
+      render_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the depth rendered at each candidate for the ranking."}
+      agreement_tau: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A query pixel agrees with the render when their depths differ by less than this (m)."}
+      threshold_folds: {type: integer, minimum: 2, default: 5, description: "The threshold's leave-block-out: the mapping frames in this many blocks of consecutive frames, each relocalised against the map fused from the other blocks."}
+      threshold_translation: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A relocalised mapping frame is right within this translation error (m) ..."}
+      threshold_rotation: {type: number, exclusiveMinimum: 0, default: 10.0, description: "... and this rotation error (deg)."}
+      threshold_precision: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "The threshold is the lowest confidence at which this share of the accepted mapping frames is right."}
+      block_s: {type: number, exclusiveMinimum: 0, default: 3.0, description: "Length (s) of the moving blocks of consecutive queries in the bootstrap intervals."}
+      n_bootstrap: {type: integer, minimum: 0, default: 1000, description: "Moving-block bootstrap replicates of the query errors (0 = no intervals)."}
+      ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the intervals."}
+      seed: {type: integer, minimum: 0, default: 0, description: "Seed of the mesh sampling and the bootstrap draws."}
+
   datasets:
     type: array
     default: []

@@ -9,7 +9,8 @@ options (defaults from the schema), so that the same inputs give the same files:
   Siamese frames, `synthloc.shards.encode_sequence`);
 - `descriptors`: a TUM folder + trained Siamese models -> descriptors (`synthloc.descriptors.extract`);
 - `evaluate`: overlap + descriptor or score files -> F1/AP/Recall tables and figures (`synthloc.evaluate.run_job`);
-- `relocalise`: a TUM folder + a trained PoseNet -> TUM (evo-readable) predictions (`synthloc.posenet.evaluate`).
+- `relocalise`: a TUM folder + a trained PoseNet -> TUM (evo-readable) predictions (`synthloc.posenet.evaluate`);
+- `scan`: a mapping TUM folder + a query TUM folder -> relocalised depth frames (`synthloc.scan.run.run_scan`).
 
 Errors in the input (a missing file, a value out of range) end the command with one line on stderr and exit
 status 1 (a malformed command line: status 2), never a traceback.
@@ -35,8 +36,9 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> Parser:
-    """The `synthloc` parser with every stage's subcommand (registered by the geometry, learning, evaluate modules)."""
-    from . import evaluate, geometry, learning
+    """The `synthloc` parser with every stage's subcommand (registered by the geometry, learning, evaluate, scan
+    modules)."""
+    from . import evaluate, geometry, learning, scan
 
     ap = Parser(
         prog=PROG,
@@ -44,7 +46,7 @@ def build_parser() -> Parser:
         epilog="Run `synthloc <stage> --help` for a stage's inputs, outputs, formats and options.",
     )
     sub = ap.add_subparsers(dest="stage", metavar="<stage>", parser_class=Parser, required=True)
-    for module in (geometry, learning, evaluate):
+    for module in (geometry, learning, evaluate, scan):
         module.register(sub)
     return ap
 

@@ -1,0 +1,169 @@
+"""Judge and write a scan's relocalisations: per-query errors, block-bootstrap intervals, accuracy against
+confidence, and the predictions as TUM files.
+
+Errors: translation |t_est - t_true| (m) and rotation angle of R_true^T R_est (deg). Intervals come from the
+moving-block bootstrap over consecutive queries (`synthloc.blockboot.FrameBootstrap.from_timestamps`: blocks of
+`block_s` seconds, one set of draws per query sequence, reused by every measure and method, so refined and coarse
+are paired). The median of a replicate is the weighted median under its frame multiplicities; shares are the
+weighted means. "Within 5 cm / 5 deg" is t <= 0.05 m and angle <= 5 deg.
+
+Outputs (`write_outputs`, one folder written atomically), in the world frame of the poses the user gave:
+- `predictions.txt`: TUM (evo reads it), one row per query, the refined pose, refused queries included;
+- `relocalised.txt`: TUM, the accepted queries only; `coarse.txt`: TUM, the top-ranked coarse candidates;
+- `predictions.csv`: one row per query: timestamp, status (`relocalised` or `not relocalised`), confidence, the
+  fit (inlier fraction, residual, iterations, converged) and, with ground truth, its errors;
+- `summary.json`: the threshold and its evidence, the measures with intervals, the timings;
+- `confidence_curve.csv`: per threshold, the share of queries accepted and of accepted ones right.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..blockboot import FrameBootstrap, percentile_interval
+
+WITHIN = ((0.05, 5.0), (0.10, 10.0))
+
+
+def pose_errors(T_est: np.ndarray, T_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(translation error m, rotation error deg) of (N, 4, 4) estimates against (N, 4, 4) truths."""
+    A, B = np.asarray(T_est, np.float64), np.asarray(T_true, np.float64)
+    t = np.linalg.norm(A[:, :3, 3] - B[:, :3, 3], axis=1)
+    c = (np.einsum("nij,nij->n", A[:, :3, :3], B[:, :3, :3]) - 1.0) / 2.0
+    return t, np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def weighted_median(x: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Per row of weights W (B, n), the median of x (n,) under them (the mean of the two middle values on a tie)."""
+    order = np.argsort(x, kind="stable")
+    s = np.asarray(x, np.float64)[order]
+    cum = np.cumsum(np.asarray(W, np.float64)[:, order], axis=1)
+    half = cum[:, -1:] / 2.0
+    lo = np.argmax(cum >= half - 1e-9, axis=1)
+    hi = np.argmax(cum > half + 1e-9, axis=1)
+    return (s[lo] + s[hi]) / 2.0
+
+
+def _interval(point: float, reps: np.ndarray, ci: float) -> dict:
+    lo, hi = percentile_interval(reps, ci) if len(reps) else (float("nan"), float("nan"))
+    return {"point": float(point), "low": lo, "high": hi}
+
+
+def error_measures(t: np.ndarray, r: np.ndarray, boot: FrameBootstrap, ci: float) -> dict:
+    """Median translation / rotation error and the shares within 5 cm / 5 deg and 10 cm / 10 deg, with intervals."""
+    M = boot.M.astype(np.float64)
+    ones = np.ones((1, len(t)))
+    out = {
+        "median_t_m": _interval(weighted_median(t, ones)[0], weighted_median(t, M) if len(M) else M[:, 0], ci),
+        "median_r_deg": _interval(weighted_median(r, ones)[0], weighted_median(r, M) if len(M) else M[:, 0], ci),
+    }
+    for tm, rd in WITHIN:
+        ok = ((t <= tm) & (r <= rd)).astype(np.float64)
+        reps = (M @ ok) / M.sum(axis=1) if len(M) else np.zeros(0)
+        out[f"within_{round(tm * 100)}cm_{round(rd)}deg"] = _interval(ok.mean(), reps, ci)
+    return out
+
+
+def accuracy_against_confidence(conf, t, r, threshold: float, grid=None) -> tuple[dict, list[dict]]:
+    """At the chosen threshold: share of queries accepted and share of the accepted within 5/5 and 10/10; and the
+    same at every threshold of `grid` (default 0, 0.05, ..., 1) as rows of a curve."""
+    conf = np.asarray(conf, np.float64)
+
+    def at(c: float) -> dict:
+        acc = conf >= c
+        row = {"threshold": float(c), "share_accepted": float(acc.mean()), "n_accepted": int(acc.sum())}
+        for tm, rd in WITHIN:
+            ok = (t <= tm) & (r <= rd)
+            row[f"accepted_within_{round(tm * 100)}cm_{round(rd)}deg"] = float(ok[acc].mean()) if acc.any() else None
+        return row
+
+    grid = np.round(np.linspace(0.0, 1.0, 21), 2) if grid is None else grid
+    return at(threshold), [at(float(c)) for c in grid]
+
+
+def evaluate(timestamps, T_pred, T_coarse, T_true, conf, threshold: float, block: dict) -> dict:
+    """The measures of refined and coarse poses (paired on one bootstrap) and accuracy against confidence."""
+    boot = FrameBootstrap.from_timestamps(
+        np.asarray(timestamps, np.float64), float(block["block_s"]), int(block["n_bootstrap"]), int(block["seed"])
+    )
+    t, r = pose_errors(T_pred, T_true)
+    tc, rc = pose_errors(T_coarse, T_true)
+    at, curve = accuracy_against_confidence(conf, t, r, threshold)
+    return {
+        "n_queries": int(len(t)),
+        "bootstrap": {"block_frames": int(boot.block_len), "n_boot": int(len(boot.M)), "note": boot.feasible.reason},
+        "refined": error_measures(t, r, boot, float(block["ci"])),
+        "coarse": error_measures(tc, rc, boot, float(block["ci"])),
+        "at_threshold": at,
+        "curve": curve,
+        "errors": {"t_m": t, "r_deg": r, "coarse_t_m": tc, "coarse_r_deg": rc},
+    }
+
+
+def _plain(x):
+    """JSON-ready copies of numpy values (arrays dropped: they go to the CSV)."""
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items() if not isinstance(v, np.ndarray)}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not np.isfinite(x) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def write_outputs(out: str | Path, timestamps, results, threshold, evaluation: dict | None, extra: dict) -> None:
+    """Write the prediction files and summary of one scan run as folder `out` (atomically: all files or none; an
+    existing folder is replaced).
+
+    `results`: per query a `candidates.Relocalisation` (in timestamp order); `threshold`: a `threshold.Threshold`.
+    """
+    from ..utils import atomic_dir
+
+    with atomic_dir(out) as tmp:
+        _write_files(tmp, timestamps, results, threshold, evaluation, extra)
+
+
+def _write_files(out: Path, timestamps, results, threshold, evaluation: dict | None, extra: dict) -> None:
+    """The files of `write_outputs` into the (temporary) folder `out`."""
+    import pandas as pd
+
+    from ..io.poses import write_tum_poses
+
+    ts = np.asarray(timestamps, np.float64)
+    T = np.stack([r.T_wc for r in results])
+    conf = np.array([r.confidence for r in results])
+    acc = conf >= threshold.value
+    note = f"synthloc scan: confidence threshold {threshold.value:.4f}; per-query confidence in predictions.csv"
+    write_tum_poses(out / "predictions.txt", ts, T, note + "; every query, refused ones included")
+    write_tum_poses(out / "relocalised.txt", ts[acc], T[acc], note + "; accepted queries only")
+    write_tum_poses(out / "coarse.txt", ts, np.stack([r.T_coarse for r in results]), "synthloc scan: coarse poses")
+    table = pd.DataFrame(
+        {
+            "timestamp": np.round(ts, 6),
+            "status": np.where(acc, "relocalised", "not relocalised"),
+            "confidence": conf,
+            "inlier_fraction": [r.fit.inlier_fraction for r in results],
+            "residual_m": [r.fit.residual for r in results],
+            "icp_iterations": [r.fit.iterations for r in results],
+            "icp_converged": [r.fit.converged for r in results],
+            "agreement": [r.agreement for r in results],
+        }
+    )
+    if evaluation is not None:
+        for k, v in evaluation["errors"].items():
+            table[k] = v
+    for k, v in extra.get("columns", {}).items():
+        table[k] = v
+    table.to_csv(out / "predictions.csv", index=False, float_format="%.6f")
+    summary = {"threshold": threshold.summary(), "timing_s": extra.get("timing", {}), "settings": extra.get("settings")}
+    if evaluation is not None:
+        summary["evaluation"] = {k: v for k, v in evaluation.items() if k not in ("errors", "curve")}
+        pd.DataFrame(evaluation["curve"]).to_csv(out / "confidence_curve.csv", index=False, float_format="%.6f")
+    with open(out / "summary.json", "w") as fh:
+        json.dump(_plain(summary), fh, indent=2, sort_keys=False)
+        fh.write("\n")

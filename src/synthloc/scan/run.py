@@ -1,0 +1,122 @@
+"""The chain of `synthloc scan MAP QUERY --out DIR` on two TUM folders: map, threshold, relocalise, evaluate.
+
+1. read the mapping folder (poses needed) and the query folder (poses optional: without `groundtruth.txt` the
+   queries get predictions and confidences, no errors); depth is checked for plausibility (`checks`) as at import;
+2. the threshold, on the mapping frames only (`threshold.leave_block_out`);
+3. the map of all mapping frames (`scanmap.build_map`: TSDF mesh, ICP target, renderer, database);
+4. every query: coarse candidates by retrieval, ranked by rendered-depth agreement, the best refined by ICP, a
+   confidence (`candidates.locate`); refused below the threshold;
+5. the outputs and, with ground truth, the evaluation (`evaluate`), with the wall time of every stage.
+
+Not done yet (issue 23, the next step): synthetic database views rendered around the mapping path, learned
+descriptors (the depth net fine-tuned on the scan's renders) and PoseNet as extra candidates: the hooks are
+`retrieval.Database.extend` and `candidates.locate(extra_poses=...)`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..utils import SynthlocError
+
+log = logging.getLogger(__name__)
+
+
+def read_frames(folder: str | Path, what: str):
+    """(Sequence, has ground truth) of a TUM folder; without groundtruth.txt the poses are NaN."""
+    from ..geometry import read_camera_yaml
+    from ..io.sequence import Sequence
+    from ..io.tum_folder import read_list, read_sequence
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SynthlocError(f"{folder}: {what} folder not found")
+    if not (folder / "depth.txt").is_file():
+        raise SynthlocError(f"{folder}: {what} folder has no depth.txt (a TUM folder of depth frames is needed)")
+    if (folder / "groundtruth.txt").is_file():
+        return read_sequence(folder, require_rgb=False), True
+    if not (folder / "camera.yaml").is_file():
+        raise SynthlocError(f"{folder}: {what} folder has no camera.yaml (width, height, fx, fy, cx, cy)")
+    K, scale = read_camera_yaml(folder / "camera.yaml")
+    t, names = read_list(folder / "depth.txt")
+    ok = [(folder / n).is_file() for n in names]
+    if not any(ok):
+        raise SynthlocError(f"{folder / 'depth.txt'}: none of its {len(names)} depth files exists")
+    t = t[np.asarray(ok)]
+    paths = [str(folder / n) for n, k in zip(names, ok) if k]
+    poses = np.full((len(paths), 4, 4), np.nan)
+    return Sequence(folder.name, t, [None] * len(paths), paths, poses, K, scale), False
+
+
+def read_depths(seq, checks: dict | None, where: str) -> list[np.ndarray]:
+    """Every frame's depth (m), with the import's plausibility check (median depth, share of valid pixels)."""
+    from ..checks import Checks, check_depth, frame_stats
+
+    depths = [seq.depth(i) for i in range(len(seq))]
+    stats = np.array([frame_stats(d) for d in depths])
+    check_depth(stats[:, 0], stats[:, 1], Checks.from_config(checks), where, seq.depth_scale, "camera.yaml depth_scale")
+    return depths
+
+
+def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 1, checks: dict | None = None) -> dict:
+    """Relocalise the query folder's depth frames in the map folder's scan; write `out` (see `evaluate`)."""
+    from ..schema import complete
+    from .candidates import locate
+    from .evaluate import evaluate, write_outputs
+    from .scanmap import build_map
+    from .threshold import leave_block_out
+
+    b = complete(block, "scan")
+    timing = {}
+    t0 = time.perf_counter()
+    mseq, has_map_gt = read_frames(map_dir, "mapping")
+    if not has_map_gt:
+        raise SynthlocError(f"{map_dir}: mapping folder has no groundtruth.txt (the map is fused from its poses)")
+    if len(mseq) < 2 * int(b["threshold_folds"]):
+        raise SynthlocError(
+            f"{map_dir}: {len(mseq)} mapping frames; the map and its threshold (scan.threshold_folds = "
+            f"{b['threshold_folds']}) need at least {2 * int(b['threshold_folds'])}"
+        )
+    qseq, has_gt = read_frames(query_dir, "query")
+    mdepth = read_depths(mseq, checks, f"mapping folder {map_dir}")
+    qdepth = read_depths(qseq, checks, f"query folder {query_dir}")
+    timing["read_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    th = leave_block_out(mseq, np.arange(len(mseq)), b, threads, depths=mdepth)
+    timing["threshold_s"] = time.perf_counter() - t0
+
+    scan_map = build_map(mseq, np.arange(len(mseq)), b, threads, depths=mdepth).for_camera(qseq.intrinsics)
+    timing.update({f"map_{k}": v for k, v in scan_map.timing.items() if k != "read_s"})
+
+    t0 = time.perf_counter()
+    results = []
+    for i, d in enumerate(qdepth):
+        results.append(locate(scan_map, d, qseq.intrinsics, b)[0])
+        if (i + 1) % 10 == 0 or i + 1 == len(qdepth):
+            log.info("relocalised %d/%d queries (%.1f s)", i + 1, len(qdepth), time.perf_counter() - t0)
+    timing["relocalise_s"] = time.perf_counter() - t0
+    timing["relocalise_per_query_s"] = timing["relocalise_s"] / len(qdepth)
+
+    conf = np.array([r.confidence for r in results])
+    evaluation = None
+    columns = {"nearest_mapping_m": _nearest(qseq.poses, mseq.poses)} if has_gt else {}
+    if has_gt:
+        T = np.stack([r.T_wc for r in results])
+        Tc = np.stack([r.T_coarse for r in results])
+        evaluation = evaluate(qseq.timestamps, T, Tc, qseq.poses, conf, th.value, b)
+    t0 = time.perf_counter()
+    write_outputs(out, qseq.timestamps, results, th, evaluation, {"timing": timing, "settings": b, "columns": columns})
+    timing["write_s"] = time.perf_counter() - t0
+    return {"threshold": th, "evaluation": evaluation, "timing": timing, "results": results}
+
+
+def _nearest(q_poses: np.ndarray, m_poses: np.ndarray) -> np.ndarray:
+    """Per query, the distance (m) from its (true) camera centre to the nearest mapping camera centre."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(m_poses[:, :3, 3]).query(q_poses[:, :3, 3])[0]

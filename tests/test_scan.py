@@ -1,0 +1,278 @@
+"""Bring your scan (synthloc.scan): ICP recovers a planted offset in a synthetic box room, a perfect guess stays put,
+a query from another room is refused by the threshold chosen on the mapping frames, the block-bootstrap medians
+and the threshold rule on planted values, the CLI end to end (evo reads its predictions), and bad input in one
+line naming the file."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from synthloc.geometry import Intrinsics, look_at
+from synthloc.render import Renderer
+from synthloc.scan.candidates import locate
+from synthloc.scan.evaluate import pose_errors, weighted_median
+from synthloc.scan.refine import ICPSettings, MapTarget, query_points, refine
+from synthloc.scan.scanmap import build_map
+from synthloc.scan.threshold import choose_threshold, leave_block_out
+from synthloc.schema import complete
+from synthloc.utils import SynthlocError
+
+K = Intrinsics(80, 60, 60.0, 60.0, 39.5, 29.5)
+BLOCK = complete(
+    {
+        "map_voxel": 0.04,
+        "map_truncation": 0.12,
+        "map_points": 60000,
+        "query_stride": 1,
+        "render_stride": 2,
+        "min_points": 50,
+        "candidates": 4,
+        "refine_top": 2,
+        "threshold_folds": 4,
+        "n_bootstrap": 50,
+        "block_s": 0.3,
+    },
+    "scan",
+)
+
+
+def room(size, boxes) -> tuple[np.ndarray, np.ndarray]:
+    """A closed box room [0, size] with furniture boxes (centre, extents, turn about z in deg): vertices, faces."""
+    tf = trimesh.transformations
+    parts = [trimesh.creation.box(extents=size, transform=tf.translation_matrix(np.array(size) / 2))]
+    for centre, ext, turn in boxes:
+        T = tf.translation_matrix(centre) @ tf.rotation_matrix(np.radians(turn), [0, 0, 1])
+        parts.append(trimesh.creation.box(extents=ext, transform=T))
+    m = trimesh.util.concatenate(parts)
+    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
+
+
+# room A: 5 x 4 x 2.5 m with seven blocks (two on the walls), turned and placed without symmetry (a bare box room
+# looks the same turned by 90 or 180 deg); room B: another shape, other furniture (same floor height).
+ROOM_A_BOXES = [
+    ((0.6, 0.5, 0.45), (0.8, 0.6, 0.9), 20),
+    ((4.2, 3.2, 0.6), (0.9, 1.0, 1.2), -35),
+    ((4.5, 0.5, 1.0), (0.5, 0.5, 2.0), 10),
+    ((1.0, 3.4, 0.3), (1.6, 0.6, 0.6), 0),
+    ((3.3, 1.0, 1.25), (0.3, 0.3, 2.5), 45),
+    ((0.1, 2.0, 1.6), (0.3, 1.2, 0.5), 0),
+    ((2.5, 3.9, 1.9), (1.0, 0.3, 0.4), 0),
+]
+ROOM_A = room([5.0, 4.0, 2.5], ROOM_A_BOXES)
+ROOM_B = room([3.5, 5.0, 2.8], [((1.5, 4.2, 0.3), (2.0, 0.8, 0.6), 0), ((0.4, 1.0, 1.2), (0.6, 1.6, 2.4), 0)])
+C = (2.2, 1.9)
+
+
+BLOCKS_A = np.array([c for c, _, _ in ROOM_A_BOXES])
+
+
+def views(turn: float, radius: float, height: float) -> np.ndarray:
+    """One pose a block of room A: the camera on a circle round C (angle 2 pi j / n + turn), looking at block j."""
+    a = turn + 2 * np.pi * np.arange(len(BLOCKS_A)) / len(BLOCKS_A)
+    pos = np.stack([C[0] + radius * np.cos(a), C[1] + radius * np.sin(a), np.full(len(a), height)], axis=1)
+    return look_at(pos, BLOCKS_A)
+
+
+def two_passes() -> np.ndarray:
+    """Mapping poses of two passes (a view of each block; the second pass 6 cm lower and a few degrees on), in time
+    order: a block of one pass's frames has the other pass's views of the same furniture, as a real rescan has."""
+    return np.concatenate([views(0.0, 0.5, 1.3), views(0.25, 0.5, 1.24)])
+
+
+def offset(T: np.ndarray, metres: float, degrees: float, seed: int) -> np.ndarray:
+    """T moved by `metres` along a random direction and turned by `degrees` about a random axis (camera centre)."""
+    rng = np.random.default_rng(seed)
+    u, w = rng.normal(size=3), rng.normal(size=3)
+    out = T.copy()
+    out[:3, :3] = Rotation.from_rotvec(np.radians(degrees) * w / np.linalg.norm(w)).as_matrix() @ T[:3, :3]
+    out[:3, 3] += metres * u / np.linalg.norm(u)
+    return out
+
+
+class Frames:
+    """A sequence-like set of rendered depth frames (what build_map and leave_block_out read)."""
+
+    def __init__(self, mesh, poses):
+        r = Renderer(*mesh, K, colour=False)
+        self.intrinsics, self.poses = K, np.asarray(poses)
+        self.timestamps = np.arange(len(poses)) / 3.0
+        self.depths = [r.depth(T) for T in poses]
+
+    def depth(self, i: int) -> np.ndarray:
+        return self.depths[i]
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+
+@pytest.fixture(scope="module")
+def target_a() -> MapTarget:
+    return MapTarget.from_mesh(*ROOM_A, ICPSettings.from_block(BLOCK), seed=0)
+
+
+@pytest.fixture(scope="module")
+def scene_a():
+    """Room A's mapping frames, their threshold (leave-block-out) and the map of all of them."""
+    frames = Frames(ROOM_A, two_passes())
+    th = leave_block_out(frames, np.arange(len(frames)), BLOCK)
+    return frames, th, build_map(frames, np.arange(len(frames)), BLOCK)
+
+
+@pytest.mark.parametrize("start", [(0.10, 5.0), (0.0, 0.0)], ids=["planted_offset", "perfect_guess"])
+def test_icp_recovers_the_pose(target_a, start):
+    """From 10 cm / 5 deg off (and from the true pose itself) the refined pose of views into the room's corners
+    is within 1 cm / 0.5 deg of the planted one, with nearly all points inliers."""
+    corners = np.array([[0.2, 0.2, 0.4], [4.8, 0.2, 0.4], [4.8, 3.8, 0.4], [0.2, 3.8, 0.4]])
+    for k, T_true in enumerate(look_at(np.array([2.4, 1.8, 1.3]) + 0.1 * np.arange(4)[:, None], corners)):
+        depth = Renderer(*ROOM_A, K, colour=False).depth(T_true)
+        T0 = offset(T_true, *start, seed=k)
+        fit = refine(target_a, query_points(depth, K, target_a.settings), T0)
+        t, r = pose_errors(fit.T_wc[None], T_true[None])
+        t0, _ = pose_errors(T0[None], T_true[None])
+        assert t[0] < 0.01 and r[0] < 0.5, (k, t0[0], t[0], r[0])
+        assert fit.inlier_fraction > 0.9 and (fit.iterations > 0 or start == (0.0, 0.0))
+
+
+def test_another_room_is_refused(scene_a):
+    """Queries in room A between the mapping views are accepted and right; queries rendered in room B, relocalised
+    against A's map, get confidences below the threshold that A's mapping frames chose."""
+    frames, th, scan_map = scene_a
+    assert np.isfinite(th.value) and 0 < th.value <= 1
+    poses = views(0.12, 0.5, 1.27)
+    a, b = Frames(ROOM_A, poses), Frames(ROOM_B, poses)
+    right = [locate(scan_map, a.depth(i), K, BLOCK)[0] for i in range(len(a))]
+    wrong = [locate(scan_map, b.depth(i), K, BLOCK)[0] for i in range(len(b))]
+    t, r = pose_errors(np.stack([x.T_wc for x in right]), poses)
+    conf_a = np.array([x.confidence for x in right])
+    conf_b = np.array([x.confidence for x in wrong])
+    assert ((conf_a >= th.value) & (t < 0.05) & (r < 5)).mean() >= 5 / 6, (conf_a, t, r, th.value)
+    assert (conf_b < th.value).all(), (conf_b, th.value)
+
+
+def test_choose_threshold_on_planted_confidences():
+    """The lowest confidence whose accepted set is >= 95 % right; none reachable gives inf (all refused)."""
+    conf = np.array([0.1, 0.2, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9])
+    right = np.array([0, 1, 0, 1, 1, 1, 1, 1], bool)
+    assert choose_threshold(conf, right, 0.95) == 0.5
+    assert choose_threshold(conf, right, 0.8) == 0.2  # 6 of 7 right from 0.2 up (5 of 6 from 0.3 up: also)
+    assert choose_threshold(conf, np.zeros(8, bool), 0.95) == np.inf
+    assert choose_threshold(np.array([0.4, 0.4, 0.9]), np.array([1, 0, 1], bool), 0.95) == 0.9  # ties go together
+
+
+def test_weighted_median_is_the_median_of_the_repeated_frames():
+    """Under integer multiplicities the weighted median is np.median of the frames repeated that often."""
+    rng = np.random.default_rng(3)
+    x = rng.random(9)
+    W = rng.integers(0, 4, size=(20, 9))
+    W[:, 0] += 1
+    got = weighted_median(x, W)
+    want = [np.median(np.repeat(x, w)) for w in W]
+    assert np.allclose(got, want)
+    assert weighted_median(x, np.ones((1, 9)))[0] == np.median(x)
+
+
+def test_depth_of_the_wrong_size_is_one_line_naming_the_frame():
+    with pytest.raises(SynthlocError, match=r"query frame 7\.png: depth is 40x30, camera is 80x60") as e:
+        query_points(np.ones((30, 40), np.float32), K, ICPSettings.from_block(BLOCK), where="query frame 7.png")
+    assert "\n" not in str(e.value)
+
+
+# -- the CLI on TUM folders ----------------------------------------------------------------------------------------
+def write_folder(folder: Path, frames: Frames, poses: bool = True, camera: Intrinsics = K) -> Path:
+    """A TUM folder of the frames' depth (5000 = 1 m), camera.yaml and, with `poses`, groundtruth.txt."""
+    from synthloc.geometry import write_camera_yaml
+    from synthloc.io.images import write_depth_png
+    from synthloc.io.tum_folder import frame_name, write_sequence_lists
+
+    (folder / "depth").mkdir(parents=True)
+    names = [f"depth/{frame_name(t)}" for t in frames.timestamps]
+    for n, d in zip(names, frames.depths):
+        write_depth_png(folder / n, d)
+    write_sequence_lists(folder, frames.timestamps, names, poses=frames.poses if poses else None)
+    write_camera_yaml(folder / "camera.yaml", camera)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory, scene_a):
+    frames = scene_a[0]
+    root = tmp_path_factory.mktemp("scan")
+    queries = Frames(ROOM_A, np.concatenate([views(0.12, 0.5, 1.27), views(-0.12, 0.5, 1.27)[:1]]))
+    return write_folder(root / "map", frames), write_folder(root / "query", queries), queries, root
+
+
+def cli(*args) -> int:
+    from synthloc.cli import main
+
+    return main([str(a) for a in args])
+
+
+def scan_options() -> list[str]:
+    keys = (
+        "map_voxel",
+        "map_truncation",
+        "map_points",
+        "query_stride",
+        "render_stride",
+        "min_points",
+        "candidates",
+        "refine_top",
+        "threshold_folds",
+        "n_bootstrap",
+        "block_s",
+    )
+    return [x for k in keys for x in (f"--{k.replace('_', '-')}", str(BLOCK[k]))] + ["--threads", "1"]
+
+
+def test_scan_cli_end_to_end(folders, tmp_path, capsys):
+    """predictions.txt has one row per query (evo reads it), in the mapping frame; the CSV lists every query with
+    a status; with ground truth the summary has refined and coarse medians with intervals."""
+    import json
+
+    import pandas as pd
+    from evo.tools import file_interface
+
+    map_dir, query_dir, queries, _ = folders
+    assert cli("scan", map_dir, query_dir, "--out", tmp_path / "o", *scan_options()) == 0
+    assert "of 8 queries relocalised" in capsys.readouterr().out
+    est = file_interface.read_tum_trajectory_file(str(tmp_path / "o" / "predictions.txt"))
+    assert est.num_poses == 8 and np.allclose(est.timestamps, queries.timestamps)
+    assert np.abs(est.positions_xyz - queries.poses[:, :3, 3]).max() < 0.05
+    table = pd.read_csv(tmp_path / "o" / "predictions.csv")
+    assert len(table) == 8 and set(table["status"]) <= {"relocalised", "not relocalised"}
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    med = summary["evaluation"]["refined"]["median_t_m"]
+    assert med["point"] < 0.02 and med["low"] <= med["point"] <= med["high"]
+    assert summary["evaluation"]["coarse"]["median_t_m"]["point"] > med["point"]
+    assert {"threshold_s", "relocalise_s", "map_fuse_s"} <= set(summary["timing_s"])
+
+
+def test_scan_cli_without_ground_truth_writes_predictions_only(folders, tmp_path):
+    map_dir, _, queries, root = folders
+    q = write_folder(root / "query_nogt", queries, poses=False)
+    assert cli("scan", map_dir, q, "--out", tmp_path / "o", *scan_options()) == 0
+    assert (tmp_path / "o" / "predictions.txt").is_file() and not (tmp_path / "o" / "confidence_curve.csv").exists()
+
+
+@pytest.mark.parametrize("bad", ["no_depth", "wrong_size"])
+def test_scan_cli_bad_query_folder_is_one_line(folders, tmp_path, capsys, bad):
+    """A query folder without depth.txt, or whose camera.yaml does not match its depth size, fails in one line
+    naming the folder or the depth file, and writes nothing."""
+    map_dir, _, queries, root = folders
+    if bad == "no_depth":
+        q = tmp_path / "q"
+        q.mkdir()
+        (q / "camera.yaml").write_text("width: 80\nheight: 60\nfx: 60\nfy: 60\ncx: 39.5\ncy: 29.5\n")
+        want = f"{q}: query folder has no depth.txt"
+    else:
+        q = write_folder(tmp_path / "q", queries, camera=Intrinsics(160, 120, 120.0, 120.0, 79.5, 59.5))
+        want = "depth is 80x60, camera is 160x120"
+    assert cli("scan", map_dir, q, "--out", tmp_path / "o", *scan_options()) == 1
+    err = capsys.readouterr().err.strip()
+    assert want in err and len(err.splitlines()) == 1 and err.startswith("synthloc scan: error:")
+    if bad == "wrong_size":
+        assert str(q / "depth") in err
+    assert not (tmp_path / "o").exists()
