@@ -618,7 +618,7 @@ properties:
       threshold_translation: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A relocalised mapping frame is right within this translation error (m) ..."}
       threshold_rotation: {type: number, exclusiveMinimum: 0, default: 10.0, description: "... and this rotation error (deg)."}
       threshold_precision: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "The threshold is the lowest confidence at which this share of the accepted mapping frames is right."}
-      block_s: {type: number, exclusiveMinimum: 0, default: 3.0, description: "Length (s) of the moving blocks of consecutive queries in the bootstrap intervals."}
+      block_s: {type: number, exclusiveMinimum: 0, default: 1.5, description: "Length (s) of the moving blocks of consecutive queries in the bootstrap intervals."}
       n_bootstrap: {type: integer, minimum: 0, default: 1000, description: "Moving-block bootstrap replicates of the query errors (0 = no intervals)."}
       ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the intervals."}
       seed: {type: integer, minimum: 0, default: 0, description: "Seed of the mesh sampling and the bootstrap draws."}
