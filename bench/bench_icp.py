@@ -112,7 +112,7 @@ def run_open3d(job: dict, python: str | None) -> dict | None:
 # -- small_gicp (the package's own ICP) ------------------------------------------------------------------------------
 def small_gicp_icp(job: dict, settings) -> dict:
     """synthloc.scan.refine on every query of `job` (the map prepared once, timed apart)."""
-    import small_gicp
+    import importlib.metadata
 
     from synthloc.scan.refine import MapTarget, refine
 
@@ -124,7 +124,8 @@ def small_gicp_icp(job: dict, settings) -> dict:
         t0 = time.perf_counter()
         out.append(refine(target, pts, T0).T_wc)
         times.append(time.perf_counter() - t0)
-    return {"T": np.array(out), "times": np.array(times), "prep_s": prep, "version": small_gicp.__version__}
+    version = importlib.metadata.version("small-gicp")
+    return {"T": np.array(out), "times": np.array(times), "prep_s": prep, "version": version}
 
 
 def planted_start(T: np.ndarray, metres: float, degrees: float, rng) -> np.ndarray:

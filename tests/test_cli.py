@@ -63,6 +63,7 @@ STAGES = {
     "descriptors": ["--depth-model", "--rgb-model", "--untrained-model", "--layer", "--l2-normalise", "--device"],
     "evaluate": ["--overlap", "--descriptors", "--score", "--gap-json", "--revisit-gap-s", "--n-bootstrap", "--seed"],
     "relocalise": ["--model", "--max-test-frames", "--device", "--threads"],
+    "scan": ["--out", "--icp-voxels", "--candidate-yaws", "--threshold-folds", "--inlier-distance", "--threads"],
 }
 
 
