@@ -247,6 +247,8 @@ def test_scan_cli_end_to_end(folders, tmp_path, capsys):
     med = summary["evaluation"]["refined"]["median_t_m"]
     assert med["point"] < 0.02 and med["low"] <= med["point"] <= med["high"]
     assert summary["evaluation"]["coarse"]["median_t_m"]["point"] > med["point"]
+    diff = summary["evaluation"]["refined_minus_coarse"]["median_t_m"]
+    assert diff["diff"] < 0 and diff["low"] <= diff["high"]
     assert {"threshold_s", "relocalise_s", "map_fuse_s"} <= set(summary["timing_s"])
 
 

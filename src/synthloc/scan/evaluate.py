@@ -4,8 +4,9 @@ confidence, and the predictions as TUM files.
 Errors: translation |t_est - t_true| (m) and rotation angle of R_true^T R_est (deg). Intervals come from the
 moving-block bootstrap over consecutive queries (`synthloc.blockboot.FrameBootstrap.from_timestamps`: blocks of
 `block_s` seconds, one set of draws per query sequence, reused by every measure and method, so refined and coarse
-are paired). The median of a replicate is the weighted median under its frame multiplicities; shares are the
-weighted means. "Within 5 cm / 5 deg" is t <= 0.05 m and angle <= 5 deg.
+are paired: `refined_minus_coarse` holds their differences with intervals). The median of a replicate is the
+weighted median under its frame multiplicities; shares are the weighted means. "Within 5 cm / 5 deg" is
+t <= 0.05 m and angle <= 5 deg.
 
 Outputs (`write_outputs`, one folder written atomically), in the world frame of the poses the user gave:
 - `predictions.txt`: TUM (evo reads it), one row per query, the refined pose, refused queries included;
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..blockboot import FrameBootstrap, percentile_interval
+from ..blockboot import FrameBootstrap, paired_difference, percentile_interval
 
 WITHIN = ((0.05, 5.0), (0.10, 10.0))
 
@@ -52,19 +53,30 @@ def _interval(point: float, reps: np.ndarray, ci: float) -> dict:
     return {"point": float(point), "low": lo, "high": hi}
 
 
-def error_measures(t: np.ndarray, r: np.ndarray, boot: FrameBootstrap, ci: float) -> dict:
-    """Median translation / rotation error and the shares within 5 cm / 5 deg and 10 cm / 10 deg, with intervals."""
-    M = boot.M.astype(np.float64)
+def _measures(t: np.ndarray, r: np.ndarray, M: np.ndarray) -> dict[str, tuple[float, np.ndarray]]:
+    """name -> (point estimate, replicates under the multiplicities M (B, n)) of every error measure."""
     ones = np.ones((1, len(t)))
     out = {
-        "median_t_m": _interval(weighted_median(t, ones)[0], weighted_median(t, M) if len(M) else M[:, 0], ci),
-        "median_r_deg": _interval(weighted_median(r, ones)[0], weighted_median(r, M) if len(M) else M[:, 0], ci),
+        "median_t_m": (weighted_median(t, ones)[0], weighted_median(t, M) if len(M) else np.zeros(0)),
+        "median_r_deg": (weighted_median(r, ones)[0], weighted_median(r, M) if len(M) else np.zeros(0)),
     }
     for tm, rd in WITHIN:
         ok = ((t <= tm) & (r <= rd)).astype(np.float64)
-        reps = (M @ ok) / M.sum(axis=1) if len(M) else np.zeros(0)
-        out[f"within_{round(tm * 100)}cm_{round(rd)}deg"] = _interval(ok.mean(), reps, ci)
+        out[f"within_{round(tm * 100)}cm_{round(rd)}deg"] = (ok.mean(), (M @ ok) / M.sum(axis=1) if len(M) else M[:, 0])
     return out
+
+
+def error_measures(t: np.ndarray, r: np.ndarray, boot: FrameBootstrap, ci: float) -> dict:
+    """Median translation / rotation error and the shares within 5 cm / 5 deg and 10 cm / 10 deg, with intervals."""
+    return {k: _interval(p, reps, ci) for k, (p, reps) in _measures(t, r, boot.M.astype(np.float64)).items()}
+
+
+def paired_differences(a: tuple, b: tuple, boot: FrameBootstrap, ci: float) -> dict:
+    """Measure by measure, A - B (errors (t, r) of two methods on the same queries) with the interval of the
+    replicate differences on the same draws (`blockboot.paired_difference`)."""
+    M = boot.M.astype(np.float64)
+    ma, mb = _measures(*a, M), _measures(*b, M)
+    return {k: paired_difference(ma[k][0], ma[k][1], mb[k][0], mb[k][1], ci) for k in ma}
 
 
 def accuracy_against_confidence(conf, t, r, threshold: float, grid=None) -> tuple[dict, list[dict]]:
@@ -97,6 +109,7 @@ def evaluate(timestamps, T_pred, T_coarse, T_true, conf, threshold: float, block
         "bootstrap": {"block_frames": int(boot.block_len), "n_boot": int(len(boot.M)), "note": boot.feasible.reason},
         "refined": error_measures(t, r, boot, float(block["ci"])),
         "coarse": error_measures(tc, rc, boot, float(block["ci"])),
+        "refined_minus_coarse": paired_differences((t, r), (tc, rc), boot, float(block["ci"])),
         "at_threshold": at,
         "curve": curve,
         "errors": {"t_m": t, "r_deg": r, "coarse_t_m": tc, "coarse_r_deg": rc},
