@@ -181,7 +181,7 @@ def test_depth_of_the_wrong_size_is_one_line_naming_the_frame():
 
 
 # -- the CLI on TUM folders ----------------------------------------------------------------------------------------
-def write_folder(folder: Path, frames: Frames, poses: bool = True, camera: Intrinsics = K) -> Path:
+def write_folder(folder: Path, frames: Frames, poses: bool = True, camera: Intrinsics = K, scale=5000.0) -> Path:
     """A TUM folder of the frames' depth (5000 = 1 m), camera.yaml and, with `poses`, groundtruth.txt."""
     from synthloc.geometry import write_camera_yaml
     from synthloc.io.images import write_depth_png
@@ -192,7 +192,7 @@ def write_folder(folder: Path, frames: Frames, poses: bool = True, camera: Intri
     for n, d in zip(names, frames.depths):
         write_depth_png(folder / n, d)
     write_sequence_lists(folder, frames.timestamps, names, poses=frames.poses if poses else None)
-    write_camera_yaml(folder / "camera.yaml", camera)
+    write_camera_yaml(folder / "camera.yaml", camera, scale)
     return folder
 
 
@@ -259,19 +259,23 @@ def test_scan_cli_without_ground_truth_writes_predictions_only(folders, tmp_path
     assert (tmp_path / "o" / "predictions.txt").is_file() and not (tmp_path / "o" / "confidence_curve.csv").exists()
 
 
-@pytest.mark.parametrize("bad", ["no_depth", "wrong_size"])
+@pytest.mark.parametrize("bad", ["no_depth", "wrong_size", "wrong_unit"])
 def test_scan_cli_bad_query_folder_is_one_line(folders, tmp_path, capsys, bad):
-    """A query folder without depth.txt, or whose camera.yaml does not match its depth size, fails in one line
-    naming the folder or the depth file, and writes nothing."""
+    """A query folder without depth.txt, whose camera.yaml does not match its depth size, or whose depth scale puts
+    its depth in kilometres (the import's plausibility check), fails in one line naming the folder or the depth
+    file, and writes nothing."""
     map_dir, _, queries, root = folders
     if bad == "no_depth":
         q = tmp_path / "q"
         q.mkdir()
         (q / "camera.yaml").write_text("width: 80\nheight: 60\nfx: 60\nfy: 60\ncx: 39.5\ncy: 29.5\n")
         want = f"{q}: query folder has no depth.txt"
-    else:
+    elif bad == "wrong_size":
         q = write_folder(tmp_path / "q", queries, camera=Intrinsics(160, 120, 120.0, 120.0, 79.5, 59.5))
         want = "depth is 80x60, camera is 160x120"
+    else:  # depth_scale 5 for PNGs at 5000 a metre: depth read 1000 times too far
+        q = write_folder(tmp_path / "q", queries, scale=5.0)
+        want = f"query folder {q}: median depth"
     assert cli("scan", map_dir, q, "--out", tmp_path / "o", *scan_options()) == 1
     err = capsys.readouterr().err.strip()
     assert want in err and len(err.splitlines()) == 1 and err.startswith("synthloc scan: error:")
