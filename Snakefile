@@ -45,6 +45,7 @@ include: "workflow/rules/descriptors.smk"
 include: "workflow/rules/joint.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/posenet.smk"
+include: "workflow/rules/scan.smk"
 include: "workflow/rules/previews.smk"
 include: "workflow/rules/report.smk"
 

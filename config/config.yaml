@@ -45,8 +45,7 @@ roles:
   siamese_val: [office_03/t00]
   calibration: [living_04/t00]
   evaluation: [bathroom_02/t00, bathroom_02/t01, living_02/t00, living_02/t01, office_02/t00, office_02/t01]
-  posenet_train: [living_00/t00, living_00/t01, living_00/t02, living_00/t03, living_00/t04,
-                  redkitchen_fused/t00, redkitchen_fused/t01, redkitchen_fused/t02]
+  posenet_train: [living_00/t00, living_00/t01, living_00/t02, living_00/t03, living_00/t04]
   posenet_test: [living_00/t05]
 
 render:
@@ -71,12 +70,11 @@ siamese:
   threshold_pairs: 1000
 
 posenet:
-  # two rooms: the procedural living room (interpolation ring and extrapolation poses, every input) and the fused
-  # 7-Scenes redkitchen, trained on renders of its planned paths and tested on the REAL depth of the frames the
-  # fusion held out (depth inputs only: 7-Scenes colour is not registered to depth and has no dim version)
+  # the procedural living room (interpolation ring and extrapolation poses, every input). The real kitchen is the
+  # scan below: its PoseNet room (trained on renders of paths planned in the fused kitchen, tested on held-out real
+  # depth) reached 1.56-1.66 m, no better than lookup (1.62 m); the scan relocalises the same room's real frames
   rooms:
     - {scene: living_00}
-    - {scene: redkitchen_fused, test_sets: [{name: real, source: held_out}], inputs: [single, triple, normals, jet]}
   # The CPU default trains GoogLeNet-PoseNet from scratch (no pre-trained weights can be had) in a few minutes
   # an input: Adam with a cosine rate, small frames and a narrow net, the paper's beta; config/README.md "PoseNet"
   # gives the measurements behind each departure from config/paper.yaml.
@@ -99,15 +97,8 @@ datasets:
   # simulated Kinect noise): synthetic, but with a sensor model
   - {dataset: icl, name: office_kt0, format: icl_nuim, path: icl_nuim/office_kt0_every10, stride: 1, roles: [evaluation]}
 
-# A scene fused from real frames (TSDF, 3 cm voxels, a few seconds): 7-Scenes redkitchen frames k = 0, 20, ..., 980
-# are fused into results/scenes/redkitchen_fused/ (a scene like any other: give it `trajectories` and roles to plan
-# and render paths in the space its frames saw free), frames k = 10, 30, ..., 990 are held out as
-# results/fusion/redkitchen_fused/test/ (a TUM folder with poses in the fused scene's z-up frame).
-# PoseNet's real-depth room (posenet.rooms below): 4 handheld trajectories planned in the space the fused frames saw
-# free, widened by free_radius_at_cameras around the FUSED frames' camera centres (the camera rarely looked back at
-# where it was held; the held-out cameras are never freed), rendered with the 7-Scenes depth camera (fx 585), so
-# that renders and the real held-out depth have the same field of view and pixel geometry.
-fusion:
-  - {name: redkitchen_fused, format: 7scenes, path: 7scenes/redkitchen, every: 20, offset: 0, test_offset: 10,
-     trajectories: 3, free_radius_at_cameras: 0.3,
-     camera: {width: 640, height: 480, fx: 585.0, fy: 585.0, cx: 320.0, cy: 240.0}}
+# Bring your scan (issue 23; config/README.md "Bring your scan"): the shared 7-Scenes redkitchen seq-01 as a
+# cross-pass case: its frames 0-499 (50 frames) map the kitchen, the later pass 500-990 (50 frames) is relocalised
+# in it (results/scans/redkitchen/). The fusion stage stays available for users (`fusion:`), none by default.
+scans:
+  - {name: redkitchen, format: 7scenes, path: 7scenes/redkitchen, map: {last: 499}, query: {first: 500}}

@@ -65,3 +65,19 @@ fusion: []              # (config.yaml's fused redkitchen would apply otherwise;
 
 datasets:
   - {dataset: 7scenes, name: redkitchen, format: 7scenes, path: 7scenes/redkitchen, stride: 4, roles: [evaluation]}
+
+# Bring your scan, small (tests the wiring, not the accuracy: the default config's scan is the measured one): 13 real
+# 7-Scenes kitchen frames map the room, 5 frames of a later pass are relocalised
+scans:
+  - {name: kitchen, format: 7scenes, path: 7scenes/redkitchen, map: {last: 499, every: 40}, query: {first: 500, every: 100}}
+scan:
+  threshold_folds: 3
+  candidates: 5
+  candidate_yaws: [-30, 0, 30]
+  refine_top: 2
+  icp_max_iterations: 12
+  query_stride: 8
+  map_voxel: 0.03
+  map_truncation: 0.09
+  map_points: 60000
+  n_bootstrap: 200

@@ -306,11 +306,13 @@ def test_evo_reads_the_held_out_groundtruth(kitchen):
 
 # -- the workflow ----------------------------------------------------------------------------------------------------
 def test_plan_makes_each_fusion_entry_a_scene():
+    from test_posenet_rooms import default_config
+
     from synthloc import config
     from synthloc.plan import Plan
 
     root = Path(__file__).resolve().parents[1]
-    plan = Plan(config.load(root / "config" / "config.yaml"))
+    plan = Plan(config.validate(default_config()), root)
     assert plan.fused_scenes() == ["redkitchen_fused"] and plan.fused_pattern() == "redkitchen_fused"
     assert plan.fusion("redkitchen_fused")["every"] == 20 and plan.scene("redkitchen_fused")["trajectories"] == 3
     assert ("fusion[0].path", plan.data_path("7scenes/redkitchen"), "folder") in plan.configured_files()

@@ -260,14 +260,14 @@ def smoke_config(**extra):
 
 
 def test_rooms_synthetic_and_real_with_their_test_sets():
-    from synthloc import config as slconfig
+    from synthloc.plan import Plan
 
     sets = [
         {"dataset": "kitchen", "name": "seq01", "format": "7scenes", "path": "a", "roles": ["posenet_train"]},
         {"dataset": "kitchen", "name": "seq02", "format": "7scenes", "path": "b", "roles": ["posenet_test"]},
         {"dataset": "tum", "name": "cab", "format": "tum", "path": "c", "roles": ["evaluation"]},
     ]
-    plan = slconfig.Plan(smoke_config(datasets=sets))
+    plan = Plan(smoke_config(datasets=sets))
     rooms = plan.posenet_rooms("res")
     assert rooms == {
         "smoke_room": {
@@ -287,7 +287,7 @@ def test_rooms_synthetic_and_real_with_their_test_sets():
     assert plan.posenet_training_poses("res") == ["res/trajectories/smoke_room/t04/groundtruth.txt"]
     assert plan.posenet_trajectory("smoke_room", "pn_extrapolation") and plan.posenet_trajectory("smoke_room", "t05")
     assert not plan.posenet_trajectory("smoke_room", "t00")
-    one_sided = slconfig.Plan(smoke_config(datasets=sets[1:2]))
+    one_sided = Plan(smoke_config(datasets=sets[1:2]))
     with pytest.raises(SynthlocError, match="kitchen.*posenet_train"):
         one_sided.posenet_rooms("res")
 
@@ -295,7 +295,7 @@ def test_rooms_synthetic_and_real_with_their_test_sets():
 def test_a_real_test_folder_plugs_into_the_synthetic_room_by_config():
     """The fused-mesh experiment: training renders of a scene, tested on a TUM folder of real frames (posed in the
     mesh file's frame, so the scene's mesh_to_world takes them into the room's)."""
-    from synthloc import config as slconfig
+    from synthloc.plan import Plan
 
     cfg = smoke_config(
         posenet={
@@ -307,7 +307,7 @@ def test_a_real_test_folder_plugs_into_the_synthetic_room_by_config():
         },
         roles={"posenet_train": ["smoke_room/t04"], "posenet_test": []},
     )
-    plan = slconfig.Plan(cfg)
+    plan = Plan(cfg)
     assert plan.posenet_rooms("res")["smoke_room"]["tests"] == {
         "real": ["/data/redkitchen_heldout"],
         "scan": ["/data/scan"],
@@ -320,7 +320,7 @@ def test_a_real_test_folder_plugs_into_the_synthetic_room_by_config():
 def test_the_fused_scenes_held_out_frames_are_a_test_set():
     """posenet.scene fused from real frames (the fusion stage): trained on renders of paths planned in it, tested
     on the real frames it held out (results/fusion/<scene>/test, posed in its z-up frame) and on extrapolation."""
-    from synthloc import config as slconfig
+    from synthloc.plan import Plan
 
     fused = {"name": "kitchen", "format": "7scenes", "path": "7scenes/redkitchen", "every": 20, "offset": 0,
              "test_offset": 10, "trajectories": 2}  # fmt: skip
@@ -333,13 +333,13 @@ def test_the_fused_scenes_held_out_frames_are_a_test_set():
         },
         roles={**smoke_config()["roles"], "posenet_train": ["kitchen/t00", "kitchen/t01"], "posenet_test": []},
     )
-    plan = slconfig.Plan(cfg)
+    plan = Plan(cfg)
     assert plan.posenet_rooms("res")["kitchen"] == {
         "train": ["res/render/kitchen/t00/on", "res/render/kitchen/t01/on"],
         "tests": {"real": ["res/fusion/kitchen/test"], "extrapolation": ["res/render/kitchen/pn_extrapolation/dim"]},
     }
     assert plan.posenet_world_frame("kitchen", "real", "res") is None
-    smoke = slconfig.Plan(smoke_config(posenet={"test_sets": [{"name": "real", "source": "held_out"}]}))
+    smoke = Plan(smoke_config(posenet={"test_sets": [{"name": "real", "source": "held_out"}]}))
     with pytest.raises(SynthlocError, match=r"held_out needs a fused posenet\.scene"):
         smoke.posenet_rooms("res")
 
@@ -355,28 +355,28 @@ def test_the_fused_scenes_held_out_frames_are_a_test_set():
     ],
 )
 def test_bad_test_sets_name_the_key(test_sets, match):
-    from synthloc import config as slconfig
+    from synthloc.plan import Plan
 
     with pytest.raises(SynthlocError, match=rf"posenet\.test_sets.*{match}"):
-        slconfig.Plan(smoke_config(posenet={"test_sets": test_sets})).posenet_rooms("res")
+        Plan(smoke_config(posenet={"test_sets": test_sets})).posenet_rooms("res")
 
 
 def test_interpolation_without_posenet_test_trajectories_is_a_clear_error():
-    from synthloc import config as slconfig
+    from synthloc.plan import Plan
 
-    plan = slconfig.Plan(smoke_config(roles={"posenet_train": ["smoke_room/t04"], "posenet_test": []}))
+    plan = Plan(smoke_config(roles={"posenet_train": ["smoke_room/t04"], "posenet_test": []}))
     with pytest.raises(SynthlocError, match=r"test set 'interpolation' \(source posenet_test\) has no posenet_test"):
         plan.posenet_rooms("res")
 
 
 def test_posenet_renders_get_their_own_depth_noise():
-    from synthloc import config as slconfig
+    from synthloc.plan import Plan
 
-    plan = slconfig.Plan(smoke_config())
+    plan = Plan(smoke_config())
     assert plan.render_settings("smoke_room", "t04", "on")["noise"]["enabled"] is True  # posenet.noise default
     assert plan.render_settings("smoke_room", "pn_extrapolation", "dim")["noise"]["enabled"] is True
     assert plan.render_settings("smoke_room", "t00", "on")["noise"]["enabled"] is True  # siamese.train_noise
-    off = slconfig.Plan(smoke_config(posenet={"noise": False}, siamese={"train_noise": False}))
+    off = Plan(smoke_config(posenet={"noise": False}, siamese={"train_noise": False}))
     assert off.render_settings("smoke_room", "t05", "dim")["noise"]["enabled"] is False
     assert off.render_settings("smoke_room", "t00", "on")["noise"]["enabled"] is False
     assert "lighting_on" not in plan.render_settings("smoke_room", "t05", "dim")

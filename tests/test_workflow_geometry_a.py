@@ -10,6 +10,7 @@ from synthloc import config as slconfig
 from synthloc import scenes, trajectories
 from synthloc.io.mesh import load_mesh
 from synthloc.io.poses import read_tum_poses
+from synthloc.plan import Plan
 from synthloc.utils import stable_seed
 
 pytestmark = pytest.mark.workflow
@@ -18,7 +19,7 @@ pytestmark = pytest.mark.workflow
 @pytest.fixture(scope="module")
 def plan():
     cfg = slconfig.load(ROOT / "config" / "smoke.yaml")
-    return cfg, slconfig.Plan(cfg, ROOT)
+    return cfg, Plan(cfg, ROOT)
 
 
 def test_scenes_exist_and_are_valid(smoke_results, plan):

@@ -13,13 +13,14 @@ from conftest import ROOT
 
 from synthloc import config as slconfig
 from synthloc import shards, siamese
+from synthloc.plan import Plan
 
 pytestmark = pytest.mark.workflow
 
 
 @pytest.fixture(scope="module")
 def plan():
-    return slconfig.Plan(slconfig.load(ROOT / "config" / "smoke.yaml"))
+    return Plan(slconfig.load(ROOT / "config" / "smoke.yaml"))
 
 
 def test_shards_are_balanced_and_respect_the_roles(smoke_results, plan):
@@ -83,7 +84,7 @@ def test_siamese_nets_learn(smoke_run, smoke_results):
 
     d = smoke_results / "models" / "siamese" / "depth"
     log = pd.read_csv(d / "train_log.csv")
-    ids = [k.id for k in slconfig.Plan(slconfig.load(ROOT / "config" / "smoke.yaml")).siamese_train()]
+    ids = [k.id for k in Plan(slconfig.load(ROOT / "config" / "smoke.yaml")).siamese_train()]
     pairs = shards.PairSet(
         smoke_results / "shards" / "pairs" / "train",
         shards.frames_paths(smoke_results / "shards" / "frames", ids, "hha"),

@@ -13,10 +13,11 @@ import pytest
 from conftest import ROOT, snakemake
 
 from synthloc import config as slconfig
+from synthloc.plan import Plan
 
 # as the workflow sees it: the default config with the smoke overlay
 SMOKE = slconfig.load(ROOT / "config" / "config.yaml", overlays=(ROOT / "config" / "smoke.yaml",))
-PLAN = slconfig.Plan(SMOKE, ROOT)
+PLAN = Plan(SMOKE, ROOT)
 PNG = b"\x89PNG\r\n\x1a\n"
 
 

@@ -7,6 +7,15 @@ description: >
 type: object
 additionalProperties: false
 definitions:
+  scan_selection:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      first: {type: ["integer", "null"], default: null, description: "Smallest frame number kept (null = from the start)."}
+      last: {type: ["integer", "null"], default: null, description: "Largest frame number kept (null = to the end)."}
+      every: {type: integer, minimum: 1, default: 1, description: "Keep frame numbers k = offset (mod every)."}
+      offset: {type: integer, minimum: 0, default: 0, description: "See every."}
   range2:
     type: array
     items: {type: number}
@@ -602,6 +611,38 @@ properties:
         trajectories: {type: integer, minimum: 0, maximum: 1000, description: "Trajectories t00.. planned in the fused scene (default trajectory.per_scene)."}
         seed: {type: integer, minimum: 0, description: "Scene seed (recorded); default derived from `seed` and the name."}
 
+  scans:
+    type: array
+    default: []
+    description: >
+      Bring your scan (issue 23): each entry relocalises a real sequence's query frames in the scan fused from its
+      mapping frames (stage `scan`: results/scans/{name}/); the settings are the `scan` block's.
+    items:
+      type: object
+      additionalProperties: false
+      required: [name, format, path, map, query]
+      properties:
+        name: {type: string, pattern: "^[A-Za-z0-9_]+$", description: "The scan's name (its folder under results/scans/)."}
+        format: {enum: [tum, icl_nuim, icl_nuim_povray, 7scenes, sun3d], description: "The source's format (as datasets[].format)."}
+        path: {type: string, description: "The source sequence folder, relative to data_root unless absolute."}
+        reader:
+          type: object
+          default: {}
+          description: "Options of the format's reader (as a datasets entry's: sequence, camera, depth_scale, gravity, ...)."
+        map: {$ref: "#/definitions/scan_selection", description: "Which frames of the source map the room (they need poses)."}
+        query:
+          type: object
+          additionalProperties: false
+          default: {}
+          description: "Which frames are relocalised: of the same source (they must not be mapping frames), or of a sequence of their own (path, format, reader); ground truth optional."
+          properties:
+            first: {type: ["integer", "null"], default: null, description: "Smallest frame number kept (null = from the start)."}
+            last: {type: ["integer", "null"], default: null, description: "Largest frame number kept (null = to the end)."}
+            every: {type: integer, minimum: 1, default: 1, description: "Keep frame numbers k = offset (mod every)."}
+            offset: {type: integer, minimum: 0, default: 0, description: "See every."}
+            path: {type: ["string", "null"], default: null, description: "A query sequence of its own (relative to data_root unless absolute); null = the entry's source."}
+            format: {oneOf: [{type: "null"}, {enum: [tum, icl_nuim, icl_nuim_povray, 7scenes, sun3d]}], default: null, description: "Its format (null = the entry's)."}
+            reader: {type: object, default: {}, description: "Its reader's options."}
   scan:
     type: object
     additionalProperties: false

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .plan_posenet import POSENET_ROLES, PoseNetPlanning
+from .plan_scan import ScanPlanning
 from .roles import check_unseen_rooms, depth_noise
 from .utils import SynthlocError, stable_seed
 
@@ -48,7 +49,7 @@ def rule_path(p: str | Path | None, cwd: str | Path | None = None) -> str | None
     return os.path.realpath(full)
 
 
-class Plan(PoseNetPlanning):
+class Plan(PoseNetPlanning, ScanPlanning):
     """Everything the workflow derives from the config, checked for consistency."""
 
     def __init__(self, config: dict, root: str | Path | None = None):
@@ -62,6 +63,7 @@ class Plan(PoseNetPlanning):
         self.datasets = self._datasets()
         self._pn_entries = self._posenet_room_entries()
         self.posenet_scene = self._pn_entries[0]["scene"] if self._pn_entries else None  # the first PoseNet room
+        self.scans()  # names unique
 
     # -- paths ------------------------------------------------------------------------------------------------
     def path(self, p: str | Path) -> Path:
@@ -409,6 +411,8 @@ class Plan(PoseNetPlanning):
 
     def missing_for(self, stage: str) -> str | None:
         """Why an aggregate target (`snakemake <stage>`) has nothing to build, or None when it has something."""
+        if stage == "scan":
+            return None if self.scans() else "target 'scan' has nothing to build: the config has no scans entry"
         if stage == "fusion":
             none = "target 'fusion' has nothing to build: the config has no fusion entry"
             return None if self.fused_scenes() else none

@@ -58,6 +58,13 @@ def rule_paths(paths):
     return rule_path(paths)
 
 
+def scan_format(scan, half):
+    """The reader format of a scan's half (the query's own, when it names a sequence of its own)."""
+    from synthloc.scan.source import source_of
+
+    return source_of(PLAN.scan(scan), half)[0]
+
+
 def source_files(folder, fmt, where):
     """A dataset folder's fingerprint (a rule parameter: a frame changed in place reruns the job); a broken link or
     unreadable file the reader needs stops at DAG time with one line naming it and the config entry."""

@@ -25,6 +25,9 @@ REPORT_INPUTS = {
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],
     "posenet_fig5s": [f"{r}/fig5.png" for r in REPORT_POSENET],
     "posenet_timings": [f"{r}/timing.csv" for r in REPORT_POSENET],
+    "scan_runs": [res(f"scans/{s}/reloc") for s in PLAN.scans()],
+    "scan_tops": [res(f"scans/{s}/top.png") for s in PLAN.scans()],
+    "scan_cdfs": [res(f"scans/{s}/cdf.png") for s in PLAN.scans()],
     # every other stage's final files (read when the DAG is built, after every rule file is included): the report
     # is the last job of `all`
     "everything": targets_except("report"),
@@ -77,6 +80,7 @@ rule write_report:
         import_keys=REPORT_REAL,
         other_roles=PLAN.other_roles(),
         posenet_rooms=[Path(r).name for r in REPORT_POSENET],
+        scans=PLAN.scans(),
         config=config,
         digest=slconfig.digest(config),
         root=rule_path(workflow.basedir),

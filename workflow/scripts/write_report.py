@@ -43,6 +43,10 @@ def main(smk):
         posenet_timings=list(i.posenet_timings),
         other_roles=dict(p.other_roles),
         per_sequence=list(i.per_sequence),
+        scans=list(p.scans),
+        scan_runs=list(i.scan_runs),
+        scan_tops=list(i.scan_tops),
+        scan_cdfs=list(i.scan_cdfs),
     )
     report.write_report(
         inp,

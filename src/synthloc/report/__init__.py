@@ -25,6 +25,7 @@ from .papers import declared_departures, departures, findings, section_departure
 from .posenet import section_posenet
 from .provenance import precision_used, section_provenance, seeds_used
 from .recognition import section_eval
+from .scan import section_scans
 from .sections import section_data, section_joint, section_training
 
 log = logging.getLogger("synthloc.report")
@@ -55,6 +56,7 @@ def build(
     jr = section_joint(doc, inp, config)
     er = section_eval(doc, inp, config)
     pr = section_posenet(doc, inp, config)
+    section_scans(doc, inp, config)
     section_findings(doc, findings(jr, er, pr))
     section_departures(doc, departures(config, inp, inp.nets) + declared_departures(inp.meta))
     section_provenance(doc, config, digest, root, bench_dir, seeds_used(config), precision_used(inp, config))

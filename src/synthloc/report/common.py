@@ -119,6 +119,10 @@ class Inputs:
     posenet_cdfs: Sequence[str] = ()
     posenet_fig5s: Sequence[str] = ()
     posenet_timings: Sequence[str] = ()  # posenet/<room>/timing.csv (Table II's times), in the order of the rooms
+    scans: Sequence[str] = ()  # the scans' names (config `scans:`)
+    scan_runs: Sequence[str] = ()  # scans/<scan>/reloc folders, in the order of `scans`
+    scan_tops: Sequence[str] = ()  # scans/<scan>/top.png
+    scan_cdfs: Sequence[str] = ()  # scans/<scan>/cdf.png
     other_roles: dict = field(default_factory=dict)  # key -> role of sequences without overlap (PoseNet)
     per_sequence: Sequence[str] = ()  # joint/per_sequence/<seq>.csv: the model comparison refitted per sequence
 

@@ -180,3 +180,15 @@ def _write_files(out: Path, timestamps, results, threshold, evaluation: dict | N
     with open(out / "summary.json", "w") as fh:
         json.dump(_plain(summary), fh, indent=2, sort_keys=False)
         fh.write("\n")
+    if extra.get("capture") is not None:
+        with open(out / "capture.json", "w") as fh:
+            json.dump(_plain(extra["capture"]), fh, indent=2)
+            fh.write("\n")
+    if extra.get("mesh") is not None:  # the fused map, for a viewer and the report's top-down figure
+        from ..io.mesh import make_trimesh, save_mesh_ply
+
+        V, F = extra["mesh"]
+        save_mesh_ply(make_trimesh(V, F, np.full((len(F), 3), 180, np.uint8)), out / "mesh.ply")
+    if extra.get("mapping") is not None:
+        t_map, T_map = extra["mapping"]
+        write_tum_poses(out / "mapping.txt", t_map, T_map, "synthloc scan: the mapping frames' poses (as given)")

@@ -66,6 +66,7 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     """Relocalise the query folder's depth frames in the map folder's scan; write `out` (see `evaluate`)."""
     from ..schema import complete
     from .candidates import locate
+    from .capture import capture_report, nearest_mapping
     from .evaluate import evaluate, write_outputs
     from .scanmap import build_map
     from .threshold import leave_block_out
@@ -104,19 +105,26 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
 
     conf = np.array([r.confidence for r in results])
     evaluation = None
-    columns = {"nearest_mapping_m": _nearest(qseq.poses, mseq.poses)} if has_gt else {}
+    t0 = time.perf_counter()
+    capture = capture_report(scan_map, mdepth, mseq.intrinsics, mseq.poses)
+    timing["capture_s"] = time.perf_counter() - t0
+    # outside the mapped area? the predicted camera's distance to the mapping path needs no ground truth
+    columns = {"predicted_nearest_mapping_m": nearest_mapping(np.stack([r.T_wc[:3, 3] for r in results]), mseq.poses)}
+    if has_gt:
+        columns["nearest_mapping_m"] = nearest_mapping(qseq.poses[:, :3, 3], mseq.poses)
     if has_gt:
         T = np.stack([r.T_wc for r in results])
         Tc = np.stack([r.T_coarse for r in results])
         evaluation = evaluate(qseq.timestamps, T, Tc, qseq.poses, conf, th.value, b)
     t0 = time.perf_counter()
-    write_outputs(out, qseq.timestamps, results, th, evaluation, {"timing": timing, "settings": b, "columns": columns})
+    extra = {
+        "timing": timing,
+        "settings": b,
+        "columns": columns,
+        "capture": capture,
+        "mesh": (scan_map.vertices, scan_map.faces),
+        "mapping": (mseq.timestamps, mseq.poses),
+    }
+    write_outputs(out, qseq.timestamps, results, th, evaluation, extra)
     timing["write_s"] = time.perf_counter() - t0
     return {"threshold": th, "evaluation": evaluation, "timing": timing, "results": results}
-
-
-def _nearest(q_poses: np.ndarray, m_poses: np.ndarray) -> np.ndarray:
-    """Per query, the distance (m) from its (true) camera centre to the nearest mapping camera centre."""
-    from scipy.spatial import cKDTree
-
-    return cKDTree(m_poses[:, :3, 3]).query(q_poses[:, :3, 3])[0]

@@ -40,6 +40,7 @@ class ScanMap:
     render_stride: int
     database: Database
     timing: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)  # what the fusion measured (observed-free volume)
 
     @classmethod
     def from_mesh(cls, vertices, faces, K: Intrinsics, block: dict, database: Database | None = None, threads=1):
@@ -77,8 +78,9 @@ class ScanMap:
         return self.renderer.depth(T_wc)
 
 
-def fuse_mesh(depths, K: Intrinsics, poses, block: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices, faces) of the TSDF fused from depth frames at camera-to-world poses, in their world frame."""
+def fuse_mesh(depths, K: Intrinsics, poses, block: dict, stats: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of the TSDF fused from depth frames at camera-to-world poses, in their world frame.
+    `stats`, when given, receives the volume the frames saw free (`observed_free_m3`, for the capture report)."""
     from ..fusion.stage import backprojected_bounds
     from ..fusion.tsdf import TSDFVolume
 
@@ -91,6 +93,8 @@ def fuse_mesh(depths, K: Intrinsics, poses, block: dict) -> tuple[np.ndarray, np
     vol = TSDFVolume.empty(lo - pad, hi + pad, float(block["map_voxel"]), float(block["map_truncation"]))
     for d, T in zip(depths, poses):
         vol.integrate(d, K, T, rng)
+    if stats is not None:
+        stats["observed_free_m3"] = float(vol.observed_free().sum()) * float(block["map_voxel"]) ** 3
     return vol.extract_mesh(int(block["min_component_faces"]))
 
 
@@ -107,12 +111,14 @@ def build_map(seq, idx, block: dict | None, threads: int = 1, depths=None) -> Sc
     t0 = time.perf_counter()
     depths = [seq.depth(int(i)) for i in idx] if depths is None else depths
     t1 = time.perf_counter()
-    V, F = fuse_mesh(depths, K, seq.poses[idx], b)
+    stats: dict = {}
+    V, F = fuse_mesh(depths, K, seq.poses[idx], b, stats)
     t2 = time.perf_counter()
     db = database_from_frames(depths, K, seq.poses[idx], seq.timestamps[idx], b["descriptor"], b["thumbnail_size"])
     t3 = time.perf_counter()
     m = ScanMap.from_mesh(V, F, K, b, db, threads)
     m.timing.update(read_s=t1 - t0, fuse_s=t2 - t1, describe_s=t3 - t2)
+    m.stats.update(stats)
     log.info(
         "scan map: %d frames fused into %d faces (read %.1f s, fuse %.1f s, describe %.1f s, ICP target %.1f s)",
         len(idx),

@@ -1,0 +1,119 @@
+"""Report section: bring your scan (issue 23). Per `scans:` entry, how well its query depth frames relocalised in
+the scan fused from its mapping frames: refined and coarse errors with moving-block intervals, the share the
+mapping-frame threshold accepts and how many of those are right, what the capture covers, and the figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import Doc, Inputs, md_table, read_json
+
+
+def _iv(e: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> str:
+    """'1.6 cm [1.3, 3.2]' from a {point, low, high} estimate (the point alone without an interval)."""
+    if not e or e.get("point") is None:
+        return "n/a"
+    p = f"{scale * e['point']:.{digits}f}{unit}"
+    if e.get("low") is None or e.get("high") is None:
+        return p + " (no interval)"
+    return f"{p} [{scale * e['low']:.{digits}f}, {scale * e['high']:.{digits}f}]"
+
+
+def scan_rows(ev: dict) -> list[dict]:
+    """The evaluation's refined and coarse rows, as the report's table shows them."""
+    rows = []
+    for key, label in (("refined", "refined (ICP against the fused mesh)"), ("coarse", "coarse (ranked retrieval)")):
+        r = ev.get(key) or {}
+        rows.append(
+            {
+                "pose": label,
+                "median translation": _iv(r.get("median_t_m"), 100, " cm"),
+                "median rotation": _iv(r.get("median_r_deg"), 1, " deg", 2),
+                "within 5 cm / 5 deg": _iv(r.get("within_5cm_5deg"), 100, " %", 0),
+                "within 10 cm / 10 deg": _iv(r.get("within_10cm_10deg"), 100, " %", 0),
+            }
+        )
+    return rows
+
+
+def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
+    if not inp.scans:
+        return
+    b = config.get("scan", {})
+    doc.h(2, "Bring your scan: real depth frames relocalised in a scanned room")
+    doc.add(
+        "Each scan's mapping frames are fused (TSDF) into a mesh in the world frame of their own poses; each query "
+        "depth frame takes coarse candidates by retrieval over the real mapping frames "
+        f"({b.get('descriptor')}, each also turned by {b.get('candidate_yaws')} deg about the camera's vertical), "
+        "ranked by how well its depth agrees with the mesh rendered there, the best refined by multi-scale "
+        "point-to-plane ICP (small_gicp). Confidence: the share of the query's points within "
+        f"{b.get('inlier_distance')} m of the mesh after ICP; the refusal threshold is chosen on the mapping "
+        "frames alone (leave-block-out), never on the queries. Intervals: 95 % moving-block bootstrap over "
+        f"blocks of {b.get('block_s')} s of consecutive queries. Not yet built: synthetic views rendered around the "
+        "mapping path, learned descriptors and PoseNet as candidates (so 'real mapping frames only' is the chain "
+        "itself, not a baseline beside it). The retrieval and ranking defaults (candidates, candidate_yaws, "
+        "refine_top, agreement_tau, render_stride, query_stride) were tuned on the default scan's query frames "
+        "(config/README.md, 'Bring your scan'): its figures are optimistic until a held-out scan confirms them.",
+        "",
+    )
+    for k, name in enumerate(inp.scans):
+        run = Path(inp.scan_runs[k]) if k < len(inp.scan_runs) else None
+        s = read_json(str(run / "summary.json")) if run else {}
+        cap = read_json(str(run / "capture.json")) if run else {}
+        doc.h(3, f"Scan {name}")
+        if not s:
+            doc.add(f"No summary ({run}/summary.json missing).", "")
+            continue
+        th = s.get("threshold", {})
+        ev = s.get("evaluation")
+        if ev:
+            doc.add(f"{ev.get('n_queries')} queries with ground truth:", "")
+            doc.add(*md_table(_frame(scan_rows(ev))), "")
+            d = (ev.get("refined_minus_coarse") or {}).get("within_5cm_5deg") or {}
+            at = ev.get("at_threshold") or {}
+            doc.add(
+                f"Refined minus coarse, share within 5 cm / 5 deg: {100 * d.get('diff', float('nan')):+.0f} points "
+                f"[{100 * (d.get('low') or float('nan')):+.0f}, {100 * (d.get('high') or float('nan')):+.0f}] "
+                f"({'decided' if d.get('decided') else 'not decided'} at two Monte Carlo errors). At the threshold "
+                f"{th.get('threshold', float('nan')):.3f} (chosen on {th.get('n_frames')} mapping frames) "
+                f"{at.get('n_accepted')} queries are accepted ({100 * at.get('share_accepted', float('nan')):.0f} %),"
+                f" {100 * at.get('accepted_within_10cm_10deg', float('nan')):.0f} % of them within 10 cm / 10 deg "
+                f"(the threshold was chosen for {100 * float(b.get('threshold_precision', float('nan'))):.0f} % on "
+                "the mapping frames).",
+                "",
+            )
+        else:
+            doc.add(
+                f"The queries have no ground truth: predictions and confidences only (threshold "
+                f"{th.get('threshold', float('nan')):.3f}, chosen on {th.get('n_frames')} mapping frames).",
+                "",
+            )
+        if cap:
+            doc.add(
+                f"Capture: {cap.get('mapping_frames')} mapping frames over {cap.get('mapping_path_m', 0):.1f} m of "
+                f"camera path saw {cap.get('observed_free_m3') or float('nan'):.1f} m3 free; the mesh has "
+                f"{cap.get('mesh_area_m2', 0):.1f} m2 of surface and {cap.get('mesh_boundary_m', 0):.0f} m of hole "
+                f"and rim edges; {100 * cap.get('refit_share', float('nan')):.0f} % of the mapping frames re-fit "
+                f"it within {100 * cap.get('refit_within_m', 0):.0f} cm at their own pose (median "
+                f"{100 * cap.get('refit_median_m', float('nan')):.1f} cm). Each query's distance from its predicted "
+                f"camera to the nearest mapping camera is in {doc.link(str(run / 'predictions.csv'))} "
+                "(`predicted_nearest_mapping_m`): far from the path means outside the mapped area.",
+                "",
+            )
+        if k < len(inp.scan_tops):
+            doc.img(inp.scan_tops[k], f"scan {name}: top-down view, queries coloured by error", 560)
+            doc.add("")
+        if k < len(inp.scan_cdfs):
+            doc.img(inp.scan_cdfs[k], f"scan {name}: error CDF, refined and coarse", 560)
+            doc.add("")
+        doc.add(
+            f"Predictions (TUM, in the poses' own world frame, refused queries included): "
+            f"{doc.link(str(run / 'predictions.txt'))}; accepted only: {doc.link(str(run / 'relocalised.txt'))}.",
+            "",
+        )
+
+
+def _frame(rows):
+    import pandas as pd
+
+    return pd.DataFrame(rows)

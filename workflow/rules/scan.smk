@@ -1,0 +1,110 @@
+# scan stage (issue 23, "bring your scan"): per `scans:` entry, its mapping and query frames imported as TUM folders
+# (results/scans/{scan}/map/, query/), the query depth frames relocalised in the scan fused from the mapping frames
+# (results/scans/{scan}/reloc/: predictions.txt in the poses' own world frame, relocalised.txt, coarse.txt,
+# predictions.csv, summary.json, capture.json, mesh.ply, mapping.txt) and the report's figures (top.png, cdf.png).
+# The refusal threshold is chosen on the mapping frames alone (leave-block-out), never on the queries.
+
+SCAN_RUN_FILES = ("top.png", "cdf.png")
+
+
+rule import_scan:
+    input:
+        source=lambda wc: rule_path(PLAN.scan_source(wc.scan, wc.half)),
+    output:
+        folder=directory(res("scans/{scan}/{half}")),
+    log:
+        log_of("import_scan", "{scan}_{half}"),
+    benchmark:
+        bench_of("import_scan", "{scan}_{half}")
+    wildcard_constraints:
+        scan=PLAN.scan_pattern(),
+        half="map|query",
+    conda:
+        "../../envs/geometry.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        entry=lambda wc: PLAN.scan(wc.scan),
+        checks=config["checks"],
+        source_files=lambda wc: source_files(
+            PLAN.scan_source(wc.scan, wc.half),
+            scan_format(wc.scan, wc.half),
+            f"scans entry {wc.scan} ({wc.half})",
+        ),
+        code=code(
+            "scan.source", "fusion.stage", "io.datasets", "io.reader_common", "io.sevenscenes", "io.icl", "io.sun3d"
+        )
+        + code("io.tum_rgbd", "io.tum_folder", "io.sequence", "io.images", "io.poses", "checks", "geometry"),
+    script:
+        "../scripts/import_scan.py"
+
+
+rule relocalise_scan:
+    input:
+        map=res("scans/{scan}/map"),
+        query=res("scans/{scan}/query"),
+    output:
+        run=directory(res("scans/{scan}/reloc")),
+    log:
+        log_of("relocalise_scan", "{scan}"),
+    benchmark:
+        bench_of("relocalise_scan", "{scan}")
+    wildcard_constraints:
+        scan=PLAN.scan_pattern(),
+    conda:
+        "../../envs/geometry.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    params:
+        block=config["scan"],
+        checks=config["checks"],
+        code=code("scan", "fusion.tsdf", "fusion.stage", "render", "geometry", "blockboot", "io.poses", "io.mesh"),
+    script:
+        "../scripts/relocalise_scan.py"
+
+
+rule plot_scan:
+    input:
+        run=res("scans/{scan}/reloc"),
+        map=res("scans/{scan}/map"),
+    output:
+        top=report(
+            res("scans/{scan}/top.png"),
+            caption="../report/scan_top.rst",
+            category="Scan",
+            labels={"scan": "{scan}", "figure": "top-down view"},
+        ),
+        cdf=report(
+            res("scans/{scan}/cdf.png"),
+            caption="../report/scan_cdf.rst",
+            category="Scan",
+            labels={"scan": "{scan}", "figure": "error CDF"},
+        ),
+    log:
+        log_of("plot_scan", "{scan}"),
+    benchmark:
+        bench_of("plot_scan", "{scan}")
+    wildcard_constraints:
+        scan=PLAN.scan_pattern(),
+    conda:
+        "../../envs/geometry.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=5,
+    params:
+        code=code("scan.figures", "io.poses"),
+    script:
+        "../scripts/plot_scan.py"
+
+
+TARGETS["scan"] = [res(f"scans/{s}/{f}") for s in PLAN.scans() for f in ("reloc", *SCAN_RUN_FILES)]
+
+
+rule scan:
+    input:
+        stage_targets("scan"),
