@@ -152,6 +152,7 @@ def stage(args) -> None:
         pair_files = [[files(cal, f)] for f in ("depth.npy", "intensity.npy", "overlap.npy")]
         kw.update(pair_files=pair_files, frames=[files(cal, "frames.csv")], block_s=gap)
         kw.update(slopes_csv=str(out / "slopes.csv"))
+        kw.update(intensity="intensity")  # joint.intensity (the code before the key takes none)
         jobs.append(("summarise_joint", "summarise_job", {"args": [fit_csvs, *names], "kw": kw}))
     for s in seqs:
         kw = {**common, "n_bootstrap": DEFAULT["per_sequence"], "frames": files(s, "frames.csv")}

@@ -70,6 +70,12 @@ siamese:
   val_every: 200
   threshold_pairs: 1000
 
+joint:
+  # the joint model's I term: intensity.npy (the RGB Siamese net; Places with intensity.weights). The paper's role,
+  # a pretrained net that never saw the rooms, is intensity_imagenet, which needs descriptors.imagenet: true (off
+  # here: its CPU cost is the default run's budget call); the smoke config runs it
+  intensity: intensity
+
 posenet:
   # two rooms: the procedural living room (interpolation ring and extrapolation poses, every input) and the fused
   # 7-Scenes redkitchen, trained on renders of its planned paths and tested on the REAL depth of the frames the

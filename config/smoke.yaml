@@ -44,6 +44,7 @@ descriptors:
   imagenet: true          # smoke exercises Intensity-ImageNet (EfficientNet-Lite0); the default run leaves it off
 
 joint:
+  intensity: intensity_imagenet   # the joint model's I term is Intensity-ImageNet (config.yaml keeps intensity)
   n_bootstrap: 5
   bootstrap_pairs: 200
   per_sequence_bootstrap: 2

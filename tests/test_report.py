@@ -91,6 +91,7 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
             str(jd / "model_comparison.csv"),
             str(jd / "models.json"),
             eval_models=["D + I + D:I", "I + D:I"],
+            intensity="intensity",
             alpha=0.05,
             ci=0.95,
             efficiency=0.95,

@@ -426,6 +426,14 @@ properties:
         items: {type: string, pattern: "^[ODI~:*+ ]+$"}
         default: ["D + I + D:I", "I + D:I"]
         description: "Models whose mean coefficients score pairs in the evaluation (fitted even if not in models)."
+      intensity:
+        enum: [intensity, intensity_imagenet]
+        default: intensity
+        description: >
+          The descriptor file the joint model's I term reads (and the method it is compared with): intensity
+          (intensity.npy: Places AlexNet with intensity.weights, else the RGB Siamese net trained on the synthetic
+          rooms) or intensity_imagenet (intensity_imagenet.npy: EfficientNet-Lite0 with ImageNet weights, a
+          pretrained net that never saw the rooms, the paper's role for PlacesNet; needs descriptors.imagenet true).
       efficiency: {type: number, exclusiveMinimum: 0.5, exclusiveMaximum: 1, default: 0.95, description: "Gaussian efficiency of the MM-estimator's bisquare M-step."}
       breakdown_point: {type: number, exclusiveMinimum: 0, maximum: 0.5, default: 0.5, description: "Breakdown point of the S-estimator start."}
       alpha: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.05, description: "Level of the per-fit coefficient tests (share of fits with p < alpha is reported)."}

@@ -12,9 +12,17 @@ from .utils import atomic_path
 
 
 def plot_fig2(
-    fscores: pd.DataFrame, path: str | Path, title: str = "Best F-score per method (Fig. 2)", protocol: str = "revisit"
+    fscores: pd.DataFrame,
+    path: str | Path,
+    title: str = "Best F-score per method (Fig. 2)",
+    protocol: str = "revisit",
+    diffs: pd.DataFrame | None = None,
 ) -> None:
-    """Grouped bars of best F1 per method for each sequence; bootstrap intervals; the all-positive floor dashed."""
+    """Grouped bars of best F1 per method for each sequence; bootstrap intervals; the all-positive floor dashed.
+
+    With the paired differences `diffs` holding the paper's claim (rows `claim`: Depth and each joint model minus
+    Intensity-ImageNet), a second panel below shows those differences of best F1 per sequence with their block
+    intervals, every evaluation and real sequence, win or not."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -29,7 +37,12 @@ def plot_fig2(
     methods = list(dict.fromkeys(df["method"]))
     labels = {m: df.loc[df["method"] == m, "label"].iloc[0] for m in methods}
     width = 0.8 / max(1, len(methods))
-    fig, ax = plt.subplots(figsize=(min(20.0, max(6.0, 0.25 * len(keys) * len(methods) + 3.5)), 4.2))
+    claim = _claim_rows(diffs, protocol, keys)
+    size = (min(20.0, max(6.0, 0.25 * len(keys) * len(methods) + 3.5)), 4.2 + (3.0 if len(claim) else 0.0))
+    if len(claim):
+        fig, (ax, ax2) = plt.subplots(2, 1, figsize=size, height_ratios=(4.2, 3.0))
+    else:
+        fig, ax = plt.subplots(figsize=size)
     cmap = plt.get_cmap("tab10")
     x = np.arange(len(keys))
     for k, m in enumerate(methods):
@@ -60,10 +73,46 @@ def plot_fig2(
     ax.set_ylim(0, 1.05)
     ax.set_title(title)
     ax.legend(fontsize=7, ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    if len(claim):
+        _claim_panel(ax2, claim, keys, plt.get_cmap("Set2"))
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
+
+
+def _claim_rows(diffs: pd.DataFrame | None, protocol: str, keys: list) -> pd.DataFrame:
+    """The best-F1 rows of the paper's claim (`claim`) for one protocol and the sequences shown, the robust (MM)
+    joint models only (the paper's; OLS stays in the tables); empty without."""
+    if diffs is None or diffs.empty or "claim" not in diffs:
+        return pd.DataFrame()
+    d = diffs[diffs["claim"].astype(bool) & (diffs["metric"] == "best_f1") & diffs["key"].isin(keys)]
+    d = d[~d["method"].astype(str).str.startswith("Joint-OLS")]
+    return d[d["protocol"] == protocol] if "protocol" in d else d
+
+
+def _claim_panel(ax, claim: pd.DataFrame, keys: list, cmap) -> None:
+    """Bars of each claim comparison's best-F1 difference per sequence, its block interval, 0 marked; a win
+    (interval clear of 0 by two Monte Carlo errors) gets '+', a loss '-'."""
+    comps = list(dict.fromkeys(claim["comparison"]))
+    width = 0.8 / max(1, len(comps))
+    x = np.arange(len(keys))
+    for k, c in enumerate(comps):
+        sub = claim[claim["comparison"] == c].set_index("key").reindex(keys)
+        y = sub["diff"].to_numpy(dtype=float)
+        err = np.vstack([y - sub["low"].to_numpy(float), sub["high"].to_numpy(float) - y])
+        err = np.where(np.isfinite(err), np.maximum(err, 0), 0)
+        xs = x - 0.4 + width * (k + 0.5)
+        ax.bar(xs, np.nan_to_num(y), width, yerr=err, capsize=2, color=cmap(k % 8), label=c, error_kw={"lw": 0.8})
+        for xi, yi, w, lo in zip(xs, y, sub["win"].fillna(False), sub["loss"].fillna(False)):
+            if bool(w) or bool(lo):
+                ax.text(xi, np.nan_to_num(yi), "+" if bool(w) else "-", ha="center", va="bottom", fontsize=8)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xticks(x)
+    ax.set_xticklabels(keys, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("best F1 difference")
+    ax.set_title("The paper's claim: depth, and the joint model, minus the pretrained intensity net", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
 
 
 def _panels(n: int, height: float):

@@ -10,7 +10,7 @@ thresholds, the all-positive floor 2p/(1+p), average precision, Recall@N, F1 at 
 
 Intervals respect how the data were drawn: a moving-block bootstrap over frames (`synthloc.blockboot`) draws
 the same frame multiplicities for every method and measure of a sequence, so paired differences (each method
-minus Time, Depth minus Depth-untrained, each joint model minus Intensity; see `comparisons`) have intervals
+minus Time, Depth minus Depth-untrained, each joint model minus its intensity; see `comparisons`) have intervals
 too. A win counts only when its interval excludes 0 on a sequence that can rank methods (floor <= `max_floor`);
 the summary counts
 procedural synthetic and benchmark / real sequences apart and says how many wins chance alone would give.
@@ -145,25 +145,45 @@ def load_sequence(
 
 @dataclass(frozen=True)
 class Method:
-    """A scoring method: name (e.g. 'Joint-MM (I + D:I)'), kind ('distance', 'time' or 'overlap'), its model."""
+    """A scoring method: name (e.g. 'Joint-MM (I + D:I)'), kind ('distance', 'time' or 'overlap'), its model, and
+    for a joint model the intensity method whose distances its I term reads (models.json `intensity`)."""
 
     name: str
     kind: str
     model: str = ""
     estimator: str = ""
+    intensity: str = ""
+
+
+# The paper's claim in its own form: depth (alone, and joined in the joint model) against a pretrained intensity
+# net that never saw the rooms (PlacesNet there; Intensity-ImageNet here)
+CLAIM_BASELINE = "Intensity-ImageNet"
+
+
+def model_intensity(model: dict) -> str:
+    """The intensity method a models.json entry's I term was fitted on (`joint.load_models` fills it in)."""
+    return str(model.get("intensity", "Intensity"))
 
 
 def methods_for(seq: SequenceData, models: dict | None) -> list[Method]:
     """The descriptor methods the sequence has (the workflow's, then any others), its own score methods, Time,
-    then Joint-OLS and Joint-MM of every model of models.json."""
+    then Joint-OLS and Joint-MM of every model of models.json (each reading Depth and the intensity method its I
+    term was fitted on: a sequence without that descriptor is an error naming both, not a silent other file)."""
     out = [Method(m, "distance") for m in DESCRIPTORS if m in seq.distances]
     out += [Method(m, "distance") for m in seq.distances if m not in DESCRIPTORS]
     out += [Method(m, "score") for m in seq.scores]
     out.append(Method("Time", "time"))
     for text, m in (models or {}).items():
+        inten = model_intensity(m)
+        missing = [x for x in ("Depth", inten) if x not in seq.distances]
+        if missing:
+            raise SynthlocError(
+                f"{seq.key}: joint model {text} scores with Depth and {inten} distances (models.json intensity), "
+                f"but the sequence has no {' or '.join(missing)} descriptor"
+            )
         for est in joint.ESTIMATORS:
             if est in m:
-                out.append(Method(f"Joint-{est} ({text})", "overlap", model=text, estimator=est))
+                out.append(Method(f"Joint-{est} ({text})", "overlap", model=text, estimator=est, intensity=inten))
     return out
 
 
@@ -177,7 +197,8 @@ def similarity(seq: SequenceData, method: Method, models: dict | None) -> np.nda
     if method.kind == "time":
         t = seq.timestamps
         return -np.abs(t[:, None] - t[None, :])
-    return joint.predict(models[method.model], method.estimator, seq.distances["Depth"], seq.distances["Intensity"])
+    D, I = seq.distances["Depth"], seq.distances[method.intensity or model_intensity(models[method.model])]
+    return joint.predict(models[method.model], method.estimator, D, I)
 
 
 def to_natural(method: Method, t: float) -> float:
@@ -186,24 +207,34 @@ def to_natural(method: Method, t: float) -> float:
 
 
 def label_of(method: Method, network: str) -> str:
+    """The method's name as tables and figures show it; a joint model's says which intensity its I term reads."""
     if method.name == "Intensity":
         return f"Intensity ({network})"
+    if method.kind == "overlap" and method.intensity:
+        return f"{method.name}, I = {method.intensity}"
     return LABELS.get(method.name, method.name)
 
 
 def comparisons(methods: Sequence[Method]) -> list[tuple[str, str]]:
     """The paired differences a sceptic asks for: each method minus Time, Depth minus Depth-untrained and minus
-    HHA-thumbnail, each joint model minus Intensity; with Intensity-ImageNet, it minus Intensity (a generic
-    pretrained net against the one trained on the synthetic rooms) and minus Thumbnail, and Depth minus it (the
-    paper's depth against a pretrained intensity CNN)."""
+    HHA-thumbnail, each joint model minus the intensity method its I term reads (what depth adds to that
+    intensity); with Intensity-ImageNet, it minus Intensity (a generic pretrained net against the one trained on
+    the synthetic rooms) and minus Thumbnail, and Depth minus it. With joint.intensity intensity_imagenet,
+    Joint - Intensity-ImageNet and Depth - Intensity-ImageNet are the paper's claim in its own form (`is_claim`)."""
     names = [m.name for m in methods]
     out = [(m, "Time") for m in names if m != "Time"]
     out += [("Depth", b) for b in ("Depth-untrained", "HHA-thumbnail") if "Depth" in names and b in names]
     if "Intensity-ImageNet" in names:
         out += [("Intensity-ImageNet", b) for b in ("Intensity", "Thumbnail") if b in names]
         out += [("Depth", "Intensity-ImageNet")] if "Depth" in names else []
-    out += [(m, "Intensity") for m in names if m.startswith("Joint-") and "Intensity" in names]
+    out += [(m.name, m.intensity) for m in methods if m.kind == "overlap" and m.intensity in names]
     return out
+
+
+def is_claim(method: str, baseline: str) -> bool:
+    """Whether a comparison is the paper's claim in its own form: Depth, or a joint model, minus the pretrained
+    intensity net (`CLAIM_BASELINE`)."""
+    return baseline == CLAIM_BASELINE and (method == "Depth" or method.startswith("Joint-"))
 
 
 # -- evaluation --------------------------------------------------------------------------------------------------
@@ -350,6 +381,7 @@ def evaluate_sequence(seq: SequenceData, methods, sims: dict, st: EvalSettings, 
                         "comparison": f"{a} - {b}",
                         "method": a,
                         "baseline": b,
+                        "claim": is_claim(a, b),
                         "metric": name,
                         "diff": d["diff"],
                         "low": d["low"],
@@ -545,7 +577,8 @@ def run_job(
             table.to_csv(fh, index=False, float_format="%.8g")
     _say_empty_protocols(fscores, gap)
     plot_pr(curves, fscores, out["pr_png"])
-    plot_fig2(fscores, out["fig2"], "Best F-score per method, revisit protocol", protocol="revisit")
-    plot_fig2(fscores, out["fig2_all"], "Best F-score per method, all pairs |i - j| >= 2 (Fig. 2)", "all_pairs")
+    plot_fig2(fscores, out["fig2"], "Best F-score per method, revisit protocol", protocol="revisit", diffs=diffs)
+    title = "Best F-score per method, all pairs |i - j| >= 2 (Fig. 2)"
+    plot_fig2(fscores, out["fig2_all"], title, "all_pairs", diffs=diffs)
     plot_gap_curve(gaps, gap, out["gap_png"])
     return fscores

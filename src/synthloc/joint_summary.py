@@ -18,6 +18,7 @@ from .joint import (
     calibration_pairs,
     compare_models,
     frame_blocks,
+    intensity_method,
     mean_models,
     parse_formula,
     summarise_coefficients,
@@ -35,6 +36,7 @@ def summarise_job(
     models_json: str,
     *,
     eval_models: Sequence[str],
+    intensity: str,
     alpha: float,
     ci: float,
     efficiency: float,
@@ -53,6 +55,10 @@ def summarise_job(
 ) -> None:
     """Rule summarise_joint: coefficients.csv, model_comparison.csv and models.json from the per-model fits.
 
+    `intensity` is the I term's descriptor file stem (joint.intensity: intensity or intensity_imagenet): models.json
+    records it, and each model entry the evaluation method it is (`intensity`: "Intensity-ImageNet"), so the
+    evaluation scores a joint model with the distances it was fitted on.
+
     With the calibration sequences' (depth, intensity, overlap) files `pair_files` (and `frames` / `block_s` as
     the fits had them): the calibrated (bootstrap-mean) coefficients' own R^2 on the calibration fit's bootstrap
     samples (model_comparison.csv cal_r2_w, cal_r2_plain: the in-sample value of the out-of-sample R^2 that
@@ -69,7 +75,8 @@ def summarise_job(
     settings = MMSettings(efficiency, breakdown_point)
     coefs = summarise_coefficients(fits, alpha, ci)
     comparison = compare_models(fits, settings)
-    models = mean_models(coefs, eval_models)
+    i_method = intensity_method(intensity)
+    models = {text: m | {"intensity": i_method} for text, m in mean_models(coefs, eval_models).items()}
     slope_rows, mono = [], {"mode": monotone, "tolerance": monotone_tolerance}
     if pair_files is not None:
         pairs = calibration_pairs(*pair_files, calibration)
@@ -95,6 +102,7 @@ def summarise_job(
         comparison.to_csv(fh, index=False, float_format="%.6g")
     doc = {
         "response": "O",
+        "intensity": {"file": f"{intensity}.npy", "method": i_method},
         "calibration": list(calibration),
         "n_bootstrap": n_bootstrap,
         "bootstrap_pairs": bootstrap_pairs,

@@ -62,6 +62,7 @@ class Plan(PoseNetPlanning):
         self.datasets = self._datasets()
         self._pn_entries = self._posenet_room_entries()
         self.posenet_scene = self._pn_entries[0]["scene"] if self._pn_entries else None  # the first PoseNet room
+        self._check_joint_intensity()
 
     # -- paths ------------------------------------------------------------------------------------------------
     def path(self, p: str | Path) -> Path:
@@ -468,6 +469,19 @@ class Plan(PoseNetPlanning):
         """Without a calibration sequence (or without descriptors) there is nothing to fit: evaluation then
         scores the single modalities only."""
         return bool(self.calibration()) and self.siamese_enabled()
+
+    def _check_joint_intensity(self) -> None:
+        """joint.intensity intensity_imagenet reads intensity_imagenet.npy, which only descriptors.imagenet writes."""
+        if self.config["joint"]["intensity"] == "intensity_imagenet" and not self.config["descriptors"]["imagenet"]:
+            raise SynthlocError(
+                "config key joint.intensity: intensity_imagenet needs descriptors.imagenet: true (only then is "
+                "intensity_imagenet.npy written); set descriptors.imagenet: true or joint.intensity: intensity"
+            )
+
+    def joint_intensity(self) -> str:
+        """The descriptor file stem the joint model's I term reads (joint.intensity: intensity or
+        intensity_imagenet)."""
+        return str(self.config["joint"]["intensity"])
 
     def joint_models(self) -> dict:
         """slug -> Formula of every joint model to fit (`joint.models` plus `joint.eval_models`)."""

@@ -228,13 +228,16 @@ def sequences_of(folder: Path) -> pd.DataFrame:
 
 def load_run_sequence(folder: Path, key: str, role: str, kind: str):
     from . import evaluate
+    from .joint import INTENSITY_METHODS
 
     d = folder / "results" / "descriptors" / key
     return evaluate.load_sequence(
         key,
         role,
         kind,
-        {"Depth": d / "depth.npy", "Intensity": d / "intensity.npy"},
+        # Depth and the intensity files a joint model's I term may read (joint.intensity), those the run wrote
+        {"Depth": d / "depth.npy"}
+        | {m: d / f"{f}.npy" for f, m in INTENSITY_METHODS.items() if (d / f"{f}.npy").exists()},
         str(folder / "results" / "overlap" / key / "overlap.npy"),
         str(d / "frames.csv"),
     )

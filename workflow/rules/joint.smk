@@ -11,12 +11,14 @@ try:
 except SynthlocError as e:
     fail(e)
 JOINT_CAL = PLAN.calibration()
+# the I term's descriptor file (joint.intensity): intensity.npy, or intensity_imagenet.npy (Intensity-ImageNet)
+JOINT_I = f"{PLAN.joint_intensity()}.npy"
 
 
 rule fit_joint_model:
     input:
         depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
-        intensity=[descriptor_file("intensity.npy", k) for k in JOINT_CAL],
+        intensity=[descriptor_file(JOINT_I, k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
         frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
         gap=revisit_gap_file(),
@@ -53,7 +55,7 @@ rule summarise_joint:
     input:
         fits=[res(f"joint/fits/{slug}.csv") for slug in JOINT_MODELS],
         depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
-        intensity=[descriptor_file("intensity.npy", k) for k in JOINT_CAL],
+        intensity=[descriptor_file(JOINT_I, k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
         frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
         gap=revisit_gap_file(),
@@ -88,6 +90,7 @@ rule summarise_joint:
         runtime=5,
     params:
         eval_models=config["joint"]["eval_models"],
+        intensity=PLAN.joint_intensity(),
         alpha=config["joint"]["alpha"],
         ci=config["joint"]["ci"],
         efficiency=config["joint"]["efficiency"],
@@ -113,7 +116,7 @@ rule summarise_joint:
 rule fit_joint_per_sequence:
     input:
         depth=descriptor_file("depth.npy"),
-        intensity=descriptor_file("intensity.npy"),
+        intensity=descriptor_file(JOINT_I),
         overlap=overlap_file(),
         frames=descriptor_file("frames.csv"),
         gap=revisit_gap_file(),

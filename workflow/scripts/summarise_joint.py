@@ -10,6 +10,7 @@ def main(smk):
         smk.output.comparison,
         smk.output.models,
         eval_models=list(p.eval_models),
+        intensity=str(p.intensity),
         alpha=float(p.alpha),
         ci=float(p.ci),
         efficiency=float(p.efficiency),

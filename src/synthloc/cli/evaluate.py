@@ -39,7 +39,7 @@ input, given once per sequence and in the same order (sequence k takes the k-th 
   --kind                what it is (for the summary); --role and --kind given once apply to every sequence.
   The revisit gap: --gap-json (the workflow's choose_revisit_gap file) or --revisit-gap-s SECONDS.
   --models FILE         joint models (joint/models.json): also the Joint-OLS / Joint-MM methods (need Depth and
-                        Intensity descriptors).
+                        the intensity descriptor models.json names: Intensity, or Intensity-ImageNet).
 output: OUT/fscores.csv, differences.csv, summary.csv, gap_curve.csv, pr_curves.csv (tables) and fig2.png,
         fig2_all_pairs.png, pr_curves.png, gap_curve.png (figures), as under results/eval/.
 """

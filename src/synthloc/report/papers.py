@@ -163,9 +163,9 @@ def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
             f"Places AlexNet fc6 from `{places}`."
             if places
             else "no Places205 weights available, so an AlexNet Siamese net trained on the "
-            "synthetic RGB renders stands in for PlacesNet [25]; the joint-vs-intensity "
-            "counts are therefore not comparable with the paper's 12 of 20."
-        ),
+            "synthetic RGB renders is the Intensity method."
+        )
+        + joint_intensity_departure(config),
         "The joint RGB-D detector of Gupta et al. [5] is not reproduced (no weights); a learning-free baseline "
         "takes its place: 32x24 grey thumbnails, zero-mean and unit-norm, compared by Euclidean distance.",
         (
@@ -235,6 +235,25 @@ def departures(config: dict, inp: Inputs, nets: Iterable[str]) -> list[str]:
         "mean-pose baselines, and block-bootstrap intervals with paired per-frame differences."
     )
     return out
+
+
+def joint_intensity_departure(config: dict) -> str:
+    """Which intensity the joint model's I term reads (joint.intensity), and whether its counts compare with the
+    paper's 12 of 20 (a pretrained PlacesNet there)."""
+    if config["joint"]["intensity"] == "intensity_imagenet":
+        return (
+            " The joint model's I term is Intensity-ImageNet (joint.intensity: intensity_imagenet): "
+            "EfficientNet-Lite0 with ImageNet weights, a pretrained net that never saw the rooms, in PlacesNet's "
+            "role [25] (the paper also compared an ImageNet CaffeNet); the joint-vs-intensity counts answer the "
+            "paper's question, with another pretrained net."
+        )
+    return " The joint model's I term is the Intensity method (joint.intensity: intensity)" + (
+        ", as in the paper."
+        if config["intensity"]["weights"]
+        else ", a net trained on the same synthetic rooms as the depth net, so the joint-vs-intensity counts "
+        "do not answer the paper's question (joint.intensity: intensity_imagenet with descriptors.imagenet "
+        "does)."
+    )
 
 
 def depth_noise_departure(config: dict) -> str:

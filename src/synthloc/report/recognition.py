@@ -199,17 +199,18 @@ COMPARED = (
     "Depth - Depth-untrained",
     "Intensity - Time",
     "Intensity-ImageNet - Intensity",
-    "Depth - Intensity-ImageNet",
 )
 
 
 def verdicts(res: dict) -> list[dict]:
     """The findings the evaluation supports, computed from the paired differences (revisit protocol; best F1 and
-    AP; a win needs its block-bootstrap interval to exclude 0 on a sequence that can rank methods)."""
+    AP; a win needs its block-bootstrap interval to clear 0 by two Monte Carlo errors on a sequence that can rank
+    methods), then the paper's claim in its own form (`claim_verdicts`)."""
     d = res.get("differences")
     if d is None or d.empty:
         return []
-    d = d[(d["protocol"] == "revisit") & d["counted"].astype(bool)]
+    counted = d[d["counted"].astype(bool)]
+    d = counted[counted["protocol"] == "revisit"]
     groups = d["kind"].eq("procedural synthetic").map({True: "synthetic", False: "benchmark/real"})
     out = []
     for metric in ("best_f1", "average_precision"):
@@ -234,11 +235,65 @@ def verdicts(res: dict) -> list[dict]:
             w, n = int(g["win"].sum()), len(g)
             out.append(
                 {
-                    "claim": f"{comp.split(' - ')[0]} beats intensity on most sequences (revisit, {NAMES[metric]}, "
-                    "interval excludes 0)",
-                    "paper": "12 of 20 (against PlacesNet)",
+                    "claim": f"{comp.split(' - ')[0]} beats Intensity, the RGB Siamese net trained on the same "
+                    f"synthetic rooms (joint.intensity: intensity; revisit, {NAMES[metric]}, interval clear of 0)",
+                    "paper": "12 of 20, but against a pretrained PlacesNet: not this comparison",
                     "this run": f"{w} of {n} (losses {int(g['loss'].sum())})",
-                    "verdict": "reproduced" if w > n / 2 else "not reproduced",
+                    "verdict": "supported" if w > n / 2 else "not supported",
                 }
             )
+    return out + claim_verdicts(counted)
+
+
+def _count(g: pd.DataFrame) -> str:
+    """'wins w of n (synthetic a of b, benchmark/real c of d); losses l; too close to call t' of claim rows."""
+    synth = g["kind"].eq("procedural synthetic")
+    parts = [
+        f"{lab} {int(x['win'].sum())} of {len(x)}"
+        for lab, x in (("synthetic", g[synth]), ("benchmark/real", g[~synth]))
+        if len(x)
+    ]
+    return (
+        f"wins {int(g['win'].sum())} of {len(g)} ({', '.join(parts)}); losses {int(g['loss'].sum())}; too close to "
+        f"call {int(g['too_close'].sum()) if 'too_close' in g else 0}"
+    )
+
+
+def claim_verdicts(counted: pd.DataFrame) -> list[dict]:
+    """The paper's claim in its own form, from the rows `claim` of the paired differences (sequences that can rank
+    methods): each robust joint model minus Intensity-ImageNet (a pretrained intensity net that never saw the rooms,
+    PlacesNet's role), reproduced when it wins on more than half of them, and Depth minus Intensity-ImageNet; in
+    the revisit protocol (the headline) and the paper's all pairs, best F1 and AP. A win needs the interval to clear
+    0 by two Monte Carlo errors of its bound (blockboot.decided); an interval that clears it by less is too close
+    to call, not a win. Without Intensity-ImageNet in the joint model (joint.intensity: intensity) there are none."""
+    if "claim" not in counted:
+        return []
+    c = counted[counted["claim"].astype(bool)]
+    out = []
+    for protocol, pname in (("revisit", "revisit"), ("all_pairs", "all pairs, the paper's protocol")):
+        for metric in ("best_f1", "average_precision"):
+            m = c[(c["protocol"] == protocol) & (c["metric"] == metric)]
+            for comp in dict.fromkeys(m["comparison"]):
+                a = comp.split(" - ")[0]
+                if a.startswith("Joint-OLS"):
+                    continue
+                g = m[m["comparison"] == comp]
+                w, n = int(g["win"].sum()), len(g)
+                joint = a.startswith("Joint-")
+                out.append(
+                    {
+                        "claim": f"{a} beats Intensity-ImageNet, a pretrained intensity net ("
+                        + (
+                            "the paper's claim: synthetic depth adds to a generic intensity descriptor; "
+                            if joint
+                            else ""
+                        )
+                        + f"{pname}, {NAMES[metric]})",
+                        "paper": "12 of 20 (joint vs PlacesNet)" if joint else "not tested in the paper",
+                        "this run": _count(g),
+                        "verdict": ("reproduced" if w > n / 2 else "not reproduced")
+                        if joint
+                        else ("supported" if w > n / 2 else "not supported"),
+                    }
+                )
     return out

@@ -213,6 +213,12 @@ def _num(x) -> float:
     return np.nan if x is None else float(x)
 
 
+def intensity_sentence(meta: dict) -> str:
+    """Which descriptor the I term reads, as models.json records it (joint.intensity)."""
+    i = meta.get("intensity") or {"file": "intensity.npy", "method": "Intensity"}  # files before joint.intensity
+    return f"I from {i['file']}: the {i['method']} method, joint.intensity"
+
+
 def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
     doc.h(2, "3. Joint depth-intensity model")
     comp, coefs = read_csv(inp.comparison), read_csv(inp.coefficients)
@@ -230,7 +236,7 @@ def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
     mm = comp.loc[is_mm, "estimator_settings"].iloc[0] if is_mm.any() else "MM"
     doc.add(
         calibration_sentence(meta) + f"O regressed on D = ||d_p - d_q|| and I = ||i_p - i_q|| over the calibration "
-        f"pairs, "
+        f"pairs ({intensity_sentence(meta)}), "
         f"{n_boot} bootstrap fits of {n_pairs} pairs each, balanced between "
         f"O >= {split:g} and the rest; each sample first draws the calibration frames by a moving-block "
         f"bootstrap (blocks of the revisit gap, as in section 4) and then pairs in proportion to how often both "
