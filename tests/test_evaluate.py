@@ -310,3 +310,191 @@ def test_intensity_imagenet_is_compared_with_intensity_thumbnail_and_depth():
     assert ev.label_of(methods[3], "x").startswith("Intensity-ImageNet (EfficientNet-Lite0")
     without = [m for m in methods if m.name != "Intensity-ImageNet"]
     assert not [c for c in ev.comparisons(without) if "Intensity-ImageNet" in c]
+
+
+# -- the joint model's intensity term (joint.intensity) ----------------------------------------------------------
+def imagenet_planted(tmp_path, name, n, seed):
+    """Frames on a loop whose overlap falls with the angle apart: intensity_imagenet.npy embeds the angle (it
+    predicts overlap), intensity.npy and depth.npy are noise, so a joint model that reads the wrong intensity
+    file explains nothing and ranks pairs at chance."""
+    g = np.random.default_rng(seed)
+    a = np.sort(g.uniform(0, 6 * np.pi, n))
+    gap = np.abs(np.angle(np.exp(1j * (a[:, None] - a[None, :]))))
+    O = np.clip(1 - gap / 1.0, 0, 1)
+    files = {
+        "depth": g.normal(size=(n, 8)),
+        "intensity": g.normal(size=(n, 8)),
+        "intensity_imagenet": np.column_stack([np.cos(a), np.sin(a), g.normal(0, 0.05, (n, 6))]),
+        "overlap": O,
+    }
+    folder = tmp_path / name
+    folder.mkdir(parents=True)
+    out = {}
+    for k, v in files.items():
+        out[k] = str(folder / f"{k}.npy")
+        np.save(out[k], v.astype(np.float64 if k == "overlap" else np.float32))
+    out["frames"] = str(folder / "frames.csv")
+    pd.DataFrame({"index": range(n), "timestamp": np.arange(n) / 3.0}).to_csv(out["frames"], index=False)
+    return out
+
+
+def fit_planted(tmp_path, cal, intensity: str) -> dict:
+    """The joint stage as the workflow runs it with joint.intensity = `intensity`: fits of O ~ I and
+    O ~ D + I + D:I on the calibration sequence's `intensity`.npy, then models.json; returns the summaries."""
+    from synthloc import joint, joint_summary
+    from synthloc.schema import complete
+
+    J = complete({}, "joint")
+    mm = {k: J[k] for k in ("efficiency", "breakdown_point")}
+    kw = dict(n_bootstrap=8, bootstrap_pairs=600, positive_overlap=0.3, seed=3, block_s=2.0)
+    out = tmp_path / f"joint_{intensity}"
+    fits = []
+    for text in ("I", "D + I + D:I"):
+        f = str(out / f"{joint.parse_formula(text).slug}.csv")
+        files = [[cal["depth"]], [cal[intensity]], [cal["overlap"]]]
+        joint.fit_model_job(text, *files, ["x/cal"], f, frames=[cal["frames"]], **kw, **mm)
+        fits.append(f)
+    names = [str(out / n) for n in ("coefficients.csv", "model_comparison.csv", "models.json")]
+    joint_summary.summarise_job(
+        fits,
+        *names,
+        eval_models=["D + I + D:I"],
+        intensity=intensity,
+        alpha=J["alpha"],
+        ci=J["ci"],
+        calibration=["x/cal"],
+        pair_files=([cal["depth"]], [cal[intensity]], [cal["overlap"]]),
+        frames=[cal["frames"]],
+        **kw,
+        **mm,
+    )
+    return {"coefs": pd.read_csv(names[0]), "comp": pd.read_csv(names[1]), "models": names[2]}
+
+
+def test_the_joint_model_reads_the_intensity_joint_intensity_names(tmp_path):
+    """joint.intensity intensity_imagenet: the planted informative intensity_imagenet.npy gives O ~ I a high R^2
+    and a negative I coefficient (intensity.npy, noise, gives none: the control shows the data tell the files
+    apart); models.json names it; the evaluation scores the joint model with Intensity-ImageNet's distances (AP
+    near the oracle's, not chance), labels say so, and the paper's comparisons exist with intervals."""
+    from synthloc import joint
+
+    cal = imagenet_planted(tmp_path, "x/cal", 90, 1)
+    good, noise = fit_planted(tmp_path, cal, "intensity_imagenet"), fit_planted(tmp_path, cal, "intensity")
+    r2 = {
+        k: r["comp"].set_index(["model", "estimator"]).loc[("I", "OLS"), "adj_r2_mean"]
+        for k, r in (("good", good), ("noise", noise))
+    }
+    assert r2["good"] > 0.5 and r2["noise"] < 0.1
+    c = good["coefs"].set_index(["model", "estimator", "term"]).sort_index().loc[("D + I + D:I", "MM")]
+    assert c.loc["I", "ci_high"] < 0 and c.loc["I", "mean"] < -0.2
+    doc = json.loads(open(good["models"]).read())
+    assert doc["intensity"] == {"file": "intensity_imagenet.npy", "method": "Intensity-ImageNet"}
+    models = joint.load_models(good["models"])["models"]
+    assert models["D + I + D:I"]["intensity"] == "Intensity-ImageNet"
+    assert joint.load_models(noise["models"])["models"]["D + I + D:I"]["intensity"] == "Intensity"
+
+    e = imagenet_planted(tmp_path, "x/ev", 96, 2)
+    descriptors = {"Depth": e["depth"], "Intensity": e["intensity"], "Intensity-ImageNet": e["intensity_imagenet"]}
+    seq = ev.load_sequence("x/ev", "evaluation", "procedural synthetic", descriptors, e["overlap"], e["frames"])
+    methods = ev.methods_for(seq, models)
+    jm = next(m for m in methods if m.name == "Joint-MM (D + I + D:I)")
+    assert jm.intensity == "Intensity-ImageNet"
+    assert ev.label_of(jm, "x") == "Joint-MM (D + I + D:I), I = Intensity-ImageNet"
+    st = ev.EvalSettings.from_config({"n_bootstrap": 100, "block_s": 2.0}, gap_s=2.0, seed=0)
+    rows, _, diffs = ev.evaluate_sequence(
+        seq, methods, {m.name: ev.similarity(seq, m, models) for m in methods}, st, {}
+    )
+    fs = pd.DataFrame(rows).set_index(["protocol", "method"])
+    ap = fs["average_precision"]
+    for protocol in protocols.PROTOCOLS:
+        p = fs.loc[(protocol, "Depth"), "positive_rate"]
+        assert ap[(protocol, "Joint-MM (D + I + D:I)")] > 0.9 > p + 0.3  # reading intensity.npy gives ~p
+        assert abs(ap[(protocol, "Joint-MM (D + I + D:I)")] - ap[(protocol, "Intensity-ImageNet")]) < 0.05
+    d = pd.DataFrame(diffs)
+    comps = set(d["comparison"])
+    assert {"Joint-MM (D + I + D:I) - Intensity-ImageNet", "Joint-OLS (D + I + D:I) - Intensity-ImageNet"} <= comps
+    assert "Depth - Intensity-ImageNet" in comps and "Joint-MM (D + I + D:I) - Intensity" not in comps
+    claim = d[d["claim"]]
+    assert set(claim["comparison"]) == {
+        "Joint-MM (D + I + D:I) - Intensity-ImageNet",
+        "Joint-OLS (D + I + D:I) - Intensity-ImageNet",
+        "Depth - Intensity-ImageNet",
+    }
+    assert np.isfinite(claim["low"]).all() and np.isfinite(claim["high"]).all()
+    depth = claim[(claim["comparison"] == "Depth - Intensity-ImageNet") & (claim["metric"] == "average_precision")]
+    assert depth["loss"].all()  # noise depth against the informative intensity, both protocols
+
+
+def test_a_joint_model_without_its_intensity_descriptor_or_files_is_refused(tmp_path):
+    """A sequence without the descriptor models.json's I term names, and a summary whose calibration files are
+    not joint.intensity's, are errors naming what is missing (not a silent score with another file)."""
+    from synthloc import joint, joint_summary
+
+    cal = imagenet_planted(tmp_path, "x/cal", 60, 1)
+    good = fit_planted(tmp_path, cal, "intensity_imagenet")
+    models = joint.load_models(good["models"])["models"]
+    seq = ev.load_sequence(
+        "x/cal",
+        "evaluation",
+        "procedural synthetic",
+        {"Depth": cal["depth"], "Intensity": cal["intensity"]},
+        cal["overlap"],
+        cal["frames"],
+    )
+    with pytest.raises(SynthlocError, match=r"x/cal: joint model D \+ I \+ D:I .* no Intensity-ImageNet descriptor"):
+        ev.methods_for(seq, models)
+    with pytest.raises(SynthlocError, match="joint.intensity is intensity but .*intensity_imagenet.npy"):
+        joint_summary.summarise_job(
+            [str(tmp_path / "joint_intensity_imagenet" / "I.csv")],
+            *(str(tmp_path / "bad" / n) for n in ("c.csv", "m.csv", "m.json")),
+            eval_models=["I"],
+            intensity="intensity",
+            alpha=0.05,
+            ci=0.95,
+            efficiency=0.95,
+            breakdown_point=0.5,
+            n_bootstrap=2,
+            bootstrap_pairs=100,
+            positive_overlap=0.3,
+            seed=1,
+            calibration=["x/cal"],
+            pair_files=([cal["depth"]], [cal["intensity_imagenet"]], [cal["overlap"]]),
+        )
+    assert not (tmp_path / "bad").exists()  # nothing half-written
+
+
+def test_fig2_shows_the_claim_comparisons_below_the_bars(tmp_path):
+    """With the claim rows in the paired differences, Fig. 2 gets a second panel (a taller image); without, none;
+    the panel shows every sequence's difference, win or not, the OLS joint models left to the tables."""
+    import matplotlib.image as mpimg
+
+    from synthloc.eval_figures import _claim_rows, plot_fig2
+
+    keys = ["a/s1", "a/s2"]
+    fs = pd.DataFrame(
+        [
+            {"key": k, "role": "evaluation", "protocol": "revisit", "method": m, "label": m, "best_f1": 0.5}
+            | {"best_f1_low": 0.4, "best_f1_high": 0.6, "floor_f1": 0.3}
+            for k in keys
+            for m in ("Depth", "Intensity-ImageNet", "Joint-MM (D + I + D:I)")
+        ]
+    )
+    comps = [("Depth", "Intensity-ImageNet"), ("Joint-MM (D + I + D:I)", "Intensity-ImageNet")]
+    comps += [("Joint-OLS (D + I + D:I)", "Intensity-ImageNet"), ("Depth", "Time")]
+    diffs = pd.DataFrame(
+        [
+            {"key": k, "protocol": "revisit", "metric": "best_f1", "comparison": f"{a} - {b}", "method": a}
+            | {"baseline": b, "claim": ev.is_claim(a, b), "diff": 0.1, "low": -0.05, "high": 0.2}
+            | {"win": False, "loss": False}
+            for k in keys
+            for a, b in comps
+        ]
+    )
+    rows = _claim_rows(diffs, "revisit", keys)
+    assert set(rows["comparison"]) == {"Depth - Intensity-ImageNet", "Joint-MM (D + I + D:I) - Intensity-ImageNet"}
+    assert len(rows) == 4  # both sequences, no win needed
+    plot_fig2(fs, tmp_path / "with.png", diffs=diffs)
+    plot_fig2(fs, tmp_path / "without.png")
+    plot_fig2(fs, tmp_path / "other.png", diffs=diffs.assign(claim=False))
+    h = {n: mpimg.imread(tmp_path / f"{n}.png").shape[0] for n in ("with", "without", "other")}
+    assert h["with"] > 1.5 * h["without"] and h["other"] == h["without"]

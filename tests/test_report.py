@@ -470,3 +470,45 @@ def test_every_benchmarked_rule_has_a_stage():
     benchmarked = {name for name, body in zip(blocks[1::2], blocks[2::2]) if "\n    benchmark:" in body}
     assert {"render_sequence", "fit_joint_per_sequence", "write_report"} <= benchmarked
     assert benchmarked <= set(provenance.STAGE_OF_RULE), benchmarked - set(provenance.STAGE_OF_RULE)
+
+
+def test_the_papers_claim_verdict_counts_decided_wins_only():
+    """The joint model against Intensity-ImageNet is judged in both protocols from the claim rows: a win needs the
+    decided flag (an interval clear of 0 by less than two Monte Carlo errors is too close to call, not a win);
+    reproduced only with wins on more than half the counted sequences; none without claim rows."""
+    from synthloc.report.recognition import claim_verdicts
+
+    def rows(wins, close, protocol):
+        out = []
+        for k, (w, c) in enumerate(zip(wins, close)):
+            for comp, method in (
+                ("Joint-MM (D + I + D:I) - Intensity-ImageNet", "Joint-MM (D + I + D:I)"),
+                ("Joint-OLS (D + I + D:I) - Intensity-ImageNet", "Joint-OLS (D + I + D:I)"),
+            ):
+                out.append(
+                    {
+                        "key": f"r/s{k}",
+                        "kind": "procedural synthetic" if k < 2 else "real",
+                        "protocol": protocol,
+                        "metric": "average_precision",
+                        "comparison": comp,
+                        "method": method,
+                        "claim": True,
+                        "win": w,
+                        "loss": False,
+                        "too_close": c,
+                        "counted": True,
+                    }
+                )
+        return out
+
+    d = pd.DataFrame(
+        rows([True, True, True, False], [False] * 4, "revisit")
+        + rows([True, False, False, False], [False, True, True, False], "all_pairs")
+    )
+    v = claim_verdicts(d)
+    assert len(v) == 2 and all(r["claim"].startswith("Joint-MM") for r in v)  # MM only: OLS stays in the tables
+    rev, allp = (next(r for r in v if f"{p}, AP)" in r["claim"]) for p in ("revisit", "the paper's protocol"))
+    assert rev["verdict"] == "reproduced" and "wins 3 of 4 (synthetic 2 of 2, benchmark/real 1 of 2)" in rev["this run"]
+    assert allp["verdict"] == "not reproduced" and "too close to call 2" in allp["this run"]
+    assert claim_verdicts(d.assign(claim=False)) == []

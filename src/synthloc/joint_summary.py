@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -79,6 +80,12 @@ def summarise_job(
     models = {text: m | {"intensity": i_method} for text, m in mean_models(coefs, eval_models).items()}
     slope_rows, mono = [], {"mode": monotone, "tolerance": monotone_tolerance}
     if pair_files is not None:
+        wrong = [f for f in pair_files[1] if Path(f).name != f"{intensity}.npy"]
+        if wrong:  # models.json would name one intensity and the coefficients be fitted on another
+            raise SynthlocError(
+                f"joint model: joint.intensity is {intensity} but the I term's calibration files are {wrong[0]} "
+                f"(expected {intensity}.npy)"
+            )
         pairs = calibration_pairs(*pair_files, calibration)
         D, I = pairs["D"].to_numpy(), pairs["I"].to_numpy()
         formulas = {f.slug: f for f in (parse_formula(m) for m in dict.fromkeys(fits["model"]))}
