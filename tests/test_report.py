@@ -336,7 +336,7 @@ def test_full_report(tmp_path, cfg):
     )
     assert "| 123.400 | 56.700 |" in text and "timing not recorded" not in text
     assert "posenet/room/timing.csv" in ls
-    assert re.search(r"Joint-MM \(I \+ D:I\) beats intensity on most sequences .* \| \d of \d \(losses", text)
+    assert re.search(r"Joint-MM \(I \+ D:I\) beats Intensity, the RGB Siamese net .* \| \d of \d \(losses", text)
     # findings with verdicts
     assert "intensity explains overlap better than depth" in text and "reproduced" in text
     # the per-sequence refits: one row per evaluated sequence, OLS / MM cells, and their finding
