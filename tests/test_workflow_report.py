@@ -102,8 +102,17 @@ def test_joint_and_evaluation_contents(smoke_results):
         assert n_pairs == int((np.abs(t[j] - t[i]) > gap["gap_s"] + 1e-3).sum()), key
     assert (rv < fs[fs["protocol"] == "all_pairs"].groupby("key")["n_pairs"].first()).any()
     diffs = pd.read_csv(smoke_results / "eval/differences.csv")
-    assert {"Depth - Time", "Depth - Depth-untrained", "Joint-MM (I + D:I) - Intensity"} <= set(diffs["comparison"])
-    assert {"Intensity-ImageNet - Intensity", "Depth - Intensity-ImageNet"} <= set(diffs["comparison"])
+    assert {"Depth - Time", "Depth - Depth-untrained", "Intensity-ImageNet - Intensity"} <= set(diffs["comparison"])
+    # smoke.yaml's joint.intensity intensity_imagenet: the joint models' I term is Intensity-ImageNet, and the
+    # paper's claim (joint, and depth, minus it) is computed on every evaluated sequence, with intervals
+    assert models["intensity"] == {"file": "intensity_imagenet.npy", "method": "Intensity-ImageNet"}
+    claim = {f"Joint-{e} ({m}) - Intensity-ImageNet" for m in SMOKE["joint"]["eval_models"] for e in ("OLS", "MM")}
+    claim |= {"Depth - Intensity-ImageNet"}
+    got = diffs[diffs["claim"]]
+    assert set(got["comparison"]) == claim and set(got["key"]) == set(fs["key"])
+    assert not [c for c in diffs["comparison"] if c.startswith("Joint-") and c.endswith(" - Intensity")]
+    labels = fs[fs["method"].str.startswith("Joint-")]["label"]
+    assert labels.str.endswith(", I = Intensity-ImageNet").all()
 
 
 CATEGORIES = ("Scenes", "Render", "Overlap", "Siamese", "Descriptors", "Joint", "Place recognition", "PoseNet")

@@ -1,7 +1,8 @@
 # evaluate stage: place recognition that tells a useful method from a trivial one (Sizikova et al. 2016, section 4
 # and Fig. 2, plus a revisit protocol): Depth, Depth-untrained, HHA-thumbnail, Thumbnail, Intensity, ORB-BoW,
-# Time and the joint models on every evaluation and calibration sequence, with moving-block bootstrap intervals
-# over frames and paired differences, at the revisit gap of revisit_gap.smk.
+# Time and the joint models (their I term the intensity that joint.intensity names) on every evaluation and
+# calibration sequence, with moving-block bootstrap intervals over frames and paired differences, at the revisit
+# gap of revisit_gap.smk.
 
 EVAL_SEQS = PLAN.descriptor_sequences()
 EVAL_METHODS = PLAN.descriptor_files()  # method -> descriptor file stem
