@@ -111,7 +111,7 @@ def _claim_panel(ax, claim: pd.DataFrame, keys: list, cmap) -> None:
     ax.set_xticks(x)
     ax.set_xticklabels(keys, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel("best F1 difference")
-    ax.set_title("The paper's claim: depth, and the joint model, minus the pretrained intensity net", fontsize=9)
+    ax.set_title("The paper's claim: minus Intensity-ImageNet", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
 
 
