@@ -69,6 +69,12 @@ siamese:
   val_every: 200
   threshold_pairs: 1000
 
+joint:
+  # the joint model's I term: intensity.npy (the RGB Siamese net; Places with intensity.weights). The paper's role,
+  # a pretrained net that never saw the rooms, is intensity_imagenet, which needs descriptors.imagenet: true (off
+  # here: its CPU cost is the default run's budget call); the smoke config runs it
+  intensity: intensity
+
 posenet:
   # the procedural living room (interpolation ring and extrapolation poses, every input). The real kitchen is the
   # scan below: its PoseNet room (trained on renders of paths planned in the fused kitchen, tested on held-out real

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,6 +19,7 @@ from .joint import (
     calibration_pairs,
     compare_models,
     frame_blocks,
+    intensity_method,
     mean_models,
     parse_formula,
     summarise_coefficients,
@@ -35,6 +37,7 @@ def summarise_job(
     models_json: str,
     *,
     eval_models: Sequence[str],
+    intensity: str,
     alpha: float,
     ci: float,
     efficiency: float,
@@ -53,6 +56,10 @@ def summarise_job(
 ) -> None:
     """Rule summarise_joint: coefficients.csv, model_comparison.csv and models.json from the per-model fits.
 
+    `intensity` is the I term's descriptor file stem (joint.intensity: intensity or intensity_imagenet): models.json
+    records it, and each model entry the evaluation method it is (`intensity`: "Intensity-ImageNet"), so the
+    evaluation scores a joint model with the distances it was fitted on.
+
     With the calibration sequences' (depth, intensity, overlap) files `pair_files` (and `frames` / `block_s` as
     the fits had them): the calibrated (bootstrap-mean) coefficients' own R^2 on the calibration fit's bootstrap
     samples (model_comparison.csv cal_r2_w, cal_r2_plain: the in-sample value of the out-of-sample R^2 that
@@ -69,9 +76,16 @@ def summarise_job(
     settings = MMSettings(efficiency, breakdown_point)
     coefs = summarise_coefficients(fits, alpha, ci)
     comparison = compare_models(fits, settings)
-    models = mean_models(coefs, eval_models)
+    i_method = intensity_method(intensity)
+    models = {text: m | {"intensity": i_method} for text, m in mean_models(coefs, eval_models).items()}
     slope_rows, mono = [], {"mode": monotone, "tolerance": monotone_tolerance}
     if pair_files is not None:
+        wrong = [f for f in pair_files[1] if Path(f).name != f"{intensity}.npy"]
+        if wrong:  # models.json would name one intensity and the coefficients be fitted on another
+            raise SynthlocError(
+                f"joint model: joint.intensity is {intensity} but the I term's calibration files are {wrong[0]} "
+                f"(expected {intensity}.npy)"
+            )
         pairs = calibration_pairs(*pair_files, calibration)
         D, I = pairs["D"].to_numpy(), pairs["I"].to_numpy()
         formulas = {f.slug: f for f in (parse_formula(m) for m in dict.fromkeys(fits["model"]))}
@@ -95,6 +109,7 @@ def summarise_job(
         comparison.to_csv(fh, index=False, float_format="%.6g")
     doc = {
         "response": "O",
+        "intensity": {"file": f"{intensity}.npy", "method": i_method},
         "calibration": list(calibration),
         "n_bootstrap": n_bootstrap,
         "bootstrap_pairs": bootstrap_pairs,
