@@ -69,11 +69,13 @@ siamese:
   val_every: 200
   threshold_pairs: 1000
 
+descriptors:
+  imagenet: true        # Intensity-ImageNet (EfficientNet-Lite0, ImageNet weights from a wheel): ~80 ms CPU a frame
+
 joint:
-  # the joint model's I term: intensity.npy (the RGB Siamese net; Places with intensity.weights). The paper's role,
-  # a pretrained net that never saw the rooms, is intensity_imagenet, which needs descriptors.imagenet: true (off
-  # here: its CPU cost is the default run's budget call); the smoke config runs it
-  intensity: intensity
+  # the joint model's I term is the paper's role: a pretrained intensity net that never saw the rooms (Intensity-
+  # ImageNet); `intensity` would use the RGB Siamese net trained on the same synthetic rooms as the depth net
+  intensity: intensity_imagenet
 
 posenet:
   # the procedural living room (interpolation ring and extrapolation poses, every input). The real kitchen is the

@@ -41,10 +41,10 @@ siamese:
   precision: fp32
 
 descriptors:
-  imagenet: true          # smoke exercises Intensity-ImageNet (EfficientNet-Lite0); the default run leaves it off
+  imagenet: true          # as the default run: Intensity-ImageNet (EfficientNet-Lite0)
 
 joint:
-  intensity: intensity_imagenet   # the joint model's I term is Intensity-ImageNet (config.yaml keeps intensity)
+  intensity: intensity_imagenet   # as the default run: the joint model's I term is Intensity-ImageNet
   n_bootstrap: 5
   bootstrap_pairs: 200
   per_sequence_bootstrap: 2

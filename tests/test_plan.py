@@ -30,7 +30,8 @@ def test_nets_and_frame_modalities_follow_the_intensity_choice(smoke):
 
 
 def test_imagenet_method_follows_its_switch(smoke):
-    """Intensity-ImageNet is an evaluated method only with descriptors.imagenet (on in smoke, off by default)."""
+    """Intensity-ImageNet is an evaluated method only with descriptors.imagenet (on in config.yaml and smoke, off in
+    the schema)."""
     assert smoke["descriptors"]["imagenet"] is True
     assert Plan(smoke, ROOT).imagenet_descriptor()
     assert Plan(smoke, ROOT).descriptor_files()["Intensity-ImageNet"] == "intensity_imagenet"
@@ -38,16 +39,16 @@ def test_imagenet_method_follows_its_switch(smoke):
     c["descriptors"]["imagenet"], c["joint"]["intensity"] = False, "intensity"  # the joint I term needs it
     assert "Intensity-ImageNet" not in Plan(c, ROOT).descriptor_files() and not Plan(c, ROOT).imagenet_descriptor()
     default = config.validate(yaml.safe_load((ROOT / "config" / "config.yaml").read_text()))
-    assert not Plan(default, ROOT).imagenet_descriptor()
+    assert Plan(default, ROOT).imagenet_descriptor()
 
 
 def test_joint_intensity_picks_the_file_and_needs_its_switch(smoke):
-    """joint.intensity names the I term's descriptor file (intensity_imagenet in smoke, intensity by default and in
-    config.yaml); intensity_imagenet without descriptors.imagenet is refused in one line naming both keys."""
+    """joint.intensity names the I term's descriptor file (intensity_imagenet in config.yaml and smoke, intensity in
+    the schema); intensity_imagenet without descriptors.imagenet is refused in one line naming both keys."""
     assert smoke["joint"]["intensity"] == "intensity_imagenet"
     assert Plan(smoke, ROOT).joint_intensity() == "intensity_imagenet"
     default = config.validate(yaml.safe_load((ROOT / "config" / "config.yaml").read_text()))
-    assert Plan(default, ROOT).joint_intensity() == "intensity"
+    assert Plan(default, ROOT).joint_intensity() == "intensity_imagenet"
     from synthloc.schema import complete
 
     assert complete({}, "joint")["intensity"] == "intensity"  # the schema default, valid with imagenet's (off)

@@ -55,7 +55,7 @@ rule relocalise_scan:
         scan=PLAN.scan_pattern(),
     conda:
         "../../envs/geometry.yaml"
-    threads: workflow.cores
+    threads: 1  # the chain is one core's work a query; other jobs run beside it
     resources:
         mem_mb=4000,
         runtime=30,
