@@ -66,8 +66,9 @@ def scan_format(scan, half):
 
 
 def source_files(folder, fmt, where):
-    """A dataset folder's fingerprint (a rule parameter: a frame changed in place reruns the job); a broken link or
-    unreadable file the reader needs stops at DAG time with one line naming it and the config entry."""
+    """A dataset folder's fingerprint, a parameter of the rules that read it, so that a frame changed in place
+    reruns the job; a broken link or unreadable file the reader needs stops at DAG time with one line naming it
+    and the config entry."""
     from synthloc.io.fingerprint import source_fingerprint
 
     try:
