@@ -15,6 +15,7 @@ from pathlib import Path
 import yaml
 
 from .plan import Plan
+from .siamese.settings import Settings
 from .schema import SCHEMA, _schema, _validator, block_schema, complete, explain  # noqa: F401  (re-exported)
 from .utils import SynthlocError
 
@@ -29,6 +30,7 @@ def validate(config: dict, schema_path: Path = SCHEMA, sources: list[tuple[str, 
     if errors:
         raise SynthlocError(explain(errors[0], sources=sources))
     Plan(config)  # cross-key checks
+    Settings.from_config({k: v for k, v in (config.get("siamese") or {}).items()})  # siamese.init vs backbone
     return config
 
 

@@ -71,8 +71,8 @@ def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") 
     pairs = PairSet(split, paths)
     model_dir = res / "models" / "siamese" / net
     nets = {
-        "trained": load_model(model_dir / "model.pt", device)[0],
-        "untrained": load_model(model_dir / INIT_FILE, device)[0],
+        "trained": load_model(model_dir / "model.pt", device),
+        "untrained": load_model(model_dir / INIT_FILE, device),
     }
     out = []
     for k, t in enumerate(pairs.trajectories):
@@ -82,7 +82,10 @@ def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") 
             stamps = np.asarray(json.loads(side.read_text())["timestamps"], np.float64)
         except (OSError, KeyError, ValueError) as e:
             raise SynthlocError(f"{side}: cannot read the frames' timestamps ({e})") from None
-        dist = {name: pair_distances(b, pairs, rows, device) for name, b in nets.items()}
+        dist = {  # each net compared as its loss trained it (model.pt's meta "metric"; older files: euclidean)
+            name: pair_distances(b, pairs, rows, device, metric=meta.get("metric", "euclidean"))
+            for name, (b, meta) in nets.items()
+        }
         out.append(
             ValTrajectory(
                 t, pairs.i[rows], pairs.j[rows], pairs.label[rows] > 0.5, stamps, dist, _frames_digest(paths[t])

@@ -20,7 +20,9 @@ pixels (0) map to -2. Frames travel uint8 from the memory map to the device and 
 
 The code is split by concern, each submodule importing only those before it in this list:
 - `settings`: the `siamese` config block as a typed `Settings` (schema defaults), and `net_config`;
-- `model`: the branch (architecture arguments, initialisation, the pair forward pass), `normalise`, the loss;
+- `model`: the branch (architecture arguments, initialisation, the pair forward pass), `normalise`, the
+  contrastive loss; `effnet_branch`: the EfficientNet-Lite0 branch (`siamese.backbone`, `siamese.init`);
+- `losses`: the ranking losses (triplet, multi-similarity) and the batch's known labels they mine over;
 - `data`: the seeded batch of every iteration and the DataLoader over the pair shards;
 - `validation`: pair distances, the best-accuracy threshold, ROC-AUC, the `Evaluator` of train_log.csv's rows;
 - `checkpoint`: the self-verifying checkpoint files and the configuration fingerprint;
@@ -46,10 +48,12 @@ from .model import (
     build_branch,
     contrastive_loss,
     contrastive_loss_from_distances,
+    embedding_metric,
     init_weights,
     normalise,
     pair_forward,
 )
+from .losses import BatchLabels, mine_triplets, multi_similarity_loss, ranking_loss, triplet_loss
 from .outputs import (
     INIT_FILE,
     LOG_COLUMNS,
@@ -75,6 +79,7 @@ __all__ = [
     "NORM_MEAN",
     "NORM_SCALE",
     "TIMING_FILE",
+    "BatchLabels",
     "Evaluator",
     "Settings",
     "IterationBatches",
@@ -87,6 +92,7 @@ __all__ = [
     "contrastive_loss",
     "contrastive_loss_from_distances",
     "embed_frames",
+    "embedding_metric",
     "fingerprint",
     "init_weights",
     "initial_branch",
@@ -94,6 +100,8 @@ __all__ = [
     "load_model",
     "lr_at",
     "make_loader",
+    "mine_triplets",
+    "multi_similarity_loss",
     "net_config",
     "siamese_seed",
     "normalise",
@@ -101,10 +109,12 @@ __all__ = [
     "pair_forward",
     "pairs_digest",
     "plot_loss",
+    "ranking_loss",
     "roc_auc",
     "save_checkpoint",
     "save_model",
     "train",
+    "triplet_loss",
     "write_log",
     "write_timing",
 ]

@@ -57,9 +57,21 @@ def normalise(x, channels_last: bool = False):
     return y if channels_last else y.contiguous()
 
 
+BACKBONES = ("alexnet", "efficientnet_lite0")
+
+
 def arch_args(cfg: Settings) -> dict:
-    """AlexNet constructor arguments from the `siamese` settings (recorded in model.pt's meta)."""
+    """The branch's constructor arguments from the `siamese` settings (recorded in model.pt's meta, so that
+    `build_branch` rebuilds the right network without the training configuration)."""
+    if cfg.backbone == "efficientnet_lite0":
+        return {
+            "backbone": "efficientnet_lite0",
+            "in_channels": 3,
+            "embedding_dim": int(cfg.embedding_dim),
+            "input_size": int(cfg.input_size),
+        }
     return {
+        "backbone": "alexnet",
         "in_channels": 3,
         "width": float(cfg.width),
         "embedding_dim": int(cfg.embedding_dim),
@@ -71,10 +83,26 @@ def arch_args(cfg: Settings) -> dict:
 
 
 def build_branch(args: dict):
-    """The AlexNet branch shared by both sides of the Siamese net."""
+    """The branch shared by both sides of the Siamese net: AlexNet, or EfficientNet-Lite0 when
+    `args["backbone"]` says so (a model.pt written before the key existed is an AlexNet)."""
+    args = dict(args)
+    backbone = args.pop("backbone", "alexnet")
+    if backbone == "efficientnet_lite0":
+        from .effnet_branch import EfficientNetBranch
+
+        return EfficientNetBranch(**args)
+    if backbone != "alexnet":
+        raise ValueError(f"unknown Siamese backbone {backbone!r} (expected one of {', '.join(BACKBONES)})")
     from ..nets.alexnet import AlexNet
 
     return AlexNet(**args)
+
+
+def embedding_metric(loss: str) -> str:
+    """How a net's embeddings are compared, from the loss it trained with: the contrastive loss pulls raw
+    embeddings within the Euclidean margin ("euclidean"); the ranking losses (triplet, multi-similarity) rank
+    L2-normalised embeddings ("cosine": Euclidean distance of the unit vectors, sqrt(2 - 2 cos))."""
+    return "euclidean" if loss == "contrastive" else "cosine"
 
 
 def init_weights(model) -> None:
@@ -93,8 +121,9 @@ def init_weights(model) -> None:
                 nn.init.normal_(m.weight, 0.0, 1.0 / math.sqrt(m.weight.shape[1] * m.weight.shape[0]))
             else:
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
-            with torch.no_grad():
-                m.bias.zero_()
+            if m.bias is not None:
+                with torch.no_grad():
+                    m.bias.zero_()
 
 
 def pair_forward(branch, a, b):

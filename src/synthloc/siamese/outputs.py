@@ -98,7 +98,8 @@ def plot_loss(rows: list, path: str | Path, title: str) -> None:
 
 
 def load_model(path: str | Path, device="cpu"):
-    """(AlexNet branch in eval mode, meta) of a `model.pt` written by `train`, with clear errors."""
+    """(branch in eval mode, meta) of a `model.pt` written by `train`, with clear errors: the AlexNet or the
+    EfficientNet-Lite0 branch, as meta's `arch_args["backbone"]` records (none recorded: AlexNet)."""
     from ..nets.weights_io import load_torch_file
 
     path = Path(path)

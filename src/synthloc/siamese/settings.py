@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from .. import schema as slschema
+from ..utils import SynthlocError
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,16 @@ class Settings:
     workers: int
     precision: str  # auto | fp32 | bf16 (synthloc.precision)
     channels_last: object  # auto | True | False
+    backbone: str  # alexnet | efficientnet_lite0
+    init: str  # random | imagenet (efficientnet_lite0 only)
+    loss: str  # contrastive | triplet | multi_similarity (synthloc.siamese.losses)
+    triplet_margin: float
+    triplet_mining: str  # semihard | hardest
+    ms_alpha: float
+    ms_beta: float
+    ms_lambda: float
+    ms_epsilon: float
+    cross_room_negatives: bool
 
     @classmethod
     def from_config(cls, block: dict | Settings | None) -> Settings:
@@ -48,7 +59,18 @@ class Settings:
         if isinstance(block, Settings):
             return block
         c = slschema.complete(block, "siamese")
-        return cls(**{f.name: c[f.name] for f in fields(cls)})
+        out = cls(**{f.name: c[f.name] for f in fields(cls)})
+        out.check()
+        return out
+
+    def check(self) -> None:
+        """Combinations the schema cannot express: ImageNet weights exist only for EfficientNet-Lite0 (the
+        wheel's); no AlexNet ImageNet weights ship with the project, and none are downloaded."""
+        if self.init == "imagenet" and self.backbone != "efficientnet_lite0":
+            raise SynthlocError(
+                f"config key siamese.init: imagenet needs siamese.backbone: efficientnet_lite0 (backbone "
+                f"{self.backbone!r} has no ImageNet weights in the project; use init: random)"
+            )
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -44,10 +44,12 @@ from .model import (
     autocast,
     build_branch,
     contrastive_loss,
+    embedding_metric,
     init_weights,
     normalise,
     pair_forward,
 )
+from .losses import BatchLabels, ranking_loss
 from .outputs import INIT_FILE, MODEL_FORMAT, plot_loss, save_model, write_log, write_timing
 from .settings import Settings
 from .validation import Evaluator
@@ -68,18 +70,48 @@ def lr_at(t: int, cfg: Settings) -> float:
     return lr
 
 
-def initial_branch(arch: dict, seed: int, net: str):
-    """The branch at its seeded initialisation, a pure function of (arch, seed, net): what training starts from.
+def initial_branch(arch: dict, seed: int, net: str, init: str = "random"):
+    """The branch at its initialisation, a pure function of (arch, seed, net, init): what training starts from.
 
-    Seeds torch's global generator from (seed, net) and draws the weights from it (`init_weights`); `Trainer`
-    builds its branch with it, and `Trainer.write_outputs` rebuilds the same weights for init.pt.
+    Seeds torch's global generator from (seed, net) and draws the weights from it (`init_weights`); with `init`
+    "imagenet" the EfficientNet backbone then takes the wheel's ImageNet weights (the embedding stays seeded).
+    `Trainer` builds its branch with it, and `Trainer.write_outputs` rebuilds the same weights for init.pt.
     """
     import torch
 
     torch.manual_seed(stable_seed(seed, "siamese", net, "init"))
     branch = build_branch(arch)
     init_weights(branch)
+    if init == "imagenet":
+        from .effnet_branch import load_imagenet
+
+        load_imagenet(branch)
     return branch
+
+
+ARCHITECTURE = {
+    "alexnet": "AlexNet (CaffeNet layout)",
+    "efficientnet_lite0": "EfficientNet-Lite0 + linear embedding",
+}
+
+
+def _changed_keys(cfg: Settings) -> dict:
+    """The backbone / loss keys that differ from the schema's defaults, for the checkpoint fingerprint: a run of
+    the defaults keeps the fingerprint (and the checkpoints) it had before these keys existed."""
+    default = Settings.from_config({})
+    names = (
+        "backbone",
+        "init",
+        "loss",
+        "triplet_margin",
+        "triplet_mining",
+        "ms_alpha",
+        "ms_beta",
+        "ms_lambda",
+        "ms_epsilon",
+        "cross_room_negatives",
+    )
+    return {k: getattr(cfg, k) for k in names if getattr(cfg, k) != getattr(default, k)}
 
 
 def _set_determinism(device) -> None:
@@ -149,7 +181,7 @@ class Trainer:
         _set_determinism(self.device)
         self.policy = slprecision.resolve("siamese", cfg.precision, cfg.channels_last, self.device)
         log.info("siamese %s: forward passes in %s (%s)", net, self.policy.label(), self.policy.reason)
-        self.branch = initial_branch(self.arch, self.seed, net)
+        self.branch = initial_branch(self.arch, self.seed, net, cfg.init)
         if self.policy.channels_last:
             self.branch.to(self.device, memory_format=self.policy.memory_format)
         else:
@@ -191,8 +223,12 @@ class Trainer:
                 # the resolved policy: a checkpoint of another precision or format is not resumed
                 "precision": self.policy.precision,
                 "channels_last": self.policy.channels_last,
+                **_changed_keys(cfg),
             }
         )
+        self.metric = embedding_metric(cfg.loss)
+        self.labels = None if cfg.loss == "contrastive" else BatchLabels(train, cfg.cross_room_negatives)
+        self.batch_rows = IterationBatches(len(train), int(cfg.batch_size), self.seed, 0, self.iterations)
         self.evaluate = Evaluator.create(
             train,
             val,
@@ -202,6 +238,7 @@ class Trainer:
             float(cfg.margin),
             self.device,
             slprecision.resolve("siamese", cfg.precision, cfg.channels_last, self.device, phase="inference"),
+            self.metric,
         )
 
     # -- checkpoints ------------------------------------------------------------------------------------
@@ -297,7 +334,7 @@ class Trainer:
         self.opt.zero_grad(set_to_none=True)
         with autocast(self.device, self.policy):
             e1, e2 = pair_forward(self.branch, a, b)
-        loss = contrastive_loss(e1.float(), e2.float(), y, float(self.cfg.margin))
+        loss = self._loss(t, e1, e2, y)
         if not torch.isfinite(loss):
             raise SynthlocError(
                 f"siamese ({self.net}): the loss became {loss.item()} at iteration {t}; lower "
@@ -307,6 +344,16 @@ class Trainer:
         self.scaler.step(self.opt)
         self.scaler.update()
         return float(loss.item())
+
+    def _loss(self, t: int, e1, e2, y):
+        """The configured loss of iteration t's embeddings, in fp32: contrastive on the batch's pairs, or a
+        ranking loss over the known labels between all the batch's images (`losses.BatchLabels`)."""
+        import torch
+
+        if self.labels is None:
+            return contrastive_loss(e1.float(), e2.float(), y, float(self.cfg.margin))
+        labels = torch.from_numpy(self.labels.matrix(self.batch_rows.rows(t))).to(self.device)
+        return ranking_loss(self.cfg, e1, e2, labels)
 
     def _log_row(self, t: int) -> dict:
         m = self.evaluate(self.branch)
@@ -391,7 +438,10 @@ class Trainer:
             "format": MODEL_FORMAT,
             "net": self.net,
             "modality": MODALITY_OF_NET[self.net],
-            "architecture": "AlexNet (CaffeNet layout)",
+            "architecture": ARCHITECTURE[self.arch["backbone"]],
+            "init": self.cfg.init,
+            "loss": self.cfg.loss,
+            "metric": self.metric,
             "arch_args": self.arch,
             "input_size": self.arch["input_size"],
             "normalisation": {
@@ -447,7 +497,7 @@ class Trainer:
         import torch
 
         with torch.random.fork_rng(devices=[]):
-            branch = initial_branch(self.arch, self.seed, self.net)
+            branch = initial_branch(self.arch, self.seed, self.net, self.cfg.init)
         save_model(path, branch, self.init_meta())
 
     def write_outputs(self, model_path, log_csv, loss_png, timing_json, init_path=None) -> None:

@@ -49,11 +49,18 @@ def embed_frames(
     return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
 
 
-def pair_distances(branch, pairs: PairSet, rows: np.ndarray, device, batch: int = 128, policy=None) -> np.ndarray:
+def pair_distances(
+    branch, pairs: PairSet, rows: np.ndarray, device, batch: int = 128, policy=None, metric: str = "euclidean"
+) -> np.ndarray:
     """Embedding distances of pair rows, embedding every distinct frame once (the distances in fp32 from the
-    float32 embeddings, whatever the forward passes ran in)."""
+    float32 embeddings, whatever the forward passes ran in). metric "cosine": distances of the L2-normalised
+    embeddings, as the ranking losses train them (`model.embedding_metric`)."""
     t, f, pos = pairs.unique_frames(rows)
     e = embed_frames(branch, pairs, t, f, device, batch, policy=policy)
+    if metric == "cosine":
+        e = e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)
+    elif metric != "euclidean":
+        raise ValueError(f"unknown embedding metric {metric!r}")
     return np.linalg.norm(e[pos[:, 0]] - e[pos[:, 1]], axis=1)
 
 
@@ -96,23 +103,33 @@ class Evaluator:
     margin: float
     device: object
     policy: object = None  # the run's synthloc.precision.Policy: validation runs as training does
+    metric: str = "euclidean"  # how the loss compares embeddings (model.embedding_metric)
 
     @classmethod
     def create(
-        cls, train: PairSet, val: PairSet, n_thr: int, n_val: int, seed: int, margin: float, device, policy=None
+        cls,
+        train: PairSet,
+        val: PairSet,
+        n_thr: int,
+        n_val: int,
+        seed: int,
+        margin: float,
+        device,
+        policy=None,
+        metric: str = "euclidean",
     ):
         thr_rows = balanced_indices(train.label.astype(np.int8), rng(seed, "siamese-threshold-pairs"), n_thr)
         val_rows = balanced_indices(val.label.astype(np.int8), rng(seed, "siamese-val-pairs"), n_val)
         if len(val_rows) == 0:
             raise SynthlocError(f"{val.split_dir}: no balanced validation pairs")
-        return cls(train, val, thr_rows, val_rows, margin, device, policy)
+        return cls(train, val, thr_rows, val_rows, margin, device, policy, metric)
 
     def __call__(self, branch) -> dict:
         thr = best_threshold(
-            pair_distances(branch, self.train, self.thr_rows, self.device, policy=self.policy),
+            pair_distances(branch, self.train, self.thr_rows, self.device, policy=self.policy, metric=self.metric),
             self.train.label[self.thr_rows],
         )
-        d = pair_distances(branch, self.val, self.val_rows, self.device, policy=self.policy)
+        d = pair_distances(branch, self.val, self.val_rows, self.device, policy=self.policy, metric=self.metric)
         y = self.val.label[self.val_rows]
         return {
             "val_loss": contrastive_loss_from_distances(d, y, self.margin),
