@@ -15,8 +15,8 @@ from pathlib import Path
 import yaml
 
 from .plan import Plan
-from .siamese.settings import Settings
 from .schema import SCHEMA, _schema, _validator, block_schema, complete, explain  # noqa: F401  (re-exported)
+from .siamese.settings import Settings
 from .utils import SynthlocError
 
 

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from .checkpoint import CKPT_MAGIC, checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
 from .data import IterationBatches, make_loader
+from .losses import BatchLabels, mine_triplets, multi_similarity_loss, ranking_loss, triplet_loss
 from .model import (
     MODALITY_OF_NET,
     NORM_MEAN,
@@ -53,7 +54,6 @@ from .model import (
     normalise,
     pair_forward,
 )
-from .losses import BatchLabels, mine_triplets, multi_similarity_loss, ranking_loss, triplet_loss
 from .outputs import (
     INIT_FILE,
     LOG_COLUMNS,

@@ -36,6 +36,7 @@ from ..shards import PairSet
 from ..utils import SynthlocError, progress, resolve_device, stable_seed
 from .checkpoint import checkpoints, fingerprint, load_checkpoint, pairs_digest, plain, save_checkpoint
 from .data import IterationBatches, make_loader
+from .losses import BatchLabels, ranking_loss
 from .model import (
     MODALITY_OF_NET,
     NORM_MEAN,
@@ -49,7 +50,6 @@ from .model import (
     normalise,
     pair_forward,
 )
-from .losses import BatchLabels, ranking_loss
 from .outputs import INIT_FILE, MODEL_FORMAT, plot_loss, save_model, write_log, write_timing
 from .settings import Settings
 from .validation import Evaluator
