@@ -174,3 +174,99 @@ def test_a_tiny_net_learns_planted_places_with_each_loss(loss, one_thread):
     after = _auc(net, xv, pv, metric)
     assert before < 0.75, before  # the nuisance dims hide the places from the untrained net
     assert after > 0.9, (before, after)
+
+
+# -- the trainer with each loss and backbone ----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def pano(tmp_path_factory):
+    from test_shards import panorama_shards
+
+    return panorama_shards(tmp_path_factory.mktemp("pano"), n_train=3, n=40, size=48)
+
+
+def _run(pano, out, cfg, **kw):
+    from test_siamese import TINY
+
+    out.mkdir(parents=True, exist_ok=True)
+    return siamese.train(
+        "depth",
+        dict(TINY, **cfg),
+        pano["train_dir"],
+        pano["val_dir"],
+        pano["frames"],
+        out / "model.pt",
+        out / "train_log.csv",
+        out / "loss.png",
+        out / "ckpt",
+        seed=11,
+        device="cpu",
+        **kw,
+    )
+
+
+def _sets(pano):
+    from synthloc.shards import PairSet
+
+    return PairSet(pano["train_dir"], pano["frames"], 48), PairSet(pano["val_dir"], pano["frames"], 48)
+
+
+def _state(path):
+    return torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+
+
+@pytest.mark.parametrize("loss", ["triplet", "multi_similarity"])
+def test_training_with_a_ranking_loss_resumes_exactly(pano, tmp_path, loss):
+    cfg = {"loss": loss, "dropout": 0.0}
+    final = _run(pano, tmp_path / "full", cfg)
+    branch, meta = siamese.load_model(tmp_path / "full" / "model.pt")
+    assert meta["loss"] == loss and meta["metric"] == "cosine" and np.isfinite(final["val_auc"])
+    assert _run(pano, tmp_path / "part", cfg, stop_after=5) is None
+    _run(pano, tmp_path / "part", cfg)  # resumes at iteration 3: the labels of a batch depend on t only
+    a, b = _state(tmp_path / "full" / "model.pt"), _state(tmp_path / "part" / "model.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # another loss is another configuration: the checkpoints of this one are not resumed
+    fp = {
+        n: siamese.Trainer(
+            "depth", siamese.Settings.from_config(dict(cfg, loss=n)), *_sets(pano), tmp_path / "x", 11, "cpu"
+        ).fingerprint
+        for n in ("contrastive", loss)
+    }
+    assert fp["contrastive"] != fp[loss]
+
+
+def test_efficientnet_branch_trains_loads_and_keeps_imagenet_weights_in_init(pano, tmp_path):
+    from synthloc.nets.efficientnet import load_efficientnet_lite0
+    from synthloc.siamese.effnet_branch import EfficientNetBranch
+
+    cfg = {"backbone": "efficientnet_lite0", "init": "imagenet", "iterations": 2, "batch_size": 4, "val_every": 2}
+    _run(pano, tmp_path / "e", cfg)
+    branch, meta = siamese.load_model(tmp_path / "e" / "model.pt")
+    init, init_meta = siamese.load_model(tmp_path / "e" / "init.pt")
+    assert isinstance(branch, EfficientNetBranch) and meta["arch_args"]["backbone"] == "efficientnet_lite0"
+    assert meta["init"] == "imagenet" and init_meta["untrained"] is True
+    ref = load_efficientnet_lite0()[0].state_dict()
+    got = init.backbone.state_dict()
+    assert all(torch.equal(got[k], ref[k]) for k in got)  # the untrained baseline: ImageNet's weights
+    trained = branch.backbone.state_dict()
+    assert not torch.equal(trained["_conv_stem.weight"], ref["_conv_stem.weight"])  # fine-tuning moved them
+    x = siamese.normalise(torch.zeros(2, 48, 48, 3, dtype=torch.uint8) + 128)
+    assert branch(x).shape == (2, 16) and branch.features(x, "fc6").shape == (2, 1280)
+    # (x - 128) / 64 becomes ImageNet's (x / 255 - mean) / std inside the branch
+    u8 = torch.tensor([0.0, 128.0, 255.0]).view(1, 3, 1, 1)
+    want = (u8 / 255 - torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)) / torch.tensor([0.229, 0.224, 0.225]).view(
+        1, 3, 1, 1
+    )
+    assert torch.allclose(branch.imagenet_input((u8 - 128) / 64), want, atol=1e-6)
+
+
+def test_imagenet_init_needs_the_efficientnet_backbone():
+    from synthloc import config as slconfig
+
+    with pytest.raises(Exception, match=r"siamese\.init: imagenet needs siamese\.backbone"):
+        siamese.Settings.from_config({"init": "imagenet"})
+    cfg = slconfig.load("config/config.yaml")
+    cfg["siamese"]["init"] = "imagenet"
+    with pytest.raises(Exception, match=r"siamese\.init"):
+        slconfig.validate(cfg)
+    cfg["siamese"]["backbone"] = "efficientnet_lite0"
+    slconfig.validate(cfg)

@@ -60,3 +60,34 @@ def test_recomputed_validation_auc_is_the_training_logs(smoke_run):
     assert len(v.i) == len(v.distance["trained"]) > 10 and v.label.any() and not v.label.all()
     assert est["trained"].point == pytest.approx(float(log["val_auc"].iloc[-1]), abs=1e-6)
     assert est["untrained"].point == pytest.approx(float(log["val_auc"].iloc[0]), abs=1e-6)
+
+
+def test_validation_rows_give_each_net_its_interval_and_the_paired_gain():
+    rows = study_val.validation_rows([planted()], ST)
+    by = {r["state"]: r for r in rows}
+    assert set(by) == {"trained", "untrained"} and list(rows[0]) == list(study_val.VALIDATION_COLUMNS)
+    t, u = by["trained"], by["untrained"]
+    assert t["low"] <= t["auc"] <= t["high"] and t["auc"] > 0.95 and 0.35 < u["auc"] < 0.65
+    assert t["tmu_low"] > 0.3 and t["tmu_excludes_zero"] and not u["tmu_excludes_zero"]
+    same = planted()
+    same.distance = {"trained": same.distance["untrained"], "untrained": same.distance["untrained"]}
+    (t0,) = [r for r in study_val.validation_rows([same], ST) if r["state"] == "trained"]
+    assert t0["trained_minus_untrained"] == 0 and not t0["tmu_excludes_zero"]
+
+
+def test_report_shows_the_validation_intervals(tmp_path):
+    from synthloc.report.common import Doc, Inputs
+    from synthloc.report.sections import section_validation
+
+    path = tmp_path / "validation.csv"
+    pd.DataFrame(study_val.validation_rows([planted()], ST)).to_csv(path, index=False)
+    doc = Doc(tmp_path / "report.md")
+    section_validation(doc, Inputs(nets=["depth"], siamese_validation=[str(path)]))
+    text = doc.text()
+    t = pd.read_csv(path).set_index("state").loc["trained"]
+    assert f"{t['auc']:.3f} [{t['low']:.3f}, {t['high']:.3f}]" in text
+    assert f"{t['trained_minus_untrained']:+.3f} [{t['tmu_low']:+.3f}, {t['tmu_high']:+.3f}]" in text
+    assert "| yes |" in text  # training helps: the planted oracle's gain interval lies above 0
+    empty = Doc(tmp_path / "r2.md")
+    section_validation(empty, Inputs(nets=["depth"], siamese_validation=[str(tmp_path / "missing.csv")]))
+    assert empty.text().strip() == ""

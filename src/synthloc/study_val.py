@@ -56,28 +56,33 @@ def _frames_digest(path: Path) -> str:
 
 
 def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") -> list[ValTrajectory]:
-    """Every validation trajectory of a finished run with the trained and the untrained net's distances."""
-    import torch
+    """Every validation trajectory of a finished run folder with the trained and the untrained net's distances."""
+    from .shards import frames_paths, read_split
 
-    from .shards import PairSet, frames_paths, read_split
-    from .siamese.outputs import INIT_FILE, load_model
-    from .siamese.validation import pair_distances
-
-    device = torch.device(device)
     res = Path(folder) / "results"
     split = res / "shards" / "pairs" / "val"
     trajectories = sorted(read_split(split)["trajectory"].unique().tolist())
     paths = frames_paths(res / "shards" / "frames", trajectories, MODALITY[net])
-    pairs = PairSet(split, paths)
     model_dir = res / "models" / "siamese" / net
-    nets = {
-        "trained": load_model(model_dir / "model.pt", device),
-        "untrained": load_model(model_dir / INIT_FILE, device),
-    }
+    return distances_of(split, paths, model_dir / "model.pt", model_dir / "init.pt", device)
+
+
+def distances_of(split: Path, paths: dict, model: Path, init: Path, device: str = "cpu") -> list[ValTrajectory]:
+    """The validation pairs of `split` (paths: trajectory -> frames file, with its .json of timestamps beside
+    it) with the distances of the trained net `model` and its untrained initialisation `init`, in fp32."""
+    import torch
+
+    from .shards import PairSet
+    from .siamese.outputs import load_model
+    from .siamese.validation import pair_distances
+
+    device = torch.device(device)
+    pairs = PairSet(split, paths)
+    nets = {"trained": load_model(model, device), "untrained": load_model(init, device)}
     out = []
     for k, t in enumerate(pairs.trajectories):
         rows = np.flatnonzero(pairs.traj_index == k)
-        side = paths[t].with_suffix(".json")
+        side = Path(paths[t]).with_suffix(".json")
         try:
             stamps = np.asarray(json.loads(side.read_text())["timestamps"], np.float64)
         except (OSError, KeyError, ValueError) as e:
@@ -88,7 +93,7 @@ def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") 
         }
         out.append(
             ValTrajectory(
-                t, pairs.i[rows], pairs.j[rows], pairs.label[rows] > 0.5, stamps, dist, _frames_digest(paths[t])
+                t, pairs.i[rows], pairs.j[rows], pairs.label[rows] > 0.5, stamps, dist, _frames_digest(Path(paths[t]))
             )
         )
     return out
@@ -148,4 +153,59 @@ def compare_validation(base: list[ValTrajectory], var: list[ValTrajectory], st) 
                 row.update(diff=d["diff"], low=d["low"], high=d["high"])
                 row["excludes_zero"] = bool(d["excludes_zero"] and np.isfinite(d["low"]))
             rows.append(row)
+    return rows
+
+
+VALIDATION_COLUMNS = (
+    "trajectory",
+    "state",
+    "pairs",
+    "auc",
+    "low",
+    "high",
+    "trained_minus_untrained",
+    "tmu_low",
+    "tmu_high",
+    "tmu_excludes_zero",
+)
+
+
+def validation_rows(vals: list[ValTrajectory], st) -> list[dict]:
+    """One run's validation table (models/siamese/<net>/validation.csv): per validation trajectory the trained
+    and the untrained net's ROC-AUC with their moving-block intervals, and on the trained row the paired
+    difference trained minus untrained (the same replicates): `compare_validation` without a base run."""
+    out = []
+    for r in compare_validation([], vals, st):
+        lo, hi = r["tmu_low"], r["tmu_high"]
+        out.append(
+            {
+                "trajectory": r["trajectory"],
+                "state": r["state"],
+                "pairs": r["pairs"],
+                "auc": r["variant_auc"],
+                "low": r["variant_low"],
+                "high": r["variant_high"],
+                "trained_minus_untrained": r["trained_minus_untrained"],
+                "tmu_low": lo,
+                "tmu_high": hi,
+                "tmu_excludes_zero": bool(np.isfinite(lo) and (lo > 0 or hi < 0)),
+            }
+        )
+    return out
+
+
+def write_validation(split, paths: dict, model, init, out_csv, eval_block: dict, gap_s: float, seed: int) -> list:
+    """validation.csv of a trained net (`validation_rows`), with the evaluation's bootstrap settings
+    (`eval` block, its revisit gap as the default block length, the run's seed), written atomically."""
+    import csv
+
+    from .evaluate import EvalSettings
+    from .utils import atomic_write
+
+    st = EvalSettings.from_config(eval_block, gap_s, seed)
+    rows = validation_rows(distances_of(Path(split), paths, Path(model), Path(init)), st)
+    with atomic_write(out_csv, "w") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(VALIDATION_COLUMNS), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
     return rows

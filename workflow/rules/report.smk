@@ -18,6 +18,7 @@ REPORT_INPUTS = {
     "train_logs": [siamese_file("train_log.csv", n) for n in REPORT_NETS],
     "loss_pngs": [siamese_file("loss.png", n) for n in REPORT_NETS],
     "siamese_timings": [siamese_file("timing.json", n) for n in REPORT_NETS],
+    "siamese_validation": [siamese_file("validation.csv", n) for n in REPORT_NETS],
     "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
     "meta": [descriptor_file("meta.yaml", k) for k in PLAN.descriptor_sequences()],
     "per_sequence": [per_sequence_file(k) for k in PLAN.joint_per_sequence()],

@@ -41,13 +41,48 @@ rule train_siamese:
         seed=siamese_seed(config),
         device=config["device"],
         ckpt=lambda wc: siamese_file("ckpt", wc.net),
-        code=code("siamese", "schema", "shards", "nets.alexnet", "precision"),
+        code=code("siamese", "schema", "shards", "nets.alexnet", "nets.efficientnet", "precision"),
     script:
         "../scripts/train_siamese.py"
 
 
+# the validation ROC-AUC of the trained and the untrained net with moving-block intervals and their paired
+# difference (synthloc.study_val, as the studies measure it): what the report's Siamese section shows
+rule validate_siamese:
+    input:
+        model=siamese_file("model.pt"),
+        init=siamese_file("init.pt"),
+        val=res("shards/pairs/val"),
+        frames=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], k=k) for k in PLAN.siamese_val()],
+        info=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], "json", k=k) for k in PLAN.siamese_val()],
+        gap=revisit_gap_file() if PLAN.needs_revisit_gap() else [],
+    output:
+        csv=siamese_file("validation.csv"),
+    log:
+        log_of("validate_siamese", "{net}"),
+    benchmark:
+        bench_of("validate_siamese", "{net}")
+    wildcard_constraints:
+        net="depth|rgb",
+    conda:
+        "../../envs/learning.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        ids=[k.id for k in PLAN.siamese_val()],
+        eval=config["eval"],
+        seed=config["seed"],
+        code=code("study_val", "blockboot", "siamese", "shards", "nets.alexnet", "nets.efficientnet"),
+    script:
+        "../scripts/validate_siamese.py"
+
+
 TARGETS["siamese"] = [
-    siamese_file(f, net) for net in PLAN.siamese_nets() for f in ("model.pt", "train_log.csv", "loss.png")
+    siamese_file(f, net)
+    for net in PLAN.siamese_nets()
+    for f in ("model.pt", "train_log.csv", "loss.png", "validation.csv")
 ]
 
 

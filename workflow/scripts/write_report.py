@@ -33,6 +33,7 @@ def main(smk):
         train_logs=list(i.train_logs),
         loss_pngs=list(i.loss_pngs),
         siamese_timings=list(i.siamese_timings),
+        siamese_validation=list(i.siamese_validation),
         import_keys=list(p.import_keys),
         imports=[f"{d}/import.yaml" for d in i.imports],
         meta=list(i.meta),

@@ -111,6 +111,7 @@ class Inputs:
     train_logs: Sequence[str] = ()
     loss_pngs: Sequence[str] = ()
     siamese_timings: Sequence[str] = ()  # models/siamese/<net>/timing.json, in the order of `nets`
+    siamese_validation: Sequence[str] = ()  # models/siamese/<net>/validation.csv (rule validate_siamese)
     import_keys: Sequence[str] = ()
     imports: Sequence[str] = ()
     meta: Sequence[str] = ()

@@ -155,13 +155,69 @@ def shards_note(config: dict) -> str:
     )
 
 
+def _interval(point, low, high) -> str:
+    return f"{point:.3f} [{low:.3f}, {high:.3f}]" if np.isfinite(point) else "n/a"
+
+
+def _signed_interval(point, low, high) -> str:
+    return f"{point:+.3f} [{low:+.3f}, {high:+.3f}]" if np.isfinite(point) else "n/a"
+
+
+def section_validation(doc: Doc, inp: Inputs) -> None:
+    """The validation ROC-AUC of each net, trained and untrained, with moving-block intervals and the paired
+    difference trained minus untrained (models/siamese/<net>/validation.csv, rule validate_siamese)."""
+    rows = []
+    for net, path in zip(inp.nets, inp.siamese_validation):
+        t = read_csv(path)
+        if t is None or t.empty:
+            continue
+        for traj, g in t.groupby("trajectory", sort=True):
+            by = g.set_index("state")
+            if not {"trained", "untrained"} <= set(by.index):
+                continue
+            tr, un = by.loc["trained"], by.loc["untrained"]
+            rows.append(
+                {
+                    "net": net,
+                    "validation trajectory": traj,
+                    "pairs": int(tr["pairs"]),
+                    "trained ROC-AUC": _interval(tr["auc"], tr["low"], tr["high"]),
+                    "untrained ROC-AUC": _interval(un["auc"], un["low"], un["high"]),
+                    "trained - untrained": _signed_interval(
+                        tr["trained_minus_untrained"], tr["tmu_low"], tr["tmu_high"]
+                    ),
+                    "training helps": bool(tr["tmu_low"] > 0) if np.isfinite(tr["tmu_low"]) else False,
+                    "table": doc.link(path),
+                }
+            )
+    if not rows:
+        return
+    doc.add("Validation (the unseen validation room's balanced pairs, all of them, fp32):", "")
+    doc.add(*md_table(pd.DataFrame(rows)), "")
+    doc.add(
+        "ROC-AUC of minus the embedding distance (Euclidean for the contrastive loss, of the unit vectors for the "
+        "ranking losses) with the evaluation's moving-block bootstrap interval over the trajectory's frames; "
+        "trained - untrained: the paired difference on the same replicates, init.pt being the net before training "
+        "(its seeded initialisation, or the ImageNet weights with siamese.init: imagenet). training helps: the "
+        "interval lies above 0. From models/siamese/<net>/validation.csv (synthloc.study_val, as the studies "
+        "measure it); the log's val_auc above is a point on a seeded subset of these pairs.",
+        "",
+    )
+
+
 def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
     doc.h(2, "2. Siamese training")
     s = config["siamese"]
+    backbone, init, loss = s.get("backbone", "alexnet"), s.get("init", "random"), s.get("loss", "contrastive")
+    branch = (
+        f"AlexNet-style Siamese branches (width x{s['width']}"
+        if backbone == "alexnet"
+        else f"EfficientNet-Lite0 Siamese branches ({'ImageNet' if init == 'imagenet' else 'random'} initialisation"
+    )
     doc.add(
-        f"AlexNet-style Siamese branches (input {s['input_size']} px, width x{s['width']}, "
-        f"{s['iterations']} iterations; the paper: 227 px, full width, 100,000 SGD iterations), contrastive "
-        f"loss on pairs labelled by overlap > {s['positive_overlap']:g}.",
+        f"{branch}, input {s['input_size']} px, {s['iterations']} iterations; the paper: AlexNet, 227 px, full "
+        f"width, 100,000 SGD iterations), {loss.replace('_', '-')} loss on pairs labelled by overlap > "
+        f"{s['positive_overlap']:g}.",
         "",
     )
     rows, untimed = [], []
@@ -195,6 +251,7 @@ def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
         )
     if untimed:
         doc.add(f"Training time of the {', '.join(untimed)} net: timing not recorded (no timing.json).", "")
+    section_validation(doc, inp)
     for net, png in zip(inp.nets, inp.loss_pngs):
         doc.add(f"**{net}** net:", "")
         doc.img(png, f"{net} training curve", 480)
