@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -220,6 +221,8 @@ def test_training_with_a_ranking_loss_resumes_exactly(pano, tmp_path, loss):
     final = _run(pano, tmp_path / "full", cfg)
     branch, meta = siamese.load_model(tmp_path / "full" / "model.pt")
     assert meta["loss"] == loss and meta["metric"] == "cosine" and np.isfinite(final["val_auc"])
+    log = pd.read_csv(tmp_path / "full" / "train_log.csv")
+    assert (log["train_loss"].iloc[1:] > 0).all(), "the mined triplets / pairs must give a loss to train on"
     assert _run(pano, tmp_path / "part", cfg, stop_after=5) is None
     _run(pano, tmp_path / "part", cfg)  # resumes at iteration 3: the labels of a batch depend on t only
     a, b = _state(tmp_path / "full" / "model.pt"), _state(tmp_path / "part" / "model.pt")
@@ -251,6 +254,12 @@ def test_efficientnet_branch_trains_loads_and_keeps_imagenet_weights_in_init(pan
     assert not torch.equal(trained["_conv_stem.weight"], ref["_conv_stem.weight"])  # fine-tuning moved them
     x = siamese.normalise(torch.zeros(2, 48, 48, 3, dtype=torch.uint8) + 128)
     assert branch(x).shape == (2, 16) and branch.features(x, "fc6").shape == (2, 1280)
+    # the descriptor stage's path: the layer it names (AlexNet's fc6) is the pooled 1280-d features
+    from synthloc.descriptors import siamese_features
+
+    frames = np.random.default_rng(0).integers(0, 256, (3, 48, 48, 3), dtype=np.uint8)
+    f = siamese_features(branch, frames, "fc6", torch.device("cpu"), batch=2)
+    assert f.shape == (3, 1280) and f.dtype == np.float32 and np.isfinite(f).all()
     # (x - 128) / 64 becomes ImageNet's (x / 255 - mean) / std inside the branch
     u8 = torch.tensor([0.0, 128.0, 255.0]).view(1, 3, 1, 1)
     want = (u8 / 255 - torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)) / torch.tensor([0.229, 0.224, 0.225]).view(

@@ -177,3 +177,42 @@ def test_a_hand_written_reading_survives_regenerating_the_table(tmp_path):
     f.write_text(yaml.safe_dump({"reference": "base", "variants": {"base": {}}, "notes": str(tmp_path / "no.md")}))
     with pytest.raises(SynthlocError, match="notes file .* does not exist"):
         study.load_study(f)
+
+
+def test_roles_restrict_the_compared_sequences(tmp_path):
+    n, key = 150, "synthetic/room/t00"
+    s = loop_sequence(n, 0, loops=3.0, noise=(2.0, 0.5, 0.6))
+    f = tmp_path / "study.yaml"
+    variants = {"base": {}, "other": {"set": {"seed": 1}}}
+    for roles, compared in ((["evaluation"], 1), (["calibration"], 0)):
+        f.write_text(
+            yaml.safe_dump({"workdir": str(tmp_path / "w"), "reference": "base", "variants": variants, "roles": roles})
+        )
+        st = study.load_study(f)
+        if compared:
+            for name in variants:
+                fake_run(st.folder(name), key, s["depth"], s["intensity"], s["overlap"])
+        diffs, _ = study.compare(st, EVAL, seed=3)
+        assert (len(diffs) > 0) == bool(compared), roles  # fake_run's only sequence has the evaluation role
+    f.write_text(yaml.safe_dump({"reference": "base", "variants": variants, "roles": ["test"]}))
+    with pytest.raises(SynthlocError, match="roles must be a non-empty list of calibration, evaluation"):
+        study.load_study(f)
+
+
+def test_check_validates_every_variant_config_naming_the_variant(tmp_path):
+    st = write_study(tmp_path, {"base": {}, "fine": {"set": {"siamese.loss": "triplet"}}})
+    lines = study.check_study(st)
+    assert lines[0].startswith("base: ok") and "triplet loss" in lines[1]
+    bad = write_study(tmp_path, {"base": {}, "alex_imagenet": {"set": {"siamese.init": "imagenet"}}})
+    with pytest.raises(SynthlocError, match=r"variant 'alex_imagenet': config key siamese\.init"):
+        study.check_study(bad)
+    typo = write_study(tmp_path, {"base": {}, "typo": {"set": {"siamese.los": "triplet"}}})
+    with pytest.raises(SynthlocError, match="variant 'typo'"):
+        study.check_study(typo)
+
+
+def test_the_training_study_file_is_valid():
+    st = study.load_study(study.ROOT / "config" / "study_training.yaml")
+    assert st.roles == ["calibration"], "the training study must choose on calibration, never on evaluation"
+    lines = study.check_study(st)
+    assert len(lines) == len(st.variants) and all(": ok" in line for line in lines)

@@ -13,6 +13,10 @@ beside a seed spread's. The table goes to CSV and Markdown with the command, com
 
     python -m synthloc.study run config/study_depth.yaml --cores 2 [--only a,b]
     python -m synthloc.study table config/study_depth.yaml --out docs/study_depth
+    python -m synthloc.study check config/study_training.yaml   # every variant's config, validated, nothing run
+
+A study file may restrict the compared sequences to some roles (`roles: [calibration]`: a study that chooses a
+default must not look at the evaluation sequences).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from .utils import SynthlocError, stable_seed
 ROOT = Path(__file__).resolve().parents[2]
 COPIED = ("results", "logs", "benchmarks", ".snakemake/metadata", ".snakemake/incomplete")
 METRICS = ("best_f1", "average_precision")
+ROLES = ("calibration", "evaluation")  # the roles of the sequences a study's table can compare
 
 
 # -- the study file ----------------------------------------------------------------------------------------------
@@ -55,6 +60,7 @@ class Study:
     compare_to: dict[str, str] = field(default_factory=dict)  # variant -> the variant it is compared with
     judge: list[dict] = field(default_factory=list)  # [{effect, noise}]: an effect's |diff| against a spread's
     notes: Path | None = None  # a hand-written reading, appended to the generated Markdown (it survives a rerun)
+    roles: list[str] | None = None  # the sequence roles compared (e.g. [calibration]); None: every role evaluated
 
     def base_of(self, name: str) -> str:
         """The variant `name`'s differences are taken against (the reference unless it says `compare_to`)."""
@@ -107,7 +113,35 @@ def load_study(path: str | Path) -> Study:
     reading = ROOT / raw["notes"] if raw.get("notes") else None
     if reading is not None and not reading.is_file():
         raise SynthlocError(f"{path}: notes file {reading} does not exist")
-    return Study(path, base, workdir, ref, sets, notes, targets, vt, against, judge, reading)
+    roles = raw.get("roles")
+    if roles is not None and (not isinstance(roles, list) or not all(r in ROLES for r in roles) or not roles):
+        raise SynthlocError(f"{path}: roles must be a non-empty list of {', '.join(ROLES)} (got {roles!r})")
+    return Study(path, base, workdir, ref, sets, notes, targets, vt, against, judge, reading, roles)
+
+
+def check_study(study: Study) -> list[str]:
+    """Each variant's merged config (base configs + its overlay) validated as a run would validate it, without
+    running anything: a mistyped key or a forbidden combination (siamese.init: imagenet on AlexNet) fails here,
+    naming the variant, instead of minutes into a study. Returns one line per variant."""
+    import tempfile
+
+    from .config import load
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="study_check_") as tmp:
+        for name, dotted in study.variants.items():
+            overlay = Path(tmp) / f"{name}.yaml"
+            overlay.write_text(yaml.safe_dump(nested(dotted), sort_keys=False))
+            try:
+                cfg = load(study.base[0], (*study.base[1:], overlay))
+            except SynthlocError as e:
+                raise SynthlocError(f"{study.path}: variant {name!r}: {e}") from None
+            s = cfg["siamese"]
+            out.append(
+                f"{name}: ok (siamese {s['backbone']} init {s['init']}, {s['loss']} loss, {s['iterations']} "
+                f"iterations, lr {s['lr']:g}; compared with {study.base_of(name) if name != study.reference else '-'})"
+            )
+    return out
 
 
 def nested(dotted: dict) -> dict:
@@ -308,6 +342,8 @@ def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd
     gap = revisit_gap.gap_s(revisit_gap.under(ref / "results"))
     st = EvalSettings.from_config(eval_block, gap, seed)
     seqs = sequences_of(ref)
+    if study.roles is not None:  # e.g. a training study chooses on calibration only, never on evaluation
+        seqs = seqs[seqs["role"].isin(study.roles)].reset_index(drop=True)
     loaded: dict[str, tuple[dict, dict]] = {}
 
     def run_of(name: str) -> tuple[dict, dict]:
@@ -508,6 +544,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--cores", type=int, default=2)
     r.add_argument("--only", default="", help="comma-separated variants to run (the reference runs if missing)")
     r.add_argument("--snakemake-args", default="", help="extra arguments passed to snakemake, quoted as one")
+    c = sub.add_parser("check", help="validate every variant's merged config without running anything")
+    c.add_argument("study")
     t = sub.add_parser("table", help="compare every finished variant with the reference")
     t.add_argument("study")
     t.add_argument("--out", default="docs/study", help="writes OUT.csv, OUT_runs.csv and OUT.md")
@@ -525,6 +563,9 @@ def main(argv: list[str] | None = None) -> int:
             for name in names:
                 rec = run_variant(study, name, a.cores, a.snakemake_args.split())
                 print(f"{name}: {rec['wall_s']:.0f} s", flush=True)
+            return 0
+        if a.cmd == "check":
+            print("\n".join(check_study(study)))
             return 0
         from .config import load
 

@@ -22,7 +22,6 @@ import torch
 from torch import nn
 
 from ..nets.efficientnet import HEAD, EfficientNetLite0
-from .model import NORM_MEAN, NORM_SCALE
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -31,7 +30,8 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 class EfficientNetBranch(nn.Module):
     """EfficientNet-Lite0 features -> linear embedding (see the module docstring)."""
 
-    def __init__(self, embedding_dim: int = 128, input_size: int = 112, in_channels: int = 3):
+    def __init__(self, norm: tuple[float, float], embedding_dim: int, input_size: int, in_channels: int = 3):
+        """norm: (mean, scale) of the input's (x - mean) / scale (`model.normalise`, which passes its own)."""
         super().__init__()
         if in_channels != 3:
             raise ValueError("EfficientNetBranch takes 3-channel inputs (HHA or RGB)")
@@ -40,9 +40,10 @@ class EfficientNetBranch(nn.Module):
         self.input_size = int(input_size)
         mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
         std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
-        # y = (x - 128) / 64  ->  (x / 255 - mean) / std  =  y * gain + shift
-        self.register_buffer("gain", NORM_SCALE / 255.0 / std, persistent=False)
-        self.register_buffer("shift", (NORM_MEAN / 255.0 - mean) / std, persistent=False)
+        # y = (x - m) / s  ->  (x / 255 - mean) / std  =  y * gain + shift
+        m, sc = (float(v) for v in norm)
+        self.register_buffer("gain", sc / 255.0 / std, persistent=False)
+        self.register_buffer("shift", (m / 255.0 - mean) / std, persistent=False)
 
     def imagenet_input(self, x: torch.Tensor) -> torch.Tensor:
         """`model.normalise`'s (x - 128) / 64 as ImageNet normalisation (x / 255 - mean) / std."""

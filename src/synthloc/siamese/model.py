@@ -90,7 +90,7 @@ def build_branch(args: dict):
     if backbone == "efficientnet_lite0":
         from .effnet_branch import EfficientNetBranch
 
-        return EfficientNetBranch(**args)
+        return EfficientNetBranch((NORM_MEAN, NORM_SCALE), **args)
     if backbone != "alexnet":
         raise ValueError(f"unknown Siamese backbone {backbone!r} (expected one of {', '.join(BACKBONES)})")
     from ..nets.alexnet import AlexNet
