@@ -9,8 +9,11 @@ and a learning-free thumbnail baseline (Sizikova et al. 2016, sec. 3.2-3.3), plu
   baseline that learns nothing).
 
 Baselines (`BASELINES`), each written when asked for:
-- depth_untrained: the same layer of the depth Siamese branch at its seeded initialisation (`init.pt`, which
-  training writes beside model.pt) on the same HHA frames, normalised alike: what training adds.
+- depth_untrained: the same layer of the depth Siamese branch at its initialisation (`init.pt`, which training
+  writes beside model.pt: the seeded random weights, or with `siamese.init: imagenet` the ImageNet-initialised
+  EfficientNet-Lite0 before fine-tuning) on the same HHA frames, normalised alike: what training adds. Either
+  backbone works: `load_model` rebuilds the one model.pt's meta records, and on an EfficientNet branch
+  `descriptors.layer` gives its pooled 1280-d features.
 - hha_thumbnail: the HHA frame (from the same frames file) area-resized to a small image (default 16 x 12, all
   three channels), zero-mean and unit-norm like the grey thumbnail (`small_image`): a learning-free depth
   descriptor. The frames file holds square S x S frames (the 4:3 frame resized without keeping its aspect), so

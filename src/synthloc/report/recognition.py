@@ -109,8 +109,9 @@ def section_eval(doc: Doc, inp: Inputs, config: dict) -> dict:
         f"{first['block_s']:.2f} s; pairs keep their indices and are weighted by how often they occur in the "
         f"resampled sequence, pairs closer than a block counted within blocks; the same draws for every "
         f"method, so differences are paired); a sequence of fewer than {e['min_blocks']} blocks gets none. "
-        f"Baselines: Time (-|t_i - t_j|, no image), Depth-untrained (the Siamese net at its seeded "
-        f"initialisation: what training adds), HHA-thumbnail and Thumbnail (no learning), ORB-BoW (the "
+        f"Baselines: Time (-|t_i - t_j|, no image), Depth-untrained (the Siamese net at its "
+        f"initialisation, seeded or ImageNet's with siamese.init: imagenet: what training adds), "
+        f"HHA-thumbnail and Thumbnail (no learning), ORB-BoW (the "
         f"DBoW2-style loop-closure score of SLAM systems: a baseline users know, not a substitute for PlacesNet)"
         + (
             "; Intensity-ImageNet: EfficientNet-Lite0 with ImageNet weights, a generic pretrained intensity net "

@@ -3,7 +3,10 @@
 One `AlexNet` module is applied to both images of every pair (so the two branches share weights by
 construction), and the loss is Hadsell et al.'s contrastive loss on the Euclidean distance of the embeddings:
 ``L = 1/(2N) sum [ y d^2 + (1 - y) max(0, m - d)^2 ]``, y = 1 for a positive pair. SGD with momentum, from
-scratch (He-normal initialisation: the paper's Caffe solver settings are not given).
+scratch (He-normal initialisation: the paper's Caffe solver settings are not given). Departures the study
+chooses between (config/study_training.yaml): `siamese.backbone: efficientnet_lite0` with `siamese.init: random |
+imagenet` (`effnet_branch`), and `siamese.loss: triplet | multi_similarity` (`losses`: ranking losses mined in
+the batch over its known labels).
 
 Reproducibility and restarts:
 - the batch of iteration t is a function of (seed, t) only (`IterationBatches`), dropout is reseeded from

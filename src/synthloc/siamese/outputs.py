@@ -78,7 +78,7 @@ def plot_loss(rows: list, path: str | Path, title: str) -> None:
     ax.plot(it, [r["train_loss"] for r in rows], "o-", ms=3, label="train loss")
     ax.plot(it, [r["val_loss"] for r in rows], "s-", ms=3, label="val loss")
     ax.set_xlabel("iteration")
-    ax.set_ylabel("contrastive loss")
+    ax.set_ylabel("loss (train: siamese.loss; val: contrastive)")
     ax2 = ax.twinx()
     ax2.plot(it, [r["val_auc"] for r in rows], "^--", ms=3, color="tab:green", label="val ROC-AUC")
     ax2.plot(it, [r["val_accuracy"] for r in rows], "v--", ms=3, color="tab:red", label="val accuracy")

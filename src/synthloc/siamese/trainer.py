@@ -1,10 +1,12 @@
 """The Siamese training loop: `Trainer` builds the branch and its solver, resumes, steps, validates, saves.
 
-SGD with momentum from scratch (He-normal initialisation; the paper's Caffe solver settings are not given), weight
-decay on weights only, the learning rate of `lr_at` (linear warm-up, then steps). The forward passes run as the
-`siamese.precision` / `siamese.channels_last` policy says (`synthloc.precision`: fp32, bf16 autocast on a CPU with
-native bf16, CUDA mixed precision on a GPU); the contrastive loss, the distances and the SGD state stay fp32, and
-the policy used is recorded in model.pt's meta and timing.json.
+SGD with momentum from scratch (He-normal initialisation; the paper's Caffe solver settings are not given; or the
+ImageNet EfficientNet-Lite0 with `siamese.init: imagenet`), weight decay on weights only, the learning rate of
+`lr_at` (linear warm-up, then steps), and the loss of `siamese.loss` (`_loss`: contrastive on the batch's pairs,
+or a ranking loss over the known labels between all its images, which are a function of t like the batch). The
+forward passes run as the `siamese.precision` / `siamese.channels_last` policy says (`synthloc.precision`: fp32,
+bf16 autocast on a CPU with native bf16, CUDA mixed precision on a GPU); the losses, the distances and the SGD
+state stay fp32, and the policy used is recorded in model.pt's meta and timing.json.
 
 Reproducibility and restarts: the initial weights are drawn from (seed, net), the batch of iteration t from
 (seed, t) (`IterationBatches`), dropout is reseeded from (seed, t) before every step and the augmentation flip is
