@@ -98,6 +98,29 @@ def test_siamese_nets_learn(smoke_run, smoke_results):
     assert log["val_auc"].iloc[-1] > 0.5, log["val_auc"].tolist()
 
 
+def test_validation_table_has_intervals_and_reaches_the_report(smoke_run, smoke_results, plan):
+    """validate_siamese's validation.csv: both nets' validation ROC-AUC with intervals, the paired gain, the same
+    numbers the study instrument computes; the report's Siamese section prints them."""
+    from synthloc import study_val
+
+    val_ids = [k.id for k in plan.siamese_val()]
+    report = (smoke_results / "report.md").read_text()
+    for net in ("depth", "rgb"):
+        t = pd.read_csv(smoke_results / "models" / "siamese" / net / "validation.csv")
+        assert list(t.columns) == list(study_val.VALIDATION_COLUMNS) and sorted(t["trajectory"].unique()) == val_ids
+        assert sorted(t["state"]) == ["trained"] * len(val_ids) + ["untrained"] * len(val_ids)
+        assert ((t["low"] <= t["auc"]) & (t["auc"] <= t["high"])).all()
+        tr = t[t["state"] == "trained"].iloc[0]
+        assert tr["tmu_low"] <= tr["trained_minus_untrained"] <= tr["tmu_high"]
+        assert f"{tr['auc']:.3f} [{tr['low']:.3f}, {tr['high']:.3f}]" in report
+    (v,) = study_val.validation_distances(smoke_run, "depth")  # the study's own recomputation: the same AUC
+    d = pd.read_csv(smoke_results / "models" / "siamese" / "depth" / "validation.csv").set_index("state")
+    from synthloc.siamese.validation import roc_auc
+
+    assert roc_auc(v.distance["trained"], v.label) == pytest.approx(d.loc["trained", "auc"], abs=1e-9)
+    assert "trained - untrained" in report
+
+
 def test_descriptors_for_every_evaluated_sequence(smoke_run, smoke_results, plan):
     keys = plan.eval_sequences()
     assert keys

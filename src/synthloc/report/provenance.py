@@ -37,6 +37,7 @@ STAGE_OF_RULE = {
     "encode_frames": "shards",
     "build_shards": "shards",
     "train_siamese": "siamese",
+    "validate_siamese": "siamese",
     "train_bow": "descriptors",
     "extract_descriptors": "descriptors",
     "fit_joint_model": "joint",
