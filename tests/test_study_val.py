@@ -88,6 +88,11 @@ def test_report_shows_the_validation_intervals(tmp_path):
     assert f"{t['auc']:.3f} [{t['low']:.3f}, {t['high']:.3f}]" in text
     assert f"{t['trained_minus_untrained']:+.3f} [{t['tmu_low']:+.3f}, {t['tmu_high']:+.3f}]" in text
     assert "| yes |" in text  # training helps: the planted oracle's gain interval lies above 0
+    rows = study_val.validation_rows([planted(n=36)], ST)  # 12 s of frames: 6 blocks, fewer than min_blocks
+    pd.DataFrame(rows).to_csv(path, index=False)
+    short = Doc(tmp_path / "r1.md")
+    section_validation(short, Inputs(nets=["depth"], siamese_validation=[str(path)]))
+    assert "(no interval: too few blocks)" in short.text() and "nan" not in short.text()
     empty = Doc(tmp_path / "r2.md")
     section_validation(empty, Inputs(nets=["depth"], siamese_validation=[str(tmp_path / "missing.csv")]))
     assert empty.text().strip() == ""

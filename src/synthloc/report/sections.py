@@ -155,12 +155,13 @@ def shards_note(config: dict) -> str:
     )
 
 
-def _interval(point, low, high) -> str:
-    return f"{point:.3f} [{low:.3f}, {high:.3f}]" if np.isfinite(point) else "n/a"
-
-
-def _signed_interval(point, low, high) -> str:
-    return f"{point:+.3f} [{low:+.3f}, {high:+.3f}]" if np.isfinite(point) else "n/a"
+def _interval(point, low, high, fmt: str = ".3f") -> str:
+    """`point [low, high]`; without an interval (a trajectory of fewer than eval.min_blocks blocks) says so."""
+    if not np.isfinite(point):
+        return "n/a"
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return f"{point:{fmt}} (no interval: too few blocks)"
+    return f"{point:{fmt}} [{low:{fmt}}, {high:{fmt}}]"
 
 
 def section_validation(doc: Doc, inp: Inputs) -> None:
@@ -183,8 +184,8 @@ def section_validation(doc: Doc, inp: Inputs) -> None:
                     "pairs": int(tr["pairs"]),
                     "trained ROC-AUC": _interval(tr["auc"], tr["low"], tr["high"]),
                     "untrained ROC-AUC": _interval(un["auc"], un["low"], un["high"]),
-                    "trained - untrained": _signed_interval(
-                        tr["trained_minus_untrained"], tr["tmu_low"], tr["tmu_high"]
+                    "trained - untrained": _interval(
+                        tr["trained_minus_untrained"], tr["tmu_low"], tr["tmu_high"], "+.3f"
                     ),
                     "training helps": bool(tr["tmu_low"] > 0) if np.isfinite(tr["tmu_low"]) else False,
                     "table": doc.link(path),
