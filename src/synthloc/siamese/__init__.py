@@ -3,7 +3,10 @@
 One `AlexNet` module is applied to both images of every pair (so the two branches share weights by
 construction), and the loss is Hadsell et al.'s contrastive loss on the Euclidean distance of the embeddings:
 ``L = 1/(2N) sum [ y d^2 + (1 - y) max(0, m - d)^2 ]``, y = 1 for a positive pair. SGD with momentum, from
-scratch (He-normal initialisation: the paper's Caffe solver settings are not given).
+scratch (He-normal initialisation: the paper's Caffe solver settings are not given). Departures the study
+chooses between (config/study_training.yaml): `siamese.backbone: efficientnet_lite0` with `siamese.init: random |
+imagenet` (`effnet_branch`), and `siamese.loss: triplet | multi_similarity` (`losses`: ranking losses mined in
+the batch over its known labels).
 
 Reproducibility and restarts:
 - the batch of iteration t is a function of (seed, t) only (`IterationBatches`), dropout is reseeded from
@@ -20,7 +23,9 @@ pixels (0) map to -2. Frames travel uint8 from the memory map to the device and 
 
 The code is split by concern, each submodule importing only those before it in this list:
 - `settings`: the `siamese` config block as a typed `Settings` (schema defaults), and `net_config`;
-- `model`: the branch (architecture arguments, initialisation, the pair forward pass), `normalise`, the loss;
+- `model`: the branch (architecture arguments, initialisation, the pair forward pass), `normalise`, the
+  contrastive loss; `effnet_branch`: the EfficientNet-Lite0 branch (`siamese.backbone`, `siamese.init`);
+- `losses`: the ranking losses (triplet, multi-similarity) and the batch's known labels they mine over;
 - `data`: the seeded batch of every iteration and the DataLoader over the pair shards;
 - `validation`: pair distances, the best-accuracy threshold, ROC-AUC, the `Evaluator` of train_log.csv's rows;
 - `checkpoint`: the self-verifying checkpoint files and the configuration fingerprint;
@@ -38,6 +43,7 @@ from __future__ import annotations
 
 from .checkpoint import CKPT_MAGIC, checkpoints, fingerprint, load_checkpoint, pairs_digest, save_checkpoint
 from .data import IterationBatches, make_loader
+from .losses import BatchLabels, mine_triplets, multi_similarity_loss, ranking_loss, triplet_loss
 from .model import (
     MODALITY_OF_NET,
     NORM_MEAN,
@@ -46,6 +52,7 @@ from .model import (
     build_branch,
     contrastive_loss,
     contrastive_loss_from_distances,
+    embedding_metric,
     init_weights,
     normalise,
     pair_forward,
@@ -75,6 +82,7 @@ __all__ = [
     "NORM_MEAN",
     "NORM_SCALE",
     "TIMING_FILE",
+    "BatchLabels",
     "Evaluator",
     "Settings",
     "IterationBatches",
@@ -87,6 +95,7 @@ __all__ = [
     "contrastive_loss",
     "contrastive_loss_from_distances",
     "embed_frames",
+    "embedding_metric",
     "fingerprint",
     "init_weights",
     "initial_branch",
@@ -94,6 +103,8 @@ __all__ = [
     "load_model",
     "lr_at",
     "make_loader",
+    "mine_triplets",
+    "multi_similarity_loss",
     "net_config",
     "siamese_seed",
     "normalise",
@@ -101,10 +112,12 @@ __all__ = [
     "pair_forward",
     "pairs_digest",
     "plot_loss",
+    "ranking_loss",
     "roc_auc",
     "save_checkpoint",
     "save_model",
     "train",
+    "triplet_loss",
     "write_log",
     "write_timing",
 ]
