@@ -701,6 +701,7 @@ properties:
       render_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the depth rendered at each candidate for the ranking."}
       agreement_tau: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A query pixel agrees with the render when their depths differ by less than this (m)."}
       threshold_folds: {type: integer, minimum: 2, default: 5, description: "The threshold's leave-block-out: the mapping frames in this many blocks of consecutive frames, each relocalised against the map fused from the other blocks."}
+      tune_folds: {type: integer, minimum: 2, default: 3, description: "`synthloc scan-tune`'s leave-block-out over the mapping frames (choosing the retrieval and ranking settings): this many blocks of consecutive frames, each relocalised against the map fused from the others; fewer, larger blocks than the threshold's, so that a held-out block resembles a later pass."}
       threshold_translation: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A relocalised mapping frame is right within this translation error (m) ..."}
       threshold_rotation: {type: number, exclusiveMinimum: 0, default: 10.0, description: "... and this rotation error (deg)."}
       threshold_precision: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "The threshold is the lowest confidence at which this share of the accepted mapping frames is right."}

@@ -10,7 +10,9 @@ options (defaults from the schema), so that the same inputs give the same files:
 - `descriptors`: a TUM folder + trained Siamese models -> descriptors (`synthloc.descriptors.extract`);
 - `evaluate`: overlap + descriptor or score files -> F1/AP/Recall tables and figures (`synthloc.evaluate.run_job`);
 - `relocalise`: a TUM folder + a trained PoseNet -> TUM (evo-readable) predictions (`synthloc.posenet.evaluate`);
-- `scan`: a mapping TUM folder + a query TUM folder -> relocalised depth frames (`synthloc.scan.run.run_scan`).
+- `scan`: a mapping TUM folder + a query TUM folder -> relocalised depth frames (`synthloc.scan.run.run_scan`);
+- `scan-tune`: a mapping TUM folder -> the scan's retrieval and ranking settings compared and chosen on its frames
+  alone, leave-block-out (`synthloc.scan.tune.tune`).
 
 Errors in the input (a missing file, a value out of range) end the command with one line on stderr and exit
 status 1 (a malformed command line: status 2), never a traceback. OUT is checked writable before any work

@@ -1,4 +1,5 @@
-"""`synthloc scan MAP QUERY --out DIR`: relocalise a folder of real depth frames in a scan of the same room."""
+"""`synthloc scan MAP QUERY --out DIR`: relocalise a folder of real depth frames in a scan of the same room;
+`synthloc scan-tune MAP --out DIR`: choose its retrieval and ranking settings on the mapping frames alone."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ output: DIR/predictions.txt (TUM, every query, refused ones included, in MAP's w
 
 
 def register(sub) -> None:
-    """Add the scan subcommand."""
+    """Add the scan and scan-tune subcommands."""
     p = sub.add_parser(
         "scan",
         help="relocalise real depth frames in a scan (fusion, retrieval, ICP)",
@@ -36,6 +37,7 @@ def register(sub) -> None:
     add_block(p, "scan")
     add_common(p)
     p.set_defaults(run=run_scan)
+    register_tune(sub)
 
 
 def run_scan(args) -> None:
@@ -55,3 +57,58 @@ def run_scan(args) -> None:
             f"{100 * r['within_5cm_5deg']['point']:.0f} % within 5 cm / 5 deg"
         )
     print(line)
+
+
+TUNE_HELP = """\
+Choose the scan's retrieval and ranking settings (candidate_yaws, candidates, refine_top, agreement_tau,
+render_stride, query_stride) on the mapping frames alone, never on queries: the mapping frames are cut into
+--tune-folds blocks of consecutive frames, each block is relocalised against the map fused from the others, once
+per grid setting, and each setting is scored by the share of held-out frames within 5 cm / 5 deg of their own
+poses (moving-block bootstrap interval), its median errors and its CPU time a frame. The rule: the cheapest
+setting whose paired difference in share to the best has an interval reaching 0 (`synthloc.scan.tune`).
+
+input:  MAP, a TUM folder with poses (depth/, depth.txt, groundtruth.txt, camera.yaml; e.g. `synthloc import`).
+        --grid: a YAML file or YAML text, a list of settings, each a mapping of some of the six keys above and an
+        optional name (other keys: the scan options below); default: the study grid of `synthloc.scan.tune.GRID`.
+output: DIR/tune.csv (one row per setting: its values, shares with intervals, paired difference to the best,
+        medians, CPU and wall s a frame, best, chosen), DIR/choice.json (the rule, the chosen and best settings,
+        folds, bootstrap, the command), DIR/frames.csv (per setting and mapping frame: fold, errors, confidence).
+"""
+
+
+def register_tune(sub) -> None:
+    """Add the scan-tune subcommand."""
+    p = sub.add_parser(
+        "scan-tune",
+        help="choose the scan's retrieval and ranking settings on the mapping frames (leave-block-out)",
+        description=TUNE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("map", metavar="MAP", help="the mapping TUM folder (with poses)")
+    p.add_argument("--out", required=True, help="the output folder")
+    p.add_argument("--grid", metavar="FILE|YAML", help="the settings to compare (default: the study grid)")
+    add_block(p, "scan")
+    add_common(p)
+    p.set_defaults(run=run_tune)
+
+
+def run_tune(args) -> None:
+    """`synthloc scan-tune`: `synthloc.scan.tune.tune` with the scan block from the options."""
+    import shlex
+
+    from ..scan.tune import SHARE, tune
+    from .options import given
+
+    block = read_block(args, "scan")
+    opts = [x for k, v in sorted(given(args, "scan").items()) for x in (f"--{k.replace('_', '-')}", str(v))]
+    cmd = ["synthloc", "scan-tune", str(args.map), "--out", str(args.out), *opts]
+    if args.grid:
+        cmd += ["--grid", str(args.grid)]
+    choice = tune(args.map, args.out, block, args.grid, threads=args.threads, command=shlex.join(cmd))
+    rows = {r["setting"]: r for r in choice["table"]}
+    c, b = rows[choice["chosen"]["setting"]], rows[choice["best"]["setting"]]
+    print(
+        f"{args.out}: {len(rows)} settings on {choice['n_frames']} mapping frames ({choice['tune_folds']} folds); "
+        f"chosen {c['setting']} ({100 * c[SHARE]:.0f} % within 5 cm / 5 deg, {c['cpu_s_per_frame']:.2f} s CPU a "
+        f"frame), best {b['setting']} ({100 * b[SHARE]:.0f} %)"
+    )
