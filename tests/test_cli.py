@@ -65,6 +65,7 @@ STAGES = {
     "evaluate": ["--overlap", "--descriptors", "--score", "--gap-json", "--revisit-gap-s", "--n-bootstrap", "--seed"],
     "relocalise": ["--model", "--max-test-frames", "--device", "--threads"],
     "scan": ["--out", "--icp-voxels", "--candidate-yaws", "--threshold-folds", "--inlier-distance", "--threads"],
+    "scan-tune": ["--out", "--grid", "--tune-folds", "--candidate-yaws", "--refine-top", "--threads"],
 }
 
 
