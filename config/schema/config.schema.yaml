@@ -680,7 +680,7 @@ properties:
         description: "Per ICP level, the largest correspondence distance (m); one value a level."
       icp_max_iterations: {type: integer, minimum: 1, default: 30, description: "Gauss-Newton iterations per ICP level at most."}
       inlier_distance: {type: number, exclusiveMinimum: 0, default: 0.03, description: "A query point within this distance (m) of the map after refinement is an inlier (inlier fraction, residual, confidence)."}
-      query_stride: {type: integer, minimum: 1, default: 4, description: "Pixel stride of the query's back-projected points."}
+      query_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the query's back-projected points (chosen with candidates, candidate_yaws, refine_top, agreement_tau and render_stride on the default scan's mapping frames by `synthloc scan-tune`, config/README.md \"Bring your scan\")."}
       min_points: {type: integer, minimum: 3, default: 200, description: "A query with fewer points at the finest ICP voxel is not refined (confidence 0)."}
       descriptor: {enum: [depth_thumbnail, hha_thumbnail], default: depth_thumbnail, description: "Learning-free descriptor of the coarse retrieval over the mapping frames."}
       thumbnail_size:
@@ -698,7 +698,7 @@ properties:
         default: [-60, -40, -20, 0, 20, 40, 60]
         description: "Each candidate pose is also tried turned by these angles (deg) about its camera's y axis (image down, near gravity for a handheld camera), at the same camera centre."
       refine_top: {type: integer, minimum: 1, default: 5, description: "The best-ranked candidates (rendered-depth agreement) refined by ICP."}
-      render_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the depth rendered at each candidate for the ranking."}
+      render_stride: {type: integer, minimum: 1, default: 16, description: "Pixel stride of the depth rendered at each candidate for the ranking."}
       agreement_tau: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A query pixel agrees with the render when their depths differ by less than this (m)."}
       threshold_folds: {type: integer, minimum: 2, default: 5, description: "The threshold's leave-block-out: the mapping frames in this many blocks of consecutive frames, each relocalised against the map fused from the other blocks."}
       tune_folds: {type: integer, minimum: 2, default: 3, description: "`synthloc scan-tune`'s leave-block-out over the mapping frames (choosing the retrieval and ranking settings): this many blocks of consecutive frames, each relocalised against the map fused from the others; fewer, larger blocks than the threshold's, so that a held-out block resembles a later pass."}
