@@ -165,3 +165,14 @@ def test_python_m_entry_is_the_subcommand(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--help"])
     assert e.value.code == 0 and "leave-block-out" in capsys.readouterr().out
+
+
+def test_the_report_says_the_defaults_came_from_the_mapping_frames():
+    """The report's scan section: chosen on the mapping frames by leave-block-out, with the command; a run that sets
+    a tuned key itself is told apart (the default config sets none, the smoke config several)."""
+    from synthloc.report.scan import tuned_sentence
+
+    text = tuned_sentence(complete({}, "scan"))
+    assert "mapping frames" in text and "leave-block-out" in text and "synthloc scan-tune" in text
+    assert "never on query frames" in text and "tuned on" not in text and "This run sets" not in text
+    assert "This run sets candidates, refine_top itself" in tuned_sentence({"candidates": 5, "refine_top": 2})

@@ -85,7 +85,7 @@ rule write_report:
         digest=slconfig.digest(config),
         root=rule_path(workflow.basedir),
         bench_dir="benchmarks",
-        code=code("report", "manifest", "descriptors"),
+        code=code("report", "manifest", "descriptors", "scan.tune"),
     script:
         "../scripts/write_report.py"
 

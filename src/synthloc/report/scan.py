@@ -36,6 +36,25 @@ def scan_rows(ev: dict) -> list[dict]:
     return rows
 
 
+def tuned_sentence(block: dict) -> str:
+    """Where the retrieval and ranking settings come from: the defaults were chosen on the default scan's mapping
+    frames by leave-block-out (`synthloc scan-tune`), never on queries; keys this run sets otherwise are named."""
+    from ..scan.tune import TUNED
+    from ..schema import block_schema
+
+    props = block_schema("scan").get("properties") or {}
+    own = [k for k in TUNED if k in block and block[k] != props.get(k, {}).get("default")]
+    text = (
+        f"The retrieval and ranking defaults ({', '.join(TUNED)}) were chosen on the default scan's mapping frames "
+        "alone (redkitchen frames 0-490), by leave-block-out over three blocks of consecutive mapping frames and a "
+        "rule fixed beforehand, never on query frames: `synthloc scan-tune results/scans/<scan>/map --out DIR` "
+        "shows it (config/README.md, 'Bring your scan', has the table)."
+    )
+    if own:
+        text += f" This run sets {', '.join(own)} itself (not chosen by that study)."
+    return text
+
+
 def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
     if not inp.scans:
         return
@@ -51,9 +70,7 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         "frames alone (leave-block-out), never on the queries. Intervals: 95 % moving-block bootstrap over "
         f"blocks of {b.get('block_s')} s of consecutive queries. Not yet built: synthetic views rendered around the "
         "mapping path, learned descriptors and PoseNet as candidates (so 'real mapping frames only' is the chain "
-        "itself, not a baseline beside it). The retrieval and ranking defaults (candidates, candidate_yaws, "
-        "refine_top, agreement_tau, render_stride, query_stride) were tuned on the default scan's query frames "
-        "(config/README.md, 'Bring your scan'): its figures are optimistic until a held-out scan confirms them.",
+        "itself, not a baseline beside it). " + tuned_sentence(b),
         "",
     )
     for k, name in enumerate(inp.scans):
