@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from synthloc import joint, robust
+from synthloc.contracts import overlap as overlap_file
 from synthloc.contracts import revisit_gap
 from synthloc.schema import complete
 
@@ -49,7 +50,7 @@ def committed_pairs() -> pd.DataFrame:
 def run_pairs(results: Path, seq: str) -> tuple[pd.DataFrame, joint.FrameBlocks]:
     """A finished run's calibration pairs and frame blocks (the block length of its revisit gap)."""
     desc, ov = results / "descriptors" / seq, results / "overlap" / seq
-    pairs = joint.calibration_pairs([desc / "depth.npy"], [desc / "intensity.npy"], [ov / "overlap.npy"], [seq])
+    pairs = joint.calibration_pairs([desc / "depth.npy"], [desc / "intensity.npy"], [ov / overlap_file.NAME], [seq])
     block_s = joint.block_seconds(revisit_gap.under(results), None)
     return pairs, joint.frame_blocks(pairs, [desc / "frames.csv"], block_s)
 
@@ -113,7 +114,7 @@ def stage(args) -> None:
     out = Path(tempfile.mkdtemp(prefix="bench_joint_"))
     cal = DEFAULT["calibration"]
     seqs = sorted(str(p.relative_to(R / "descriptors")) for p in (R / "descriptors").glob("*/*") if p.is_dir())
-    seqs = [s for s in seqs if (R / "overlap" / s / "overlap.npy").exists()]
+    seqs = [s for s in seqs if (R / "overlap" / s / overlap_file.NAME).exists()]
     gap = joint.block_seconds(revisit_gap.under(R), None)
     J, E = complete({}, "joint"), complete({}, "eval")  # the schema's settings, as the workflow's jobs get them
     mm = {"efficiency": J["efficiency"], "breakdown_point": J["breakdown_point"]}
@@ -126,12 +127,12 @@ def stage(args) -> None:
     }
 
     def files(s, name):
-        return str(R / ("overlap" if name == "overlap.npy" else "descriptors") / s / name)
+        return str(R / ("overlap" if name == overlap_file.NAME else "descriptors") / s / name)
 
     jobs = []
     for m in joint.model_set(joint.PAPER_MODELS, []).values():
         kw = {**common, "n_bootstrap": DEFAULT["n_bootstrap"], "frames": [files(cal, "frames.csv")]}
-        a = [m.text, [files(cal, "depth.npy")], [files(cal, "intensity.npy")], [files(cal, "overlap.npy")], [cal]]
+        a = [m.text, [files(cal, "depth.npy")], [files(cal, "intensity.npy")], [files(cal, overlap_file.NAME)], [cal]]
         jobs.append(("fit_joint_model", "fit_model_job", {"args": [*a, str(out / f"{m.slug}.csv")], "kw": kw}))
     fit_csvs = [str(out / f"{m.slug}.csv") for m in joint.model_set(joint.PAPER_MODELS, []).values()]
     kw = {
@@ -149,7 +150,7 @@ def stage(args) -> None:
     if args.before:  # the code before calibration transfer: no slopes, no calibrated R^2
         jobs.append(("summarise_joint", "summarise_job", {"args": [fit_csvs, *names], "kw": kw}))
     else:
-        pair_files = [[files(cal, f)] for f in ("depth.npy", "intensity.npy", "overlap.npy")]
+        pair_files = [[files(cal, f)] for f in ("depth.npy", "intensity.npy", overlap_file.NAME)]
         kw.update(pair_files=pair_files, frames=[files(cal, "frames.csv")], block_s=gap)
         kw.update(slopes_csv=str(out / "slopes.csv"))
         kw.update(intensity="intensity")  # joint.intensity (the code before the key takes none)
@@ -159,7 +160,7 @@ def stage(args) -> None:
         kw["models"] = list(joint.PAPER_MODELS)
         if not args.before:
             kw["coefficients"] = names[0]
-        a = [s, "evaluation", files(s, "depth.npy"), files(s, "intensity.npy"), files(s, "overlap.npy")]
+        a = [s, "evaluation", files(s, "depth.npy"), files(s, "intensity.npy"), files(s, overlap_file.NAME)]
         a.append(str(out / f"{s.replace('/', '_')}.csv"))
         jobs.append(("fit_joint_per_sequence", "per_sequence_job", {"args": a, "kw": kw}))
     wall: dict[str, float] = {}

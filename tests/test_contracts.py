@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
 import pytest
 from conftest import ROOT
 
-from synthloc.contracts import revisit_gap
+from synthloc.contracts import overlap, revisit_gap
 from synthloc.utils import SynthlocError
 
 CODE = [p for d in ("src", "bench", "workflow") for p in (ROOT / d).rglob("*") if p.suffix in (".py", ".smk")]
@@ -42,3 +43,45 @@ def test_revisit_gap_round_trip_and_bad_files(tmp_path):
         assert str(p) in str(e.value) and "\n" not in str(e.value)
     with pytest.raises(SynthlocError, match="cannot read"):
         revisit_gap.read(tmp_path / "missing.json")
+
+
+def test_the_overlap_matrix_is_loaded_and_saved_only_by_its_contract():
+    """np.load / np.save of a variable named like the overlap matrix, or the file's name in code, outside the
+    contract: a second reader with its own checks (issue 22: shards and pairs had two)."""
+    pattern = re.compile(r"np\.(load|save)\((overlap|out_npy|op\b|o\b|path\b.*overlap)|[\"']overlap\.npy[\"']")
+    found = [
+        f"{p.relative_to(ROOT)}:{n}"
+        for p in CODE
+        if "contracts" not in p.parts
+        for n, line in enumerate(p.read_text().splitlines(), 1)
+        if pattern.search(line)
+    ]
+    assert not found, f"the overlap matrix read or written outside synthloc/contracts: {found}"
+
+
+def test_overlap_round_trip_mirror_and_bad_files(tmp_path):
+    O = np.array([[1.0, 0.5, 0.2], [0.4, 1.0, 0.3], [0.1, 0.9, 1.0]], np.float32)
+    p = tmp_path / "overlap.npy"
+    overlap.write(p, O)
+    back = overlap.read(p)
+    assert back.dtype == np.float32 and np.array_equal(back, O)
+    assert isinstance(overlap.read(p, mmap=True), np.memmap)
+    S = overlap.read_pairs(p)
+    assert S.dtype == np.float64 and np.allclose(S, [[1, 0.5, 0.2], [0.5, 1, 0.3], [0.2, 0.3, 1]])
+    assert overlap.relpath("tum/fr1") == "overlap/tum/fr1/overlap.npy"
+    for bad, why in (
+        (np.zeros((3, 4), np.float32), "square"),
+        (np.ones((2, 2), np.int64), "floating point"),
+        (np.full((2, 2), 1.5, np.float32), r"\[0, 1\]"),
+        (np.array([[np.nan, 0], [0, 1]], np.float32), "finite"),
+    ):
+        np.save(p, bad)
+        with pytest.raises(SynthlocError, match=why) as e:
+            overlap.read(p)
+        assert str(p) in str(e.value) and "\n" not in str(e.value)
+        with pytest.raises(SynthlocError, match=why):
+            overlap.write(tmp_path / "never.npy", bad)
+        assert not (tmp_path / "never.npy").exists()
+    p.write_bytes(b"not a npy")
+    with pytest.raises(SynthlocError, match="cannot read the overlap matrix"):
+        overlap.read(p)

@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial.distance import cdist
 
 from synthloc import pairs
+from synthloc.contracts import overlap as overlap_file
 from synthloc.utils import SynthlocError
 
 
@@ -20,9 +21,9 @@ def test_pairs_skip_neighbours_and_use_upper_triangle():
     i, j = pairs.pair_index(5)
     assert set(zip(i, j)) == {(0, 2), (0, 3), (0, 4), (1, 3), (1, 4), (2, 4)}
     O = np.array([[1, 0.5, 0.2], [0.4, 1, 0.3], [0.1, 0.9, 1]])
-    S = pairs.symmetric_overlap(O)
+    S = overlap_file.mirrored(O)
     np.testing.assert_allclose(S, [[1, 0.5, 0.2], [0.5, 1, 0.3], [0.2, 0.3, 1]])
     with pytest.raises(SynthlocError, match="square"):
-        pairs.symmetric_overlap(np.zeros((2, 3)))
+        overlap_file.mirrored(np.zeros((2, 3)))
     with pytest.raises(SynthlocError, match=r"\[0, 1\]"):
-        pairs.symmetric_overlap(np.full((2, 2), 2.0))
+        overlap_file.mirrored(np.full((2, 2), 2.0))

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from synthloc import shards
+from synthloc.contracts import overlap as overlap_file
 from synthloc.geometry import Intrinsics, write_camera_yaml
 from synthloc.io.images import write_depth_png, write_rgb_png
 from synthloc.io.tum_folder import write_gravity, write_sequence_lists
@@ -341,7 +342,7 @@ def test_bad_overlap_matrix_names_the_file(tmp_path):
     p = tmp_path / "o.npy"
     np.save(p, np.zeros((3, 4), np.float32))
     with pytest.raises(SynthlocError, match=str(p)):
-        shards.read_overlap(p)
+        overlap_file.read(p)
 
 
 # -- frames and the pair set -----------------------------------------------------------------------------------

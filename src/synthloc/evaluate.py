@@ -29,6 +29,7 @@ import yaml
 
 from . import joint, pairs
 from .blockboot import FrameBootstrap, causal_allowed, retrieval_hits, window_allowed
+from .contracts import overlap as overlap_file
 from .descriptors import FILES
 from .metrics import best_f1, f1_at_threshold, pr_at, recall_at_full_precision, thresholds
 from .protocols import PROTOCOLS, TIME_EPS, check_timestamps, pair_index, pair_mask, path_length
@@ -121,7 +122,7 @@ def load_sequence(
 
     scores: method -> an N x N similarity .npy used as is (a method of your own). Without `frames_csv` the
     timestamps are the TUM folder `seq_dir`'s."""
-    O = pairs.load_overlap(overlap)
+    O = overlap_file.read_pairs(overlap)
     n = O.shape[0]
     dist = {m: pairs.distance_matrix(pairs.load_descriptors(p, n)) for m, p in descriptors.items()}
     sc = {m: load_scores(p, n) for m, p in (scores or {}).items()}

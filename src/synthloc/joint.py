@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .pairs import distance_matrix, load_descriptors, load_overlap, pair_index
+from .contracts import overlap as overlap_file
+from .pairs import distance_matrix, load_descriptors, pair_index
 from .robust import FitBatch, MMSettings, fit_mm_batch, fit_ols_batch
 from .utils import SynthlocError, atomic_write, stable_seed
 
@@ -124,7 +125,7 @@ def calibration_pairs(
     names = list(names) if names is not None else [str(Path(p).parent) for p in overlap]
     frames = []
     for name, dp, ip, op in zip(names, depth, intensity, overlap):
-        O = load_overlap(op)
+        O = overlap_file.read_pairs(op)
         n = O.shape[0]
         Dm = distance_matrix(load_descriptors(dp, n))
         Im = distance_matrix(load_descriptors(ip, n))

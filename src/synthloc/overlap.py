@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from . import interrupt
+from .contracts import overlap as overlap_file
 from .geometry import backproject, transform
 from .utils import SynthlocError, atomic_path, atomic_write, progress
 
@@ -312,8 +313,7 @@ def compute_overlap(
         int((np.triu(O, 1) >= 0.3).sum()),
         int((np.triu(O, 1) > 0.75).sum()),
     )
-    with atomic_path(out_npy) as tmp:
-        np.save(tmp, O)
+    overlap_file.write(out_npy, O)
     write_pairs(out_pairs, O)
     plot_overlap(out_png, O, title or f"{Path(seq_dir)} ({len(seq)} frames, {method})")
     return O

@@ -112,9 +112,10 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 def distance_sheet(overlap_npy: str | Path, descriptors: dict, out_png: str | Path, title: str = "") -> dict:
     """The overlap matrix and each descriptor's distance matrix (name -> N x F .npy) side by side; returns
     {name: Spearman correlation of minus the distance with the overlap over the pairs |i - j| >= 2}."""
-    from .pairs import distance_matrix, load_descriptors, load_overlap, pair_index
+    from .contracts import overlap as overlap_file
+    from .pairs import distance_matrix, load_descriptors, pair_index
 
-    O = load_overlap(overlap_npy)
+    O = overlap_file.read_pairs(overlap_npy)
     n = O.shape[0]
     i, j = pair_index(n)
     dist = {m: distance_matrix(load_descriptors(p, n)) for m, p in descriptors.items()}

@@ -130,14 +130,14 @@ def gap_job(
     keys/overlaps/seq_dirs: the calibration and validation sequences (never evaluation ones). `fixed` is the
     config's eval.revisit_gap_s (None: chosen from these sequences).
     """
+    from .contracts import overlap as overlap_file
     from .contracts import revisit_gap
     from .io.tum_folder import read_sequence
-    from .pairs import load_overlap
 
     data = {}
     for key, o, d in zip(keys, overlaps, seq_dirs):
         seq = read_sequence(d)
-        O = load_overlap(o)
+        O = overlap_file.read_pairs(o)
         if len(seq) != O.shape[0]:
             raise SynthlocError(f"{o}: {O.shape[0]} frames but {d} has {len(seq)}")
         data[key] = (O, check_timestamps(seq.timestamps, d))

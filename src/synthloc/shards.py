@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .contracts import overlap as overlap_file
 from .pair_sampling import Sampling, distribution, plot_sample, sample_pairs
 from .utils import SynthlocError, atomic_path, atomic_write, progress, rng
 
@@ -200,22 +201,6 @@ def open_frames(path: str | Path, size: int | None = None, modality: str | None 
 # ---------------------------------------------------------------------------------------------------------------
 # pairs
 # ---------------------------------------------------------------------------------------------------------------
-def read_overlap(path: str | Path) -> np.ndarray:
-    """An N x N overlap matrix (float, values in [0, 1]) with a clear error for anything else."""
-    path = Path(path)
-    try:
-        O = np.load(path)
-    except (ValueError, OSError, EOFError) as e:
-        raise SynthlocError(f"{path}: cannot read overlap matrix ({e})") from None
-    if O.ndim != 2 or O.shape[0] != O.shape[1]:
-        raise SynthlocError(f"{path}: overlap must be a square N x N matrix, found shape {O.shape}")
-    if not np.issubdtype(O.dtype, np.floating):
-        raise SynthlocError(f"{path}: overlap must be floating point, found {O.dtype}")
-    if O.size and (not np.isfinite(O).all() or O.min() < -1e-6 or O.max() > 1 + 1e-6):
-        raise SynthlocError(f"{path}: overlap values must lie in [0, 1]")
-    return O
-
-
 def all_pairs(O: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All pairs i < j of an N x N overlap matrix: (i, j, O_ij, label) with label 1 where O_ij > threshold."""
     i, j = np.triu_indices(O.shape[0], k=1)
@@ -301,7 +286,7 @@ def trajectory_pairs(
 ) -> tuple[TrajectoryPairs, np.ndarray]:
     """Label and sample the pairs of one trajectory (`pair_sampling.sample_pairs`); also return all its O values
     (for the histogram). cameras: (timestamps, poses) or the trajectory's TUM folder, when sampling needs them."""
-    O = read_overlap(overlap_path)
+    O = overlap_file.read(overlap_path)
     i, j, o, y = all_pairs(O, sampling.threshold)
     t = poses = None
     if cameras is not None:

@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from .contracts import overlap as overlap_file
 from .contracts import revisit_gap
 from .utils import SynthlocError, stable_seed
 
@@ -272,7 +273,7 @@ def load_run_sequence(folder: Path, key: str, role: str, kind: str):
         # Depth and the intensity files a joint model's I term may read (joint.intensity), those the run wrote
         {"Depth": d / "depth.npy"}
         | {m: d / f"{f}.npy" for f, m in INTENSITY_METHODS.items() if (d / f"{f}.npy").exists()},
-        str(folder / "results" / "overlap" / key / "overlap.npy"),
+        str(folder / "results" / overlap_file.relpath(key)),
         str(d / "frames.csv"),
     )
 

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from synthloc import config as slconfig
+from synthloc.contracts import overlap as overlap_contract
 from synthloc.contracts import revisit_gap
 from synthloc.plan import Plan, SeqKey, rule_path
 from synthloc.utils import SynthlocError, source_hash
@@ -86,8 +87,9 @@ def _key(k):
     return k.id if isinstance(k, SeqKey) else k
 
 
-def overlap_file(name="overlap.npy", k=SEQ):
-    """overlap/<dataset>/<sequence>/{overlap.npy, pairs.parquet, overlap.png}"""
+def overlap_file(name=overlap_contract.NAME, k=SEQ):
+    """overlap/<dataset>/<sequence>/{overlap.npy, pairs.parquet, overlap.png}; the matrix is read and written only
+    through synthloc.contracts.overlap"""
     return res(f"overlap/{_key(k)}/{name}")
 
 

@@ -1,14 +1,14 @@
 # overlap stage: ground-truth 3D point overlap of all frame pairs (paper 3.2) of every sequence that Siamese
 # training, calibration or evaluation uses, synthetic (render/.../on) or real (datasets/...), from noise-free depth.
 
-OVERLAP_FILES = ("overlap.npy", "pairs.parquet", "overlap.png")
+OVERLAP_FILES = (overlap_contract.NAME, "pairs.parquet", "overlap.png")
 
 
 rule compute_overlap:
     input:
         seq=seq_dir_of,
     output:
-        overlap=overlap_file("overlap.npy"),
+        overlap=overlap_file(),
         pairs=overlap_file("pairs.parquet"),
         plot=report(
             overlap_file("overlap.png"),

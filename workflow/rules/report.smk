@@ -13,7 +13,7 @@ REPORT_REAL = [f"{d}/{n}" for d, n in PLAN.datasets]
 REPORT_POSENET = [posenet_file("", room).rstrip("/") for room in PLAN.posenet_rooms(R)]
 
 REPORT_INPUTS = {
-    "overlap_npy": [overlap_file("overlap.npy", k) for k in REPORT_OVERLAP],
+    "overlap_npy": [overlap_file(k=k) for k in REPORT_OVERLAP],
     "overlap_png": [overlap_file("overlap.png", k) for k in REPORT_OVERLAP],
     "train_logs": [siamese_file("train_log.csv", n) for n in REPORT_NETS],
     "loss_pngs": [siamese_file("loss.png", n) for n in REPORT_NETS],

@@ -164,6 +164,7 @@ def run_import(args) -> None:
 
 def run_overlap(args) -> None:
     """`synthloc overlap`: `overlap.compute_overlap` with the overlap and checks blocks from the options."""
+    from ..contracts import overlap as overlap_file
     from ..overlap import compute_overlap
 
     o = read_block(args, "overlap")
@@ -173,7 +174,7 @@ def run_overlap(args) -> None:
     out = Path(args.out)
     O = compute_overlap(
         seq,
-        out / "overlap.npy",
+        out / overlap_file.NAME,
         out / "pairs.parquet",
         out / "overlap.png",
         stride=int(o["stride"]),

@@ -19,13 +19,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..contracts import overlap as overlap_file
 from .calibration import calibration_sentence, slopes_and_monotone, transfer_table
 from .common import Doc, Inputs, fmt, md_table, nth, read_csv, read_json, read_yaml
 
 
 # -- sections ------------------------------------------------------------------------------------------------------
 def overlap_stats(path: str, positive: float, siamese_t: float) -> dict:
-    O = np.load(path, mmap_mode="r")
+    O = overlap_file.read(path, mmap=True)
     n = O.shape[0]
     i, j = np.triu_indices(n, k=2)
     o = np.asarray(O)[i, j]
