@@ -116,7 +116,7 @@ def test_joint_and_evaluation_contents(smoke_results):
     assert labels.str.endswith(", I = Intensity-ImageNet").all()
 
 
-CATEGORIES = ("Scenes", "Render", "Overlap", "Siamese", "Descriptors", "Joint", "Place recognition", "PoseNet")
+CATEGORIES = ("Scenes", "Render", "Overlap", "Siamese", "Descriptors", "Joint", "Place recognition", "PoseNet", "Scan")
 
 
 def report_results(html: str) -> tuple[dict, dict]:

@@ -113,7 +113,7 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
                 f"and rim edges; {100 * cap.get('refit_share', float('nan')):.0f} % of the mapping frames re-fit "
                 f"it within {100 * cap.get('refit_within_m', 0):.0f} cm at their own pose (median "
                 f"{100 * cap.get('refit_median_m', float('nan')):.1f} cm). Each query's distance from its predicted "
-                f"camera to the nearest mapping camera is in {doc.link(str(run / 'predictions.csv'))} "
+                f"camera to the nearest mapping camera is in `{doc.rel(str(run / 'predictions.csv'))}` "
                 "(`predicted_nearest_mapping_m`): far from the path means outside the mapped area.",
                 "",
             )
@@ -124,8 +124,9 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
             doc.img(inp.scan_cdfs[k], f"scan {name}: error CDF, refined and coarse", 560)
             doc.add("")
         doc.add(
+            # paths, not links: the files sit in the rule's output folder, which the HTML report does not hold
             f"Predictions (TUM, in the poses' own world frame, refused queries included): "
-            f"{doc.link(str(run / 'predictions.txt'))}; accepted only: {doc.link(str(run / 'relocalised.txt'))}.",
+            f"`{doc.rel(str(run / 'predictions.txt'))}`; accepted only: `{doc.rel(str(run / 'relocalised.txt'))}`.",
             "",
         )
 
