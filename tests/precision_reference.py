@@ -24,32 +24,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import torch
+from helpers.shards import panorama_shards
+from helpers.siamese import TINY
 
-SIAMESE = dict(
-    input_size=48,
-    width=0.125,
-    embedding_dim=16,
-    margin=1.0,
-    positive_overlap=0.75,
-    iterations=8,
-    batch_size=16,
-    lr=0.01,
-    momentum=0.9,
-    weight_decay=5e-4,
-    warmup=2,
-    lr_steps=[0.75],
-    lr_gamma=0.1,
-    lrn=True,
-    dropout=0.5,
-    augment=True,
-    checkpoint_every=3,
-    keep_checkpoints=2,
-    val_every=4,
-    val_pairs=60,
-    threshold_pairs=60,
-    workers=0,
-    rgb_iterations=None,
-)
+SIAMESE = TINY  # the learning tests' tiny Siamese settings (tests/helpers/siamese.py)
 POSENET = dict(
     resize=[64, 56],
     crop=48,
@@ -115,9 +93,6 @@ def siamese_batches(steps: int = SIAMESE_STEPS, n: int = 16, size: int = 48) -> 
 def siamese_pairs(root: Path):
     """Train and validation `PairSet`s over panorama shards (the trainer needs them to exist; the weights of
     `siamese_run` do not depend on them)."""
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_shards import panorama_shards
-
     from synthloc.shards import PairSet
 
     p = panorama_shards(root, n_train=2, n=24, size=48)

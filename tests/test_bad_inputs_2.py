@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import torch
 from test_descriptors import SIZE, _model
-from test_shards import tum_folder
+from helpers.shards import tum_folder
 
 from synthloc import cli, shards, siamese
 from synthloc.io.tum_folder import read_sequence

@@ -14,8 +14,8 @@ import pytest
 import torch
 import yaml
 from test_descriptors import SIZE, seq_setup  # noqa: F401  (a fixture)
-from test_shards import panorama_shards
-from test_siamese import TINY
+from helpers.shards import panorama_shards
+from helpers.siamese import TINY
 
 from synthloc import bow, descriptors, siamese
 from synthloc.geometry import Intrinsics, write_camera_yaml

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 import torch
 import yaml
-from test_shards import tum_folder
+from helpers.shards import tum_folder
 
 from synthloc import descriptors, shards, siamese
 from synthloc.io.tum_folder import read_sequence

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 import torch
-from test_shards import panorama_shards
-from test_siamese import TINY
+from helpers.shards import panorama_shards
+from helpers.siamese import TINY
 
 from synthloc import folder_lock, interrupt, siamese
 from synthloc.siamese.checkpoint import CKPT_MAGIC

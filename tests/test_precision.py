@@ -265,7 +265,7 @@ def test_lrn_is_computed_in_fp32_under_autocast():
 
 # -- records ------------------------------------------------------------------------------------------------------
 def test_the_policy_is_recorded_in_model_meta_timing_and_descriptors(pairs, tmp_path):
-    from test_shards import panorama_shards
+    from helpers.shards import panorama_shards
 
     from synthloc import descriptors, siamese
 

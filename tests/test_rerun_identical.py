@@ -13,8 +13,8 @@ import json
 import pandas as pd
 import pytest
 import test_posenet
-from test_shards import panorama_shards
-from test_siamese import _run
+from helpers.shards import panorama_shards
+from helpers.siamese import train_tiny
 
 from synthloc import posenet
 
@@ -32,8 +32,8 @@ def same(a, b) -> bool:
 
 
 def test_siamese_rerun_is_byte_identical_and_timings_are_beside_it(pano, tmp_path):
-    _, a = _run(pano, tmp_path / "a")
-    _, b = _run(pano, tmp_path / "b")
+    _, a = train_tiny(pano, tmp_path / "a")
+    _, b = train_tiny(pano, tmp_path / "b")
     for f in ("model.pt", "train_log.csv", "loss.png"):
         assert same(a / f, b / f), f
     log = pd.read_csv(a / "train_log.csv")

@@ -8,61 +8,16 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from test_shards import panorama_shards
+from helpers.shards import panorama_shards
+from helpers.siamese import TINY, train_tiny
 
 from synthloc import siamese
 from synthloc.utils import SynthlocError
-
-TINY = dict(
-    input_size=48,
-    width=0.125,
-    embedding_dim=16,
-    margin=1.0,
-    positive_overlap=0.75,
-    iterations=8,
-    batch_size=16,
-    lr=0.01,
-    momentum=0.9,
-    weight_decay=5e-4,
-    warmup=2,
-    lr_steps=[0.75],
-    lr_gamma=0.1,
-    lrn=True,
-    dropout=0.5,
-    augment=True,
-    checkpoint_every=3,
-    keep_checkpoints=2,
-    val_every=4,
-    val_pairs=60,
-    threshold_pairs=60,
-    workers=0,
-    rgb_iterations=None,
-)
 
 
 @pytest.fixture(scope="module")
 def pano(tmp_path_factory):
     return panorama_shards(tmp_path_factory.mktemp("pano"), n_train=3, n=40, size=48)
-
-
-def _run(pano, out, cfg=None, **kw):
-    cfg = dict(TINY, **(cfg or {}))
-    out.mkdir(parents=True, exist_ok=True)
-    res = siamese.train(
-        "depth",
-        cfg,
-        pano["train_dir"],
-        pano["val_dir"],
-        pano["frames"],
-        out / "model.pt",
-        out / "train_log.csv",
-        out / "loss.png",
-        out / "ckpt",
-        seed=11,
-        device="cpu",
-        **kw,
-    )
-    return res, out
 
 
 def _state(path):
@@ -134,7 +89,9 @@ def test_normalise_layout_and_scale():
 
 # -- training ------------------------------------------------------------------------------------------------
 def test_short_training_run_learns_and_writes_outputs(pano, tmp_path):
-    final, out = _run(pano, tmp_path / "run", {"iterations": 24, "val_every": 8, "checkpoint_every": 8, "warmup": 5})
+    final, out = train_tiny(
+        pano, tmp_path / "run", {"iterations": 24, "val_every": 8, "checkpoint_every": 8, "warmup": 5}
+    )
     log = pd.read_csv(out / "train_log.csv")
     assert list(log.columns) == list(siamese.LOG_COLUMNS)
     assert log["iteration"].tolist() == [0, 8, 16, 24]  # row 0: the untrained net
@@ -158,13 +115,13 @@ def test_short_training_run_learns_and_writes_outputs(pano, tmp_path):
 
 
 def test_resume_after_kill_equals_uninterrupted(pano, tmp_path):
-    _, full = _run(pano, tmp_path / "full")
+    _, full = train_tiny(pano, tmp_path / "full")
     # "kill" after 5 iterations: the newest checkpoint is iteration 3, iterations 4-5 are lost
-    res, part = _run(pano, tmp_path / "part", stop_after=5)
+    res, part = train_tiny(pano, tmp_path / "part", stop_after=5)
     assert res is None and not (part / "model.pt").exists()
     assert [it for it, _ in siamese.checkpoints(part / "ckpt")] == [3]
     # rerun (with a DataLoader worker this time: the batches do not depend on it)
-    _run(pano, part, workers=1)
+    train_tiny(pano, part, workers=1)
     a, b = _state(full / "model.pt"), _state(part / "model.pt")
     assert a.keys() == b.keys()
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -186,13 +143,13 @@ def test_timings_of_an_older_checkpoint_move_out_of_the_log_rows():
 
 
 def test_corrupt_checkpoint_is_refused_with_a_clear_error(pano, tmp_path):
-    _run(pano, tmp_path / "r", stop_after=3)
+    train_tiny(pano, tmp_path / "r", stop_after=3)
     ((it, path),) = siamese.checkpoints(tmp_path / "r" / "ckpt")
     raw = bytearray(path.read_bytes())
     raw[len(raw) // 2] ^= 0xFF
     path.write_bytes(bytes(raw))
     with pytest.raises(SynthlocError, match=rf"{path}: checkpoint is corrupt"):
-        _run(pano, tmp_path / "r")
+        train_tiny(pano, tmp_path / "r")
     path.write_bytes(bytes(raw[: len(raw) // 3]))  # truncated
     with pytest.raises(SynthlocError, match="corrupt"):
         siamese.load_checkpoint(path)
@@ -202,10 +159,10 @@ def test_corrupt_checkpoint_is_refused_with_a_clear_error(pano, tmp_path):
 
 
 def test_checkpoints_of_another_configuration_are_discarded(pano, tmp_path):
-    _run(pano, tmp_path / "r", stop_after=3)
+    train_tiny(pano, tmp_path / "r", stop_after=3)
     # same iteration count, another rate: resuming would train nothing more; discarding retrains 3 iterations
     new = {"lr": 0.005, "warmup": 0, "lr_steps": [], "iterations": 3}
-    _run(pano, tmp_path / "r", new)
+    train_tiny(pano, tmp_path / "r", new)
     assert [it for it, _ in siamese.checkpoints(tmp_path / "r" / "ckpt")] == [3]
     log = pd.read_csv(tmp_path / "r" / "train_log.csv")
     assert log["iteration"].tolist() == [0, 3] and log["lr"].iloc[-1] == pytest.approx(0.005)
@@ -214,7 +171,7 @@ def test_checkpoints_of_another_configuration_are_discarded(pano, tmp_path):
 def test_checkpoints_of_other_frames_are_discarded(pano, tmp_path):
     """Same pairs and settings, other frame bytes (e.g. renders with the depth noise switched off): the finished
     run's checkpoint belongs to the old frames, so training starts over instead of resuming at the end."""
-    _run(pano, tmp_path / "r", {"iterations": 3})
+    train_tiny(pano, tmp_path / "r", {"iterations": 3})
     first = torch.load(tmp_path / "r" / "model.pt", weights_only=False)["state_dict"]
     frames = {}
     for t, p in pano["frames"].items():
@@ -222,7 +179,7 @@ def test_checkpoints_of_other_frames_are_discarded(pano, tmp_path):
         q.parent.mkdir(exist_ok=True)
         np.save(q, 255 - np.load(p))
         frames[t] = q
-    _run(dict(pano, frames=frames), tmp_path / "r", {"iterations": 3})
+    train_tiny(dict(pano, frames=frames), tmp_path / "r", {"iterations": 3})
     second = torch.load(tmp_path / "r" / "model.pt", weights_only=False)["state_dict"]
     assert any(not torch.equal(first[k], second[k]) for k in first), "resumed a net trained on other frames"
     assert pd.read_csv(tmp_path / "r" / "train_log.csv")["iteration"].tolist() == [0, 3]
@@ -230,7 +187,7 @@ def test_checkpoints_of_other_frames_are_discarded(pano, tmp_path):
 
 def test_divergence_is_reported_with_the_config_key(pano, tmp_path):
     with pytest.raises(SynthlocError, match="siamese.lr"):
-        _run(pano, tmp_path / "r", {"lr": 1e4, "warmup": 0, "iterations": 6, "augment": False})
+        train_tiny(pano, tmp_path / "r", {"lr": 1e4, "warmup": 0, "iterations": 6, "augment": False})
 
 
 def test_load_model_errors(tmp_path):

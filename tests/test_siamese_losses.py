@@ -180,13 +180,13 @@ def test_a_tiny_net_learns_planted_places_with_each_loss(loss, one_thread):
 # -- the trainer with each loss and backbone ----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def pano(tmp_path_factory):
-    from test_shards import panorama_shards
+    from helpers.shards import panorama_shards
 
     return panorama_shards(tmp_path_factory.mktemp("pano"), n_train=3, n=40, size=48)
 
 
 def _run(pano, out, cfg, **kw):
-    from test_siamese import TINY
+    from helpers.siamese import TINY
 
     out.mkdir(parents=True, exist_ok=True)
     return siamese.train(
