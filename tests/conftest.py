@@ -13,6 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = (ROOT / ".." / "shared" / "data").resolve()
 SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
+pytest.register_assert_rewrite("helpers")  # the shared test helpers (tests/helpers/) report asserts as tests do
 
 
 def snakemake(
@@ -134,3 +135,28 @@ def snakemake_with(tmp_path: Path, cfg: dict | Path, *args: str) -> subprocess.C
         f.write_text(yaml.safe_dump(cfg))
         cfg = f
     return snakemake(tmp_path / "run", *args, configfile=cfg, timeout=600, check=False)
+
+
+@pytest.fixture(scope="module")
+def seq_setup(tmp_path_factory):
+    """A tiny TUM folder (helpers.shards.tum_folder, 5 frames), its HHA and RGB frames and two untrained tiny
+    branches (helpers.descriptors): what the descriptor and baseline tests extract from."""
+    from helpers.descriptors import SIZE, tiny_model
+    from helpers.shards import tum_folder
+
+    from synthloc import shards
+    from synthloc.io.tum_folder import read_sequence
+
+    root = tmp_path_factory.mktemp("desc")
+    folder = tum_folder(root / "seq", n=5)
+    seq = read_sequence(folder)
+    shards.encode_sequence(seq, root / "hha.npy", "hha", SIZE, info_path=root / "hha.json")
+    shards.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE, info_path=root / "rgb.json")
+    return {
+        "root": root,
+        "seq": folder,
+        "hha": root / "hha.npy",
+        "rgb": root / "rgb.npy",
+        "depth_model": tiny_model(root / "depth.pt", "hha", 1),
+        "rgb_model": tiny_model(root / "rgb.pt", "rgb", 2),
+    }

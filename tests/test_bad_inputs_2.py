@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from test_descriptors import SIZE, _model
+from helpers.descriptors import SIZE, tiny_model
 from helpers.shards import tum_folder
 
 from synthloc import cli, shards, siamese
@@ -83,8 +83,8 @@ def tiny(tmp_path_factory):
         "seq": seq,
         "hha": root / "hha.npy",
         "rgb": root / "rgb.npy",
-        "depth": _model(root / "depth.pt", "hha", 1),
-        "rgb_model": _model(root / "rgb.pt", "rgb", 2),
+        "depth": tiny_model(root / "depth.pt", "hha", 1),
+        "rgb_model": tiny_model(root / "rgb.pt", "rgb", 2),
     }
 
 

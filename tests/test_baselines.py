@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 import torch
 import yaml
-from test_descriptors import SIZE, seq_setup  # noqa: F401  (a fixture)
+from helpers.descriptors import SIZE
 from helpers.shards import panorama_shards
 from helpers.siamese import TINY
 
@@ -314,7 +314,7 @@ def vocab_file(vocab, tmp_path_factory) -> Path:
     return path
 
 
-def test_extract_writes_the_baselines(seq_setup, trained, vocab_file, tmp_path):  # noqa: F811
+def test_extract_writes_the_baselines(seq_setup, trained, vocab_file, tmp_path):
     assert TINY["input_size"] == SIZE  # the tiny run's nets read the tiny sequence's frames
     meta, files = _extract(
         seq_setup,
@@ -363,14 +363,14 @@ def test_extract_writes_the_baselines(seq_setup, trained, vocab_file, tmp_path):
     assert all(files[k].read_bytes() == again[k].read_bytes() for k in files)
 
 
-def test_extract_without_baseline_inputs_writes_the_hha_thumbnail_beside_depth(seq_setup, tmp_path):  # noqa: F811
+def test_extract_without_baseline_inputs_writes_the_hha_thumbnail_beside_depth(seq_setup, tmp_path):
     meta, files = _extract(seq_setup, tmp_path, methods=descriptors.METHODS)
     assert set(meta["methods"]) == {"depth", "intensity", "thumbnail", "hha_thumbnail"}
     assert np.load(tmp_path / "hha_thumbnail.npy").shape == (5, 16 * 12 * 3)
     assert not (tmp_path / "orb_bow.npy").exists() and not (tmp_path / "depth_untrained.npy").exists()
 
 
-def test_extract_refuses_mismatched_baseline_inputs(seq_setup, pano, trained, tmp_path):  # noqa: F811
+def test_extract_refuses_mismatched_baseline_inputs(seq_setup, pano, trained, tmp_path):
     with pytest.raises(SynthlocError, match="orb_bow but no bow_vocabulary"):
         _extract(seq_setup, tmp_path / "a", depth_model=trained / "model.pt", untrained_model=trained / "init.pt")
     with pytest.raises(SynthlocError, match="not an untrained Siamese model"):

@@ -9,48 +9,10 @@ import pandas as pd
 import pytest
 import torch
 import yaml
-from helpers.shards import tum_folder
 
-from synthloc import descriptors, shards, siamese
+from synthloc import descriptors, siamese
 from synthloc.io.tum_folder import read_sequence
 from synthloc.utils import SynthlocError
-
-SIZE = 48
-
-
-def _model(path, modality: str, seed: int):
-    """An untrained (seeded) Siamese branch saved in the model.pt format."""
-    args = siamese.arch_args(
-        siamese.Settings.from_config(
-            {"width": 0.125, "embedding_dim": 8, "lrn": True, "dropout": 0.5, "input_size": SIZE}
-        )
-    )
-    torch.manual_seed(seed)
-    branch = siamese.build_branch(args)
-    siamese.init_weights(branch)
-    siamese.save_model(
-        path,
-        branch,
-        {"arch_args": args, "modality": modality, "input_size": SIZE, "iterations": 0, "final": {"val_auc": 0.5}},
-    )
-    return path
-
-
-@pytest.fixture(scope="module")
-def seq_setup(tmp_path_factory):
-    root = tmp_path_factory.mktemp("desc")
-    folder = tum_folder(root / "seq", n=5)
-    seq = read_sequence(folder)
-    shards.encode_sequence(seq, root / "hha.npy", "hha", SIZE, info_path=root / "hha.json")
-    shards.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE, info_path=root / "rgb.json")
-    return {
-        "root": root,
-        "seq": folder,
-        "hha": root / "hha.npy",
-        "rgb": root / "rgb.npy",
-        "depth_model": _model(root / "depth.pt", "hha", 1),
-        "rgb_model": _model(root / "rgb.pt", "rgb", 2),
-    }
 
 
 def _extract(s, out, **kw):
