@@ -301,8 +301,8 @@ def test_checkpoints_are_plain_tensors_and_values(pano, tmp_path):
 
 # -- PoseNet --------------------------------------------------------------------------------------------------
 def test_a_signalled_posenet_training_stops_after_its_step(tmp_path, monkeypatch):
-    from test_posenet import K_TINY, circle_poses, tum_folder
-    from test_posenet import TINY as POSENET_TINY
+    from helpers.posenet import K_TINY, circle_poses, tum_folder
+    from helpers.posenet import TINY as POSENET_TINY
 
     from synthloc import posenet
     from synthloc.posenet import training

@@ -1,6 +1,6 @@
 """PoseNet Table II: block-bootstrap medians and paired differences, test sets, the summary files, the plan's rooms.
 
-Frames come from test_posenet's analytic box room (`make_room`).
+Frames come from the analytic box room of tests/helpers/posenet.py (`make_room`).
 """
 
 from __future__ import annotations
@@ -10,27 +10,16 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-import torch
-from test_posenet import TINY, encoded, make_room
+from helpers import posenet as tiny_posenet
+from helpers.posenet import TINY, encoded
 
 from synthloc import posenet
 from synthloc.geometry import rotation_error_deg
 from synthloc.posenet import data, evaluation, stats, summary
 from synthloc.utils import SynthlocError
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One thread for the tiny networks (as in test_posenet: two waiting OpenMP threads are 10-40x slower)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
-@pytest.fixture(scope="module")
-def room(tmp_path_factory):
-    return make_room(tmp_path_factory.mktemp("posenet_room"))
+one_thread = tiny_posenet.one_thread  # autouse: torch on one thread for the tiny networks
+room = tiny_posenet.room
 
 
 # -- medians and paired differences --------------------------------------------------------------------------------

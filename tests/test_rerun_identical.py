@@ -12,14 +12,14 @@ import json
 
 import pandas as pd
 import pytest
-import test_posenet
+from helpers import posenet as tiny_posenet
 from helpers.shards import panorama_shards
 from helpers.siamese import train_tiny
 
 from synthloc import posenet
 
-room = test_posenet.room  # the box-room fixture of test_posenet, with its one-thread setting
-one_thread = test_posenet.one_thread
+room = tiny_posenet.room  # the PoseNet tests' box-room fixture, with their one-thread setting
+one_thread = tiny_posenet.one_thread
 
 
 @pytest.fixture(scope="module")
@@ -49,10 +49,10 @@ def test_posenet_rerun_is_byte_identical_and_timings_are_beside_it(room, tmp_pat
     kinds = ["single", "jet"]
     for run in ("a", "b"):
         for kind in kinds:
-            npy, tsv = test_posenet.encoded(room, kind, "train")
-            tnpy, ttsv = test_posenet.encoded(room, kind, "test")
+            npy, tsv = tiny_posenet.encoded(room, kind, "train")
+            tnpy, ttsv = tiny_posenet.encoded(room, kind, "test")
             d = tmp_path / run / kind
-            p = dict(test_posenet.TINY, epochs=1)
+            p = dict(tiny_posenet.TINY, epochs=1)
             posenet.train(kind, npy, tsv, d / "model.pt", d / "train_log.csv", p, seed=3, scene="box", device="cpu")
             posenet.evaluate(kind, d / "model.pt", tnpy, ttsv, d / "predictions.txt", d / "metrics.json", "cpu")
         r = tmp_path / run
@@ -117,9 +117,9 @@ def test_posenet_rerun_is_byte_identical_and_timings_are_beside_it(room, tmp_pat
 
 
 def test_posenet_evaluation_without_training_timings_records_none(room, tmp_path, caplog):
-    npy, tsv = test_posenet.encoded(room, "single", "train")
-    tnpy, ttsv = test_posenet.encoded(room, "single", "test")
-    p = dict(test_posenet.TINY, epochs=1)
+    npy, tsv = tiny_posenet.encoded(room, "single", "train")
+    tnpy, ttsv = tiny_posenet.encoded(room, "single", "test")
+    p = dict(tiny_posenet.TINY, epochs=1)
     posenet.train("single", npy, tsv, tmp_path / "model.pt", tmp_path / "log.csv", p, seed=3, scene="box", device="cpu")
     (tmp_path / "train_timing.json").unlink()  # a model from before the side files
     posenet.evaluate("single", tmp_path / "model.pt", tnpy, ttsv, tmp_path / "p.txt", tmp_path / "m.json", "cpu")
