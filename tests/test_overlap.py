@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_render import K, _render, _tree_bytes, box_room, write_scene
+from helpers.render import K, box_room, render_scene, tree_bytes, write_scene
 
 from synthloc import overlap, render
 from synthloc.geometry import Intrinsics, backproject, look_at, transform
@@ -115,8 +115,8 @@ def test_compute_overlap_outputs_use_clean_depth_and_rerun_identically(tmp_path)
     import pyarrow.parquet as pq
 
     write_scene(tmp_path)
-    noisy = _render(tmp_path, tmp_path / "noisy" / "on", config={"noise": {"enabled": True}})
-    clean = _render(tmp_path, tmp_path / "clean" / "on")
+    noisy = render_scene(tmp_path, tmp_path / "noisy" / "on", config={"noise": {"enabled": True}})
+    clean = render_scene(tmp_path, tmp_path / "clean" / "on")
     outs = []
     for k, folder in enumerate((noisy, clean, noisy)):
         d = tmp_path / f"o{k}"
@@ -127,7 +127,7 @@ def test_compute_overlap_outputs_use_clean_depth_and_rerun_identically(tmp_path)
         assert np.array_equal(np.load(d / "overlap.npy"), O)
     # noise on: overlap comes from depth_gt/, identical to the clean render's
     assert np.array_equal(np.load(outs[0] / "overlap.npy"), np.load(outs[1] / "overlap.npy"))
-    assert _tree_bytes(outs[0]) == _tree_bytes(outs[2])
+    assert tree_bytes(outs[0]) == tree_bytes(outs[2])
     O = np.load(outs[0] / "overlap.npy")
     n = len(O)
     t = pq.read_table(outs[0] / "pairs.parquet").to_pandas()

@@ -6,26 +6,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers.render import HI, LO, K, box_room, render_scene, tree_bytes, write_scene
 
 from synthloc import config as slconfig
 from synthloc import render
 from synthloc.geometry import Intrinsics, camera_rays, look_at, read_camera_yaml
 from synthloc.io import tum_folder
 from synthloc.io.images import read_depth_png, read_rgb, write_depth_png
-from synthloc.io.mesh import make_trimesh, save_mesh_ply
-from synthloc.io.poses import write_tum_poses
 from synthloc.utils import SynthlocError
-
-K = Intrinsics(80, 60, 60.0, 60.0, 39.5, 29.5)
-LO, HI = np.array([-2.0, -1.5, 0.0]), np.array([2.0, 1.5, 2.5])
-
-
-def box_room(lo=LO, hi=HI, colour=(200, 180, 160)):
-    import trimesh
-
-    m = trimesh.creation.box(extents=hi - lo)
-    m.apply_translation((lo + hi) / 2)
-    return np.asarray(m.vertices), np.asarray(m.faces), np.tile(colour, (len(m.faces), 1)).astype(np.uint8)
 
 
 def analytic_box_depth(T, K, lo=LO, hi=HI):
@@ -260,43 +248,9 @@ def test_noise_dropouts_and_quantisation():
     assert np.std(vals - 2.0) > 0.004
 
 
-def write_scene(tmp_path, with_lights=False):
-    V, F, C = box_room()
-    save_mesh_ply(make_trimesh(V, F, C), tmp_path / "mesh.ply")
-    info = {"type": "box", "bounds": {"min": LO.tolist(), "max": HI.tolist()}}
-    if with_lights:
-        info["lights"] = [[0.0, 0.0, 2.2]]
-    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(info))
-    n = 5
-    T = look_at(
-        np.stack([np.linspace(-1, 1, n), np.zeros(n), np.full(n, 1.3)], 1),
-        np.stack([np.linspace(-1, 1, n), np.ones(n), np.full(n, 1.0)], 1),
-    )
-    write_tum_poses(tmp_path / "groundtruth.txt", np.arange(n) / 3.0, T)
-    return T
-
-
-def _render(tmp_path, out, **kw):
-    args = dict(
-        scene_yaml=tmp_path / "scene.yaml",
-        lighting="on",
-        camera=K.to_dict(),
-        seed=7,
-        scene="box",
-        traj="t00",
-        threads=1,
-    )
-    args.update(kw)
-    return render.render_sequence(tmp_path / "mesh.ply", tmp_path / "groundtruth.txt", out, **args)
-
-
-def _tree_bytes(folder):
-    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(Path(folder).rglob("*")) if p.is_file()}
-
-
 def test_render_sequence_writes_a_tum_folder_byte_identically(tmp_path):
     T = write_scene(tmp_path)
-    out = _render(tmp_path, tmp_path / "r1" / "on")
+    out = render_scene(tmp_path, tmp_path / "r1" / "on")
     names = {p.name for p in out.iterdir()}
     assert {
         "depth",
@@ -321,16 +275,16 @@ def test_render_sequence_writes_a_tum_folder_byte_identically(tmp_path):
     ref = analytic_box_depth(T[2], K)
     assert np.abs(seq.depth(2) - ref).max() <= 0.5 / 5000 + 1e-5
     assert read_rgb(seq.rgb_paths[0]).shape == (K.height, K.width, 3)
-    again = _render(tmp_path, tmp_path / "r2" / "on", threads=3)
-    assert _tree_bytes(out) == _tree_bytes(again)
+    again = render_scene(tmp_path, tmp_path / "r2" / "on", threads=3)
+    assert tree_bytes(out) == tree_bytes(again)
 
 
 def test_depth_is_independent_of_lighting_and_noise_keeps_clean_depth(tmp_path):
     write_scene(tmp_path, with_lights=True)
     cfg = {"noise": {"enabled": True}}
-    on = _render(tmp_path, tmp_path / "on", config=cfg)
-    dim = _render(tmp_path, tmp_path / "dim", lighting="dim", config=cfg)
-    clean = _render(tmp_path, tmp_path / "clean")
+    on = render_scene(tmp_path, tmp_path / "on", config=cfg)
+    dim = render_scene(tmp_path, tmp_path / "dim", lighting="dim", config=cfg)
+    clean = render_scene(tmp_path, tmp_path / "clean")
     for name in sorted(p.name for p in (on / "depth").iterdir()):
         assert (on / "depth" / name).read_bytes() == (dim / "depth" / name).read_bytes()
         assert (on / "depth_gt" / name).read_bytes() == (clean / "depth" / name).read_bytes()
@@ -338,8 +292,8 @@ def test_depth_is_independent_of_lighting_and_noise_keeps_clean_depth(tmp_path):
         night, day = (read_rgb(d / "rgb" / name).astype(float) for d in (dim, on))
         # the night camera's auto-exposure: about as bright as by day, but grainy (neighbour differences)
         assert np.diff(night, axis=1).std() > 2 * np.diff(day, axis=1).std()
-    again = _render(tmp_path, tmp_path / "again", config=cfg, threads=3)  # noise seeded per frame: same bytes
-    assert _tree_bytes(again) == _tree_bytes(on)
+    again = render_scene(tmp_path, tmp_path / "again", config=cfg, threads=3)  # noise seeded per frame: same bytes
+    assert tree_bytes(again) == tree_bytes(on)
     gt = tum_folder.read_sequence(on, depth_dir="depth_gt")
     noisy = tum_folder.read_sequence(on)
     d_gt, d_noisy = gt.depth(0), noisy.depth(0)
@@ -360,7 +314,7 @@ def test_a_failed_render_leaves_nothing(tmp_path, monkeypatch):
 
     monkeypatch.setattr(render.Renderer, "rgb", failing)
     with pytest.raises(RuntimeError):
-        _render(tmp_path, tmp_path / "out" / "on")
+        render_scene(tmp_path, tmp_path / "out" / "on")
     assert not (tmp_path / "out" / "on").exists()
     assert list((tmp_path / "out").iterdir()) == []
 
@@ -368,7 +322,7 @@ def test_a_failed_render_leaves_nothing(tmp_path, monkeypatch):
 def test_errors_are_clear(tmp_path):
     write_scene(tmp_path)
     with pytest.raises(SynthlocError, match="lighting"):
-        _render(tmp_path, tmp_path / "x", lighting="sunset")
+        render_scene(tmp_path, tmp_path / "x", lighting="sunset")
     with pytest.raises(SynthlocError, match="not found"):
         render.render_sequence(tmp_path / "nope.ply", tmp_path / "groundtruth.txt", tmp_path / "y", camera=K.to_dict())
     (tmp_path / "bad.txt").write_text("0 1 2 3\n")
@@ -454,8 +408,8 @@ def test_overlap_of_a_noisy_render_is_the_clean_renders(tmp_path):
     from synthloc import overlap
 
     write_scene(tmp_path)
-    noisy = _render(tmp_path, tmp_path / "noisy", config={"noise": {"enabled": True}})
-    clean = _render(tmp_path, tmp_path / "clean")
+    noisy = render_scene(tmp_path, tmp_path / "noisy", config={"noise": {"enabled": True}})
+    clean = render_scene(tmp_path, tmp_path / "clean")
     a = overlap.sequence_overlap(overlap.read_for_overlap(noisy), stride=2, max_depth=8.0)
     b = overlap.sequence_overlap(overlap.read_for_overlap(clean), stride=2, max_depth=8.0)
     np.testing.assert_array_equal(a, b)
