@@ -3,11 +3,9 @@ a query from another room is refused by the threshold chosen on the mapping fram
 and the threshold rule on planted values, the CLI end to end (evo reads its predictions), and bad input in one
 line naming the file."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-import trimesh
+from helpers.scan import BLOCK, ROOM_A, ROOM_A_BOXES, Frames, K, room_mesh, write_folder
 from scipy.spatial.transform import Rotation
 
 from synthloc.geometry import Intrinsics, look_at
@@ -17,52 +15,10 @@ from synthloc.scan.evaluate import pose_errors, weighted_median
 from synthloc.scan.refine import ICPSettings, MapTarget, query_points, refine
 from synthloc.scan.scanmap import build_map
 from synthloc.scan.threshold import choose_threshold, leave_block_out
-from synthloc.schema import complete
 from synthloc.utils import SynthlocError
 
-K = Intrinsics(80, 60, 60.0, 60.0, 39.5, 29.5)
-BLOCK = complete(
-    {
-        "map_voxel": 0.04,
-        "map_truncation": 0.12,
-        "map_points": 60000,
-        "query_stride": 1,
-        "render_stride": 2,
-        "min_points": 50,
-        "candidates": 4,
-        "refine_top": 2,
-        "threshold_folds": 4,
-        "n_bootstrap": 50,
-        "block_s": 0.3,
-    },
-    "scan",
-)
-
-
-def room(size, boxes) -> tuple[np.ndarray, np.ndarray]:
-    """A closed box room [0, size] with furniture boxes (centre, extents, turn about z in deg): vertices, faces."""
-    tf = trimesh.transformations
-    parts = [trimesh.creation.box(extents=size, transform=tf.translation_matrix(np.array(size) / 2))]
-    for centre, ext, turn in boxes:
-        T = tf.translation_matrix(centre) @ tf.rotation_matrix(np.radians(turn), [0, 0, 1])
-        parts.append(trimesh.creation.box(extents=ext, transform=T))
-    m = trimesh.util.concatenate(parts)
-    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
-
-
-# room A: 5 x 4 x 2.5 m with seven blocks (two on the walls), turned and placed without symmetry (a bare box room
-# looks the same turned by 90 or 180 deg); room B: another shape, other furniture (same floor height).
-ROOM_A_BOXES = [
-    ((0.6, 0.5, 0.45), (0.8, 0.6, 0.9), 20),
-    ((4.2, 3.2, 0.6), (0.9, 1.0, 1.2), -35),
-    ((4.5, 0.5, 1.0), (0.5, 0.5, 2.0), 10),
-    ((1.0, 3.4, 0.3), (1.6, 0.6, 0.6), 0),
-    ((3.3, 1.0, 1.25), (0.3, 0.3, 2.5), 45),
-    ((0.1, 2.0, 1.6), (0.3, 1.2, 0.5), 0),
-    ((2.5, 3.9, 1.9), (1.0, 0.3, 0.4), 0),
-]
-ROOM_A = room([5.0, 4.0, 2.5], ROOM_A_BOXES)
-ROOM_B = room([3.5, 5.0, 2.8], [((1.5, 4.2, 0.3), (2.0, 0.8, 0.6), 0), ((0.4, 1.0, 1.2), (0.6, 1.6, 2.4), 0)])
+# room B: another shape than room A (helpers.scan), other furniture (same floor height)
+ROOM_B = room_mesh([3.5, 5.0, 2.8], [((1.5, 4.2, 0.3), (2.0, 0.8, 0.6), 0), ((0.4, 1.0, 1.2), (0.6, 1.6, 2.4), 0)])
 C = (2.2, 1.9)
 
 
@@ -90,22 +46,6 @@ def offset(T: np.ndarray, metres: float, degrees: float, seed: int) -> np.ndarra
     out[:3, :3] = Rotation.from_rotvec(np.radians(degrees) * w / np.linalg.norm(w)).as_matrix() @ T[:3, :3]
     out[:3, 3] += metres * u / np.linalg.norm(u)
     return out
-
-
-class Frames:
-    """A sequence-like set of rendered depth frames (what build_map and leave_block_out read)."""
-
-    def __init__(self, mesh, poses):
-        r = Renderer(*mesh, K, colour=False)
-        self.intrinsics, self.poses = K, np.asarray(poses)
-        self.timestamps = np.arange(len(poses)) / 3.0
-        self.depths = [r.depth(T) for T in poses]
-
-    def depth(self, i: int) -> np.ndarray:
-        return self.depths[i]
-
-    def __len__(self) -> int:
-        return len(self.poses)
 
 
 @pytest.fixture(scope="module")
@@ -181,21 +121,6 @@ def test_depth_of_the_wrong_size_is_one_line_naming_the_frame():
 
 
 # -- the CLI on TUM folders ----------------------------------------------------------------------------------------
-def write_folder(folder: Path, frames: Frames, poses: bool = True, camera: Intrinsics = K, scale=5000.0) -> Path:
-    """A TUM folder of the frames' depth (5000 = 1 m), camera.yaml and, with `poses`, groundtruth.txt."""
-    from synthloc.geometry import write_camera_yaml
-    from synthloc.io.images import write_depth_png
-    from synthloc.io.tum_folder import frame_name, write_sequence_lists
-
-    (folder / "depth").mkdir(parents=True)
-    names = [f"depth/{frame_name(t)}" for t in frames.timestamps]
-    for n, d in zip(names, frames.depths):
-        write_depth_png(folder / n, d)
-    write_sequence_lists(folder, frames.timestamps, names, poses=frames.poses if poses else None)
-    write_camera_yaml(folder / "camera.yaml", camera, scale)
-    return folder
-
-
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory, scene_a):
     frames = scene_a[0]

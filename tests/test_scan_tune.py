@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from test_scan import BLOCK, ROOM_A, Frames, write_folder
+from helpers.scan import BLOCK, ROOM_A, Frames, write_folder
 
 from synthloc.geometry import look_at
 from synthloc.scan.tune import GRID, TUNED, choose, fold_blocks, read_grid, setting_blocks
