@@ -306,7 +306,7 @@ def test_evo_reads_the_held_out_groundtruth(kitchen):
 
 # -- the workflow ----------------------------------------------------------------------------------------------------
 def test_plan_makes_each_fusion_entry_a_scene():
-    from test_posenet_rooms import default_config
+    from helpers.configs import default_config
 
     from synthloc import config
     from synthloc.plan import Plan
