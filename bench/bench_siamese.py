@@ -52,7 +52,7 @@ POLICIES = {  # label -> (siamese.precision, siamese.channels_last)
 
 
 def synthetic_pairs(root: Path, size: int, n_traj: int = 4, n: int = 120) -> dict:
-    from test_shards import panorama_trajectory
+    from helpers.shards import panorama_trajectory
 
     train = {f"pano{k}/t00": panorama_trajectory(root, f"pano{k}/t00", n, size, seed=k)[1] for k in range(n_traj)}
     val = {"panoval/t00": panorama_trajectory(root, "panoval/t00", n, size, seed=99)[1]}
