@@ -52,7 +52,8 @@ def test_tiny_siamese_settings_are_the_schema_block_with_the_tiny_values():
     # the overrides are only what differs from the schema (a key the schema gains, or a default that comes to
     # equal the tiny value, needs no line here)
     assert all(TINY_OVERRIDES[k] != schema[k] for k in TINY_OVERRIDES), TINY_OVERRIDES
-    siamese.Settings.from_config(TINY)  # a valid block
+    # what the trainer reads: the same settings as the hand-written block the tests had, key for key
+    assert siamese.Settings.from_config(TINY) == siamese.Settings.from_config(RELIED_ON)
 
 
 def imports_of_test_modules(path: Path, root: Path = TESTS) -> list[str]:
