@@ -241,6 +241,8 @@ def test_scan_cli_end_to_end(folders, tmp_path, capsys):
     est = file_interface.read_tum_trajectory_file(str(tmp_path / "o" / "predictions.txt"))
     assert est.num_poses == 8 and np.allclose(est.timestamps, queries.timestamps)
     assert np.abs(est.positions_xyz - queries.poses[:, :3, 3]).max() < 0.05
+    base = file_interface.read_tum_trajectory_file(str(tmp_path / "o" / "baseline_nearest_icp.txt"))
+    assert base.num_poses == 8 and np.allclose(base.timestamps, queries.timestamps)
     table = pd.read_csv(tmp_path / "o" / "predictions.csv")
     assert len(table) == 8 and set(table["status"]) <= {"relocalised", "not relocalised"}
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
@@ -257,6 +259,16 @@ def test_scan_cli_without_ground_truth_writes_predictions_only(folders, tmp_path
     q = write_folder(root / "query_nogt", queries, poses=False)
     assert cli("scan", map_dir, q, "--out", tmp_path / "o", *scan_options()) == 0
     assert (tmp_path / "o" / "predictions.txt").is_file() and not (tmp_path / "o" / "confidence_curve.csv").exists()
+    # the baseline without ground truth: its poses and confidences, no errors and no paired difference
+    import json
+
+    import pandas as pd
+
+    assert (tmp_path / "o" / "baseline_nearest_icp.txt").is_file()
+    cols = set(pd.read_csv(tmp_path / "o" / "predictions.csv"))
+    assert "nearest_icp_confidence" in cols and "nearest_icp_t_err_m" not in cols
+    base = json.loads((tmp_path / "o" / "summary.json").read_text())["baselines"]["nearest_icp"]
+    assert 0 <= base["median_confidence"] <= 1 and "full_chain_minus_baseline" not in base
 
 
 @pytest.mark.parametrize("bad", ["no_depth", "wrong_size", "wrong_unit"])

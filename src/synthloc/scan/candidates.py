@@ -95,6 +95,14 @@ def relocalise(scan_map: ScanMap, depth: np.ndarray, K, candidates: np.ndarray, 
     )
 
 
+def nearest_icp(scan_map: ScanMap, depth: np.ndarray, K, index: int) -> Refined:
+    """The baseline a sceptic asks for first: ICP (the chain's `refine`, same settings, same map) from the pose of
+    database frame `index` alone, the top-1 retrieved one (`locate`'s first index): no turns, no ranking by
+    rendered depth. Its inlier fraction is its confidence, as the chain's is."""
+    pts = query_points(depth, K, scan_map.target.settings)
+    return refine(scan_map.target, pts, scan_map.database.poses[int(index)])
+
+
 def turned(poses: np.ndarray, yaws_deg) -> np.ndarray:
     """Each pose (k, 4, 4) turned by each angle (deg) about its own camera y axis at its camera centre: (k * n, 4, 4),
     pose-major. The camera's y axis (image down) is close to gravity for a handheld camera, so these are the same

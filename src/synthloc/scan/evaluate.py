@@ -11,9 +11,13 @@ t <= 0.05 m and angle <= 5 deg.
 Outputs (`write_outputs`, one folder written atomically), in the world frame of the poses the user gave:
 - `predictions.txt`: TUM (evo reads it), one row per query, the refined pose, refused queries included;
 - `relocalised.txt`: TUM, the accepted queries only; `coarse.txt`: TUM, the top-ranked coarse candidates;
+- `baseline_nearest_icp.txt`: TUM, the baseline's poses (ICP from the top-1 retrieved mapping frame alone,
+  `candidates.nearest_icp`), when the run has it;
 - `predictions.csv`: one row per query: timestamp, status (`relocalised` or `not relocalised`), confidence, the
-  fit (inlier fraction, residual, iterations, converged) and, with ground truth, its errors;
-- `summary.json`: the threshold and its evidence, the measures with intervals, the timings;
+  fit (inlier fraction, residual, iterations, converged) and, with ground truth, its errors; with the baseline
+  its confidence, the mapping frame it started from and, with ground truth, its errors (`nearest_icp_*`);
+- `summary.json`: the threshold and its evidence, the measures with intervals, the timings; `baselines`: per
+  baseline its measures and the full chain minus the baseline, paired on the same bootstrap draws;
 - `confidence_curve.csv`: per threshold, the share of queries accepted and of accepted ones right.
 """
 
@@ -96,14 +100,33 @@ def accuracy_against_confidence(conf, t, r, threshold: float, grid=None) -> tupl
     return at(threshold), [at(float(c)) for c in grid]
 
 
-def evaluate(timestamps, T_pred, T_coarse, T_true, conf, threshold: float, block: dict) -> dict:
-    """The measures of refined and coarse poses (paired on one bootstrap) and accuracy against confidence."""
+def evaluate(timestamps, T_pred, T_coarse, T_true, conf, threshold: float, block: dict, baselines=None) -> dict:
+    """The measures of refined and coarse poses (paired on one bootstrap) and accuracy against confidence.
+
+    `baselines`: name -> (poses (N, 4, 4), confidences (N,)) of other methods on the same queries; each gets its
+    measures, the full chain minus it (paired on the same draws, `full_chain_minus_baseline`; a positive share or
+    a negative median error is the chain's gain) and its accuracy at the chain's threshold (`evaluation.baselines`;
+    its errors are `{name}_t_err_m`, `{name}_r_err_deg` among the errors)."""
     boot = FrameBootstrap.from_timestamps(
         np.asarray(timestamps, np.float64), float(block["block_s"]), int(block["n_bootstrap"]), int(block["seed"])
     )
     t, r = pose_errors(T_pred, T_true)
     tc, rc = pose_errors(T_coarse, T_true)
     at, curve = accuracy_against_confidence(conf, t, r, threshold)
+    ci = float(block["ci"])
+    errors = {"t_m": t, "r_deg": r, "coarse_t_m": tc, "coarse_r_deg": rc}
+    compared = {}
+    for name, (T_b, conf_b) in (baselines or {}).items():
+        tb, rb = pose_errors(T_b, T_true)
+        diff = paired_differences((t, r), (tb, rb), boot, ci)
+        share = diff["within_5cm_5deg"]
+        compared[name] = {
+            "measures": error_measures(tb, rb, boot, ci),
+            "full_chain_minus_baseline": diff,
+            "verdict": verdict(share),
+            "at_chain_threshold": accuracy_against_confidence(conf_b, tb, rb, threshold, grid=[])[0],
+        }
+        errors.update({f"{name}_t_err_m": tb, f"{name}_r_err_deg": rb})
     return {
         "n_queries": int(len(t)),
         "bootstrap": {"block_frames": int(boot.block_len), "n_boot": int(len(boot.M)), "note": boot.feasible.reason},
@@ -112,8 +135,19 @@ def evaluate(timestamps, T_pred, T_coarse, T_true, conf, threshold: float, block
         "refined_minus_coarse": paired_differences((t, r), (tc, rc), boot, float(block["ci"])),
         "at_threshold": at,
         "curve": curve,
-        "errors": {"t_m": t, "r_deg": r, "coarse_t_m": tc, "coarse_r_deg": rc},
+        "baselines": compared,
+        "errors": errors,
     }
+
+
+def verdict(share_diff: dict) -> str:
+    """Whether the full chain beats a baseline, from the paired difference (chain minus baseline) in the share
+    within 5 cm / 5 deg: `full chain better` when its interval lies above 0, `baseline better` below 0, else
+    `not shown either way` (and `no interval` without replicates)."""
+    lo, hi = share_diff.get("low"), share_diff.get("high")
+    if lo is None or hi is None or not (np.isfinite(lo) and np.isfinite(hi)):
+        return "no interval"
+    return "full chain better" if lo > 0 else "baseline better" if hi < 0 else "not shown either way"
 
 
 def _plain(x):
@@ -172,11 +206,29 @@ def _write_files(out: Path, timestamps, results, threshold, evaluation: dict | N
             table[k] = v
     for k, v in extra.get("columns", {}).items():
         table[k] = v
+    baselines = {}
+    for name, base in (extra.get("baselines") or {}).items():
+        fits = base["fits"]
+        Tb, conf_b = np.stack([f.T_wc for f in fits]), np.array([f.inlier_fraction for f in fits])
+        write_tum_poses(out / f"baseline_{name}.txt", ts, Tb, f"synthloc scan: baseline {name}: {base['what']}")
+        table[f"{name}_confidence"] = conf_b
+        table[f"{name}_mapping_timestamp"] = np.round(np.asarray(base["mapping_timestamps"], np.float64), 6)
+        baselines[name] = {
+            "what": base["what"],
+            "poses": f"baseline_{name}.txt",
+            "n_queries": len(fits),
+            "median_confidence": float(np.median(conf_b)),
+            "share_accepted_at_chain_threshold": float((conf_b >= threshold.value).mean()),
+            "wall_s": base.get("wall_s"),
+            **((evaluation or {}).get("baselines") or {}).get(name, {}),
+        }
     table.to_csv(out / "predictions.csv", index=False, float_format="%.6f")
     summary = {"threshold": threshold.summary(), "timing_s": extra.get("timing", {}), "settings": extra.get("settings")}
     if evaluation is not None:
-        summary["evaluation"] = {k: v for k, v in evaluation.items() if k not in ("errors", "curve")}
+        summary["evaluation"] = {k: v for k, v in evaluation.items() if k not in ("errors", "curve", "baselines")}
         pd.DataFrame(evaluation["curve"]).to_csv(out / "confidence_curve.csv", index=False, float_format="%.6f")
+    if baselines:
+        summary["baselines"] = baselines
     with open(out / "summary.json", "w") as fh:
         json.dump(_plain(summary), fh, indent=2, sort_keys=False)
         fh.write("\n")

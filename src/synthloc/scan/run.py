@@ -6,7 +6,11 @@
 3. the map of all mapping frames (`scanmap.build_map`: TSDF mesh, ICP target, renderer, database);
 4. every query: coarse candidates by retrieval, ranked by rendered-depth agreement, the best refined by ICP, a
    confidence (`candidates.locate`); refused below the threshold;
-5. the outputs and, with ground truth, the evaluation (`evaluate`), with the wall time of every stage.
+5. with `baselines` (default on), the baseline a sceptic asks for first: ICP from the top-1 retrieved mapping
+   frame's pose alone (`candidates.nearest_icp`: the retrieval step 4 already did, no turns, no ranking, the same
+   ICP and map), one more ICP a query, timed apart from the chain;
+6. the outputs and, with ground truth, the evaluation (`evaluate`; the baseline paired per query against the
+   chain), with the wall time of every stage.
 
 Not done yet (issue 23, the next step): synthetic database views rendered around the mapping path, learned
 descriptors (the depth net fine-tuned on the scan's renders) and PoseNet as extra candidates: the hooks are
@@ -65,7 +69,7 @@ def read_depths(seq, checks: dict | None, where: str) -> list[np.ndarray]:
 def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 1, checks: dict | None = None) -> dict:
     """Relocalise the query folder's depth frames in the map folder's scan; write `out` (see `evaluate`)."""
     from ..schema import complete
-    from .candidates import locate
+    from .candidates import locate, nearest_icp
     from .capture import capture_report, nearest_mapping
     from .evaluate import evaluate, write_outputs
     from .scanmap import build_map
@@ -95,13 +99,29 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     timing.update({f"map_{k}": v for k, v in scan_map.timing.items() if k != "read_s"})
 
     t0 = time.perf_counter()
-    results = []
+    results, nearest, base_fits, base_s = [], [], [], 0.0
     for i, d in enumerate(qdepth):
-        results.append(locate(scan_map, d, qseq.intrinsics, b)[0])
+        reloc, idx = locate(scan_map, d, qseq.intrinsics, b)
+        results.append(reloc)
+        nearest.append(int(idx[0]))
+        if b["baselines"]:  # the same retrieval's top-1, refined alone; timed apart from the chain
+            t1 = time.perf_counter()
+            base_fits.append(nearest_icp(scan_map, d, qseq.intrinsics, idx[0]))
+            base_s += time.perf_counter() - t1
         if (i + 1) % 10 == 0 or i + 1 == len(qdepth):
             log.info("relocalised %d/%d queries (%.1f s)", i + 1, len(qdepth), time.perf_counter() - t0)
-    timing["relocalise_s"] = time.perf_counter() - t0
+    timing["relocalise_s"] = time.perf_counter() - t0 - base_s
     timing["relocalise_per_query_s"] = timing["relocalise_s"] / len(qdepth)
+    baselines = {}
+    if b["baselines"]:
+        timing["baseline_nearest_icp_s"] = base_s
+        timing["baseline_nearest_icp_per_query_s"] = base_s / len(qdepth)
+        baselines["nearest_icp"] = {
+            "what": "ICP from the pose of the top-1 retrieved mapping frame alone (no turns, no ranking)",
+            "fits": base_fits,
+            "mapping_timestamps": scan_map.database.timestamps[nearest],
+            "wall_s": base_s,
+        }
 
     conf = np.array([r.confidence for r in results])
     evaluation = None
@@ -115,7 +135,11 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     if has_gt:
         T = np.stack([r.T_wc for r in results])
         Tc = np.stack([r.T_coarse for r in results])
-        evaluation = evaluate(qseq.timestamps, T, Tc, qseq.poses, conf, th.value, b)
+        compared = {
+            k: (np.stack([f.T_wc for f in v["fits"]]), np.array([f.inlier_fraction for f in v["fits"]]))
+            for k, v in baselines.items()
+        }
+        evaluation = evaluate(qseq.timestamps, T, Tc, qseq.poses, conf, th.value, b, compared)
     t0 = time.perf_counter()
     extra = {
         "timing": timing,
@@ -124,7 +148,8 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
         "capture": capture,
         "mesh": (scan_map.vertices, scan_map.faces),
         "mapping": (mseq.timestamps, mseq.poses),
+        "baselines": baselines,
     }
     write_outputs(out, qseq.timestamps, results, th, evaluation, extra)
     timing["write_s"] = time.perf_counter() - t0
-    return {"threshold": th, "evaluation": evaluation, "timing": timing, "results": results}
+    return {"threshold": th, "evaluation": evaluation, "timing": timing, "results": results, "baselines": baselines}
