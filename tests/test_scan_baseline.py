@@ -68,7 +68,8 @@ def test_turned_queries_beat_the_nearest_pose_baseline(turned_folders, tmp_path)
     """Queries turned 40 deg: the chain (every mapping frame a candidate, turned by the default yaws) recovers
     them, ICP from the top-1 retrieved pose does not; the summary's paired difference in share within 5 cm / 5 deg
     is positive with its interval above 0 (verdict `full chain better`), in median translation error negative;
-    evo reads baseline_nearest_icp.txt; the CSV has the baseline's columns; its ICP has a wall time of its own."""
+    evo reads baseline_nearest_icp.txt; the CSV has the baseline's columns; its ICP has a wall time of its own; the
+    report's scan section shows the baseline's row and says the chain beats it."""
     from evo.tools import file_interface
 
     map_dir, query_dir, queries = turned_folders
@@ -94,6 +95,21 @@ def test_turned_queries_beat_the_nearest_pose_baseline(turned_folders, tmp_path)
     assert b["measures"]["within_5cm_5deg"]["point"] == pytest.approx(base_right.mean())
     assert "baselines" not in s["evaluation"]
     assert s["timing_s"]["baseline_nearest_icp_s"] > 0 and "baseline_nearest_icp_per_query_s" in s["timing_s"]
+    # the report's scan section: the baseline's row and the paired difference, saying plainly who wins
+    from synthloc.report.common import Doc, Inputs
+    from synthloc.report.scan import section_scans
+
+    doc = Doc(tmp_path / "report.md")
+    section_scans(doc, Inputs(scans=["planted"], scan_runs=[str(out)]), {"scan": BLOCK})
+    text = "\n".join(doc.lines)
+    assert "| baseline: ICP from the top-1 retrieved mapping pose alone |" in text
+    assert "Full chain minus baseline: ICP from the top-1 retrieved mapping pose alone" in text
+    assert "the full chain beats it (the interval lies above 0)" in text
+    # the CDF figure draws the baseline beside refined and coarse
+    from synthloc.scan.figures import plot_scan
+
+    plot_scan(out, tmp_path / "top.png", tmp_path / "cdf.png")
+    assert (tmp_path / "cdf.png").stat().st_size > 0
 
 
 def test_no_baselines_writes_none(turned_folders, tmp_path):

@@ -13,13 +13,17 @@ coarse candidates by retrieval over the mapping frames (a learning-free depth or
 well the query's depth agrees with the mesh rendered at each, the best refined by multi-scale point-to-plane ICP
 (small_gicp), kept by inlier fraction and residual. The confidence is the inlier fraction of the final fit; a
 query below the threshold, chosen on the mapping frames alone (leave-block-out), is listed as not relocalised.
+Beside the chain (unless --no-baselines) runs the baseline a sceptic asks for first: ICP from the top-1 retrieved
+mapping frame's pose alone (no turns, no ranking), one more ICP a query, compared paired per query.
 
 input:  MAP, a TUM folder with poses (depth/, depth.txt, groundtruth.txt, camera.yaml; e.g. `synthloc import`);
         QUERY, a TUM folder of depth frames, with or without groundtruth.txt (without: no errors, predictions only).
 output: DIR/predictions.txt (TUM, every query, refused ones included, in MAP's world frame), relocalised.txt (the
         accepted ones), coarse.txt, predictions.csv (status, confidence, fit; errors with ground truth),
         summary.json (threshold, medians and shares within 5 cm / 5 deg and 10 cm / 10 deg with block-bootstrap
-        intervals, coarse against refined, wall time per stage), confidence_curve.csv (with ground truth).
+        intervals, coarse against refined, wall time per stage), confidence_curve.csv (with ground truth);
+        baseline_nearest_icp.txt (TUM, the baseline's poses), its nearest_icp_* columns in predictions.csv and
+        summary.json `baselines` (its measures, full chain minus baseline with paired intervals, the verdict).
 """
 
 
@@ -56,6 +60,13 @@ def run_scan(args) -> None:
             f"; median {100 * r['median_t_m']['point']:.1f} cm / {r['median_r_deg']['point']:.2f} deg, "
             f"{100 * r['within_5cm_5deg']['point']:.0f} % within 5 cm / 5 deg"
         )
+        base = ev.get("baselines", {}).get("nearest_icp")
+        if base:
+            d, share = base["full_chain_minus_baseline"]["within_5cm_5deg"], base["measures"]["within_5cm_5deg"]
+            line += (
+                f"; baseline (ICP from the top-1 retrieved pose) {100 * share['point']:.0f} %, chain minus baseline "
+                f"{100 * d['diff']:+.0f} points ({base['verdict']})"
+            )
     print(line)
 
 

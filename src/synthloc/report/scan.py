@@ -1,5 +1,6 @@
 """Report section: bring your scan (issue 23). Per `scans:` entry, how well its query depth frames relocalised in
-the scan fused from its mapping frames: refined and coarse errors with moving-block intervals, the share the
+the scan fused from its mapping frames: refined and coarse errors with moving-block intervals, the baseline (ICP
+from the top-1 retrieved mapping pose alone) beside them with the chain's paired gain over it, the share the
 mapping-frame threshold accepts and how many of those are right, what the capture covers, and the figures."""
 
 from __future__ import annotations
@@ -19,11 +20,20 @@ def _iv(e: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> 
     return f"{p} [{scale * e['low']:.{digits}f}, {scale * e['high']:.{digits}f}]"
 
 
-def scan_rows(ev: dict) -> list[dict]:
-    """The evaluation's refined and coarse rows, as the report's table shows them."""
+BASELINE_LABELS = {"nearest_icp": "baseline: ICP from the top-1 retrieved mapping pose alone"}
+
+
+def scan_rows(ev: dict, baselines: dict | None = None) -> list[dict]:
+    """The evaluation's refined and coarse rows and a row per baseline (summary.json `baselines`), as the report's
+    table shows them."""
     rows = []
-    for key, label in (("refined", "refined (ICP against the fused mesh)"), ("coarse", "coarse (ranked retrieval)")):
-        r = ev.get(key) or {}
+    measured = [
+        ("refined (ICP against the fused mesh)", ev.get("refined")),
+        ("coarse (ranked retrieval)", ev.get("coarse")),
+    ]
+    measured += [(BASELINE_LABELS.get(k, f"baseline {k}"), v.get("measures")) for k, v in (baselines or {}).items()]
+    for label, r in measured:
+        r = r or {}
         rows.append(
             {
                 "pose": label,
@@ -34,6 +44,37 @@ def scan_rows(ev: dict) -> list[dict]:
             }
         )
     return rows
+
+
+def _num(x) -> float:
+    """A summary's number, NaN for a missing one (None: no interval, or no accepted query to share out; 0 stays 0)."""
+    return float("nan") if x is None else float(x)
+
+
+def _pts(x) -> str:
+    return "n/a" if x is None else f"{100 * x:+.0f}"
+
+
+def baseline_sentence(name: str, base: dict) -> str:
+    """The full chain against one baseline, paired per query: the difference in share within 5 cm / 5 deg and in
+    median translation error with their intervals, and plainly whether the chain beats it (share interval above
+    0)."""
+    d = base.get("full_chain_minus_baseline") or {}
+    share, med = d.get("within_5cm_5deg") or {}, d.get("median_t_m") or {}
+    v = base.get("verdict")
+    plain = {
+        "full chain better": "the full chain beats it (the interval lies above 0)",
+        "baseline better": "the baseline beats the full chain (the interval lies below 0)",
+        "not shown either way": "the full chain is not shown to beat it (the interval reaches 0)",
+    }.get(v, "no interval, so neither is shown to beat the other")
+    label = BASELINE_LABELS.get(name, f"baseline {name}")
+    return (
+        f"Full chain minus {label} (the same queries, the same retrieval, the same ICP and map; paired on the same "
+        f"bootstrap draws): share within 5 cm / 5 deg {_pts(share.get('diff'))} points "
+        f"[{_pts(share.get('low'))}, {_pts(share.get('high'))}], median translation error "
+        f"{_iv({'point': med.get('diff'), 'low': med.get('low'), 'high': med.get('high')}, 100, ' cm')}: "
+        f"{plain}. Its ICP cost {base.get('wall_s') or float('nan'):.1f} s of wall time in all."
+    )
 
 
 def tuned_sentence(block: dict) -> str:
@@ -70,7 +111,15 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         "frames alone (leave-block-out), never on the queries. Intervals: 95 % moving-block bootstrap over "
         f"blocks of {b.get('block_s')} s of consecutive queries. Not yet built: synthetic views rendered around the "
         "mapping path, learned descriptors and PoseNet as candidates (so 'real mapping frames only' is the chain "
-        "itself, not a baseline beside it). " + tuned_sentence(b),
+        "itself, not a baseline beside it). "
+        + (
+            "The baseline beside it is the one a sceptic asks for first: ICP from the single top-1 retrieved "
+            "mapping frame's pose (no turns, no ranking by rendered depth), its difference to the chain paired per "
+            "query. "
+            if b.get("baselines", True)
+            else ""
+        )
+        + tuned_sentence(b),
         "",
     )
     for k, name in enumerate(inp.scans):
@@ -85,20 +134,23 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         ev = s.get("evaluation")
         if ev:
             doc.add(f"{ev.get('n_queries')} queries with ground truth:", "")
-            doc.add(*md_table(_frame(scan_rows(ev))), "")
+            doc.add(*md_table(_frame(scan_rows(ev, s.get("baselines")))), "")
             d = (ev.get("refined_minus_coarse") or {}).get("within_5cm_5deg") or {}
             at = ev.get("at_threshold") or {}
             doc.add(
-                f"Refined minus coarse, share within 5 cm / 5 deg: {100 * d.get('diff', float('nan')):+.0f} points "
-                f"[{100 * (d.get('low') or float('nan')):+.0f}, {100 * (d.get('high') or float('nan')):+.0f}] "
+                f"Refined minus coarse, share within 5 cm / 5 deg: {100 * _num(d.get('diff')):+.0f} points "
+                f"[{100 * _num(d.get('low')):+.0f}, {100 * _num(d.get('high')):+.0f}] "
                 f"({'decided' if d.get('decided') else 'not decided'} at two Monte Carlo errors). At the threshold "
                 f"{th.get('threshold', float('nan')):.3f} (chosen on {th.get('n_frames')} mapping frames) "
                 f"{at.get('n_accepted')} queries are accepted ({100 * at.get('share_accepted', float('nan')):.0f} %),"
-                f" {100 * at.get('accepted_within_10cm_10deg', float('nan')):.0f} % of them within 10 cm / 10 deg "
+                f" {100 * _num(at.get('accepted_within_10cm_10deg')):.0f} % of them within 10 cm / 10 deg "
                 f"(the threshold was chosen for {100 * float(b.get('threshold_precision', float('nan'))):.0f} % on "
                 "the mapping frames).",
                 "",
             )
+            for name, base in (s.get("baselines") or {}).items():
+                if base.get("full_chain_minus_baseline"):
+                    doc.add(baseline_sentence(name, base), "")
         else:
             doc.add(
                 f"The queries have no ground truth: predictions and confidences only (threshold "

@@ -1,5 +1,5 @@
 """The report's figures of a scan run: a top-down view of the fused map with the query cameras coloured by error,
-and the cumulative distribution of the errors (refined against coarse).
+and the cumulative distribution of the errors (refined against coarse and, when the run has it, the baseline).
 
 Top-down means looking along gravity: the folder's `gravity.txt` (the world's down direction, as the importers
 write it) when the mapping folder has one, else the camera path's direction of least spread (a handheld camera
@@ -67,7 +67,10 @@ def plot_scan(run_dir: str | Path, top_png: str | Path, cdf_png: str | Path, dow
     _save(fig, top_png)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     if "t_m" in tab:
-        for col, lab in (("t_m", "refined (ICP)"), ("coarse_t_m", "coarse (retrieval, ranked)")):
+        curves = [("t_m", "refined (ICP)"), ("coarse_t_m", "coarse (retrieval, ranked)")]
+        if "nearest_icp_t_err_m" in tab:
+            curves.append(("nearest_icp_t_err_m", "baseline: ICP from the top-1 retrieved pose"))
+        for col, lab in curves:
             e = np.sort(tab[col].to_numpy())
             ax.step(e, np.arange(1, len(e) + 1) / len(e), where="post", label=lab)
         for x in (0.05, 0.10):
