@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from synthloc import joint, robust
+from synthloc.contracts import descriptors as descriptor_files
 from synthloc.contracts import overlap as overlap_file
 from synthloc.contracts import revisit_gap
 from synthloc.schema import complete
@@ -49,10 +50,10 @@ def committed_pairs() -> pd.DataFrame:
 
 def run_pairs(results: Path, seq: str) -> tuple[pd.DataFrame, joint.FrameBlocks]:
     """A finished run's calibration pairs and frame blocks (the block length of its revisit gap)."""
-    desc, ov = results / "descriptors" / seq, results / "overlap" / seq
+    desc, ov = results / descriptor_files.folder(seq), results / "overlap" / seq
     pairs = joint.calibration_pairs([desc / "depth.npy"], [desc / "intensity.npy"], [ov / overlap_file.NAME], [seq])
     block_s = joint.block_seconds(revisit_gap.under(results), None)
-    return pairs, joint.frame_blocks(pairs, [desc / "frames.csv"], block_s)
+    return pairs, joint.frame_blocks(pairs, [desc / descriptor_files.FRAMES], block_s)
 
 
 def fits_per_second(args) -> None:
@@ -131,7 +132,7 @@ def stage(args) -> None:
 
     jobs = []
     for m in joint.model_set(joint.PAPER_MODELS, []).values():
-        kw = {**common, "n_bootstrap": DEFAULT["n_bootstrap"], "frames": [files(cal, "frames.csv")]}
+        kw = {**common, "n_bootstrap": DEFAULT["n_bootstrap"], "frames": [files(cal, descriptor_files.FRAMES)]}
         a = [m.text, [files(cal, "depth.npy")], [files(cal, "intensity.npy")], [files(cal, overlap_file.NAME)], [cal]]
         jobs.append(("fit_joint_model", "fit_model_job", {"args": [*a, str(out / f"{m.slug}.csv")], "kw": kw}))
     fit_csvs = [str(out / f"{m.slug}.csv") for m in joint.model_set(joint.PAPER_MODELS, []).values()]
@@ -151,12 +152,12 @@ def stage(args) -> None:
         jobs.append(("summarise_joint", "summarise_job", {"args": [fit_csvs, *names], "kw": kw}))
     else:
         pair_files = [[files(cal, f)] for f in ("depth.npy", "intensity.npy", overlap_file.NAME)]
-        kw.update(pair_files=pair_files, frames=[files(cal, "frames.csv")], block_s=gap)
+        kw.update(pair_files=pair_files, frames=[files(cal, descriptor_files.FRAMES)], block_s=gap)
         kw.update(slopes_csv=str(out / "slopes.csv"))
         kw.update(intensity="intensity")  # joint.intensity (the code before the key takes none)
         jobs.append(("summarise_joint", "summarise_job", {"args": [fit_csvs, *names], "kw": kw}))
     for s in seqs:
-        kw = {**common, "n_bootstrap": DEFAULT["per_sequence"], "frames": files(s, "frames.csv")}
+        kw = {**common, "n_bootstrap": DEFAULT["per_sequence"], "frames": files(s, descriptor_files.FRAMES)}
         kw["models"] = list(joint.PAPER_MODELS)
         if not args.before:
             kw["coefficients"] = names[0]

@@ -85,3 +85,51 @@ def test_overlap_round_trip_mirror_and_bad_files(tmp_path):
     p.write_bytes(b"not a npy")
     with pytest.raises(SynthlocError, match="cannot read the overlap matrix"):
         overlap.read(p)
+
+
+def test_descriptor_files_round_trip_and_bad_files(tmp_path):
+    import pandas as pd
+
+    from synthloc.contracts import descriptors as d
+
+    X = np.arange(12, dtype=np.float64).reshape(4, 3)
+    p = tmp_path / d.matrix_name(d.FILES["Depth"])
+    d.write_matrix(p, X)
+    assert np.load(p).dtype == np.float32 and np.array_equal(d.read_matrix(p, 4), X)
+    with pytest.raises(SynthlocError, match="4 descriptor rows but the overlap matrix has 5"):
+        d.read_matrix(p, 5)
+    np.save(p, np.array([[1.0, np.inf]]))
+    with pytest.raises(SynthlocError, match="NaN or infinite"):
+        d.read_matrix(p)
+    np.save(p, np.zeros(3))
+    with pytest.raises(SynthlocError, match="N x F"):
+        d.read_matrix(p)
+    f = tmp_path / d.FRAMES
+    table = pd.DataFrame({"index": [0, 1, 2], "timestamp": [0.0, 0.5, 1.0], "rgb": ["a"] * 3, "depth": ["b"] * 3})
+    d.write_frames(f, table)
+    assert np.array_equal(d.read_timestamps(f, 3), [0.0, 0.5, 1.0])
+    with pytest.raises(SynthlocError, match="3 frames, but the overlap matrix has 4"):
+        d.read_timestamps(f, 4)
+    d.write_frames(f, table.assign(timestamp=[0.0, 1.0, 0.5]))
+    with pytest.raises(SynthlocError, match="increase strictly") as e:
+        d.read_timestamps(f)
+    assert str(f) in str(e.value)
+    with pytest.raises(SynthlocError, match="lacks the columns"):
+        d.write_frames(tmp_path / "x.csv", table.drop(columns=["timestamp"]))
+    m = tmp_path / d.META
+    d.write_meta(m, {"b": 1, "a": [2]})
+    assert list(d.read_meta(m)) == ["b", "a"] and d.read_meta(None) == {}
+    m.write_text("- a list\n")
+    with pytest.raises(SynthlocError, match="must be a mapping"):
+        d.read_meta(m)
+
+
+def test_the_evaluation_and_the_joint_model_import_no_torch():
+    """They read the descriptor files through the contract, not through the stage that made them (which needs
+    torch): importing them stays cheap and a CPU-only analysis machine needs no torch."""
+    import subprocess
+    import sys
+
+    code = "import sys, synthloc.evaluate, synthloc.joint; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"

@@ -15,6 +15,7 @@ from sklearn.metrics import average_precision_score, f1_score, precision_score, 
 from synthloc import evaluate as ev
 from synthloc import metrics as mt
 from synthloc import pairs, protocols
+from synthloc.contracts import descriptors as descriptor_files
 from synthloc.utils import SynthlocError
 
 
@@ -255,7 +256,7 @@ def test_bad_inputs_are_named(tmp_path):
         ev.run_job([], [], [], {}, [], [], [], [], None, "g.json", {}, 0, {})
     pd.DataFrame({"index": range(10), "timestamp": np.arange(10.0)}).to_csv(s["frames"], index=False)
     with pytest.raises(SynthlocError, match=r"frames\.csv: 10 frames, but the overlap matrix has 48"):
-        ev.read_frame_times(s["frames"], 48)
+        descriptor_files.read_timestamps(s["frames"], 48)
 
 
 def test_planted_answers_through_the_whole_evaluation():

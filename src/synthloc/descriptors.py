@@ -44,7 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .utils import SynthlocError, atomic_path, atomic_write, progress, resolve_device
+from .contracts import descriptors as descriptor_files
+from .utils import SynthlocError, progress, resolve_device
 
 log = logging.getLogger("synthloc.descriptors")
 
@@ -59,16 +60,7 @@ METHODS = ("depth", "intensity", "thumbnail")  # always written
 # written when asked for (see `extract`)
 BASELINES = ("depth_untrained", "hha_thumbnail", "orb_bow", "intensity_imagenet")
 ALL_METHODS = METHODS + BASELINES
-# the evaluation's method names -> their descriptor file stems (<stem>.npy per sequence)
-FILES = {
-    "Depth": "depth",
-    "Depth-untrained": "depth_untrained",
-    "HHA-thumbnail": "hha_thumbnail",
-    "Thumbnail": "thumbnail",
-    "Intensity": "intensity",
-    "Intensity-ImageNet": "intensity_imagenet",
-    "ORB-BoW": "orb_bow",
-}
+FILES = descriptor_files.FILES  # the evaluation's method names -> file stems (the contract's table)
 IMAGENET_KEY = "descriptors.imagenet"  # the config switch of Intensity-ImageNet
 BOW_VOCABULARY = "models/bow/vocabulary.npz"  # under results: the train_bow rule's output
 L2_DEPARTURE = (
@@ -318,11 +310,6 @@ def _places_descriptor(weights, seq, layer, device, batch, layout="auto", mean=N
     return x, info
 
 
-def _save_npy(path, x: np.ndarray) -> None:
-    with atomic_path(path) as tmp:
-        np.save(tmp, np.ascontiguousarray(x, dtype=np.float32))
-
-
 def _frames_table(seq, seq_dir: Path):
     import pandas as pd
 
@@ -473,7 +460,6 @@ def _extract(
     import contextlib
 
     import torch
-    import yaml
 
     from . import bow
     from .io.tum_folder import read_sequence
@@ -571,9 +557,8 @@ def _extract(
         }
 
     for m, path in out.items():
-        _save_npy(path, desc[m])
-    with atomic_write(frames_csv, "w") as fh:
-        _frames_table(seq, seq_dir).to_csv(fh, index=False, lineterminator="\n")
+        descriptor_files.write_matrix(path, desc[m])
+    descriptor_files.write_frames(frames_csv, _frames_table(seq, seq_dir))
     meta = {
         "sequence": sequence_id,
         "source": str(seq_dir),
@@ -586,8 +571,7 @@ def _extract(
         "device": dev.type,
         "torch": str(torch.__version__),
     }
-    with atomic_write(meta_yaml, "w") as fh:
-        yaml.safe_dump(meta, fh, sort_keys=False)
+    descriptor_files.write_meta(meta_yaml, meta)
     log.info(
         "%s: %d frames; %s",
         sequence_id,

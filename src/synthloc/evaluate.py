@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from . import joint, pairs
 from .blockboot import FrameBootstrap, causal_allowed, retrieval_hits, window_allowed
+from .contracts import descriptors as descriptor_files
 from .contracts import overlap as overlap_file
-from .descriptors import FILES
+from .contracts.descriptors import FILES
 from .metrics import best_f1, f1_at_threshold, pr_at, recall_at_full_precision, thresholds
 from .protocols import PROTOCOLS, TIME_EPS, check_timestamps, pair_index, pair_mask, path_length
 from .utils import SynthlocError, atomic_write, stable_seed
@@ -73,26 +73,6 @@ class SequenceData:
             raise SynthlocError(f"{self.key}: {len(self.timestamps)} timestamps for {self.n_frames} frames")
 
 
-def read_meta(path: str | Path | None) -> dict:
-    if not path:
-        return {}
-    try:
-        return yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as e:
-        raise SynthlocError(f"{path}: cannot read descriptor metadata ({e})") from None
-
-
-def read_frame_times(frames_csv: str | Path, n: int) -> np.ndarray:
-    """The timestamps (s) of a sequence's frames from extract_descriptors' frames.csv."""
-    try:
-        t = pd.read_csv(frames_csv)["timestamp"].to_numpy(dtype=np.float64)
-    except (OSError, KeyError, ValueError, pd.errors.ParserError) as e:
-        raise SynthlocError(f"{frames_csv}: cannot read the frames' timestamps ({e})") from None
-    if len(t) != n:
-        raise SynthlocError(f"{frames_csv}: {len(t)} frames, but the overlap matrix has {n}")
-    return check_timestamps(t, str(frames_csv))
-
-
 def load_scores(path: str | Path, n: int) -> np.ndarray:
     """A score matrix (N x N similarities, higher = more alike; pair i < j reads S[i, j]) from .npy, checked."""
     try:
@@ -124,7 +104,7 @@ def load_sequence(
     timestamps are the TUM folder `seq_dir`'s."""
     O = overlap_file.read_pairs(overlap)
     n = O.shape[0]
-    dist = {m: pairs.distance_matrix(pairs.load_descriptors(p, n)) for m, p in descriptors.items()}
+    dist = {m: pairs.distance_matrix(descriptor_files.read_matrix(p, n)) for m, p in descriptors.items()}
     sc = {m: load_scores(p, n) for m, p in (scores or {}).items()}
     positions, seq = None, None
     if seq_dir:
@@ -134,13 +114,13 @@ def load_sequence(
         if len(seq) == n:
             positions = seq.poses[:, :3, 3]
     if frames_csv:
-        t = read_frame_times(frames_csv, n)
+        t = descriptor_files.read_timestamps(frames_csv, n)
     elif seq is not None and len(seq) == n:
         t = check_timestamps(seq.timestamps, str(seq_dir))
     else:
         where = f"{seq_dir} has {len(seq)} frames" if seq is not None else "no frames.csv or TUM folder given"
         raise SynthlocError(f"{key}: the frames' timestamps are needed ({where}; the overlap matrix has {n})")
-    network = str(read_meta(meta).get("intensity_network", "intensity network"))
+    network = str(descriptor_files.read_meta(meta).get("intensity_network", "intensity network"))
     return SequenceData(key, role, kind, dist, O, t, positions, network, sc)
 
 

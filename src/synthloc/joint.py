@@ -24,15 +24,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .contracts import descriptors as descriptor_files
 from .contracts import overlap as overlap_file
-from .pairs import distance_matrix, load_descriptors, pair_index
+from .pairs import distance_matrix, pair_index
 from .robust import FitBatch, MMSettings, fit_mm_batch, fit_ols_batch
 from .utils import SynthlocError, atomic_write, stable_seed
 
 log = logging.getLogger("synthloc.joint")
 
 TERMS = ("D", "I", "D:I")
-# joint.intensity: the descriptor file stem of the I term -> the evaluation method of that file (descriptors.FILES)
+# joint.intensity: the descriptor file stem of the I term -> the evaluation method of that file (contracts FILES)
 INTENSITY_METHODS = {"intensity": "Intensity", "intensity_imagenet": "Intensity-ImageNet"}
 PAPER_MODELS = ("D", "I", "D + I", "D + I + D:I", "I + D:I")
 ESTIMATORS = ("OLS", "MM")
@@ -127,8 +128,8 @@ def calibration_pairs(
     for name, dp, ip, op in zip(names, depth, intensity, overlap):
         O = overlap_file.read_pairs(op)
         n = O.shape[0]
-        Dm = distance_matrix(load_descriptors(dp, n))
-        Im = distance_matrix(load_descriptors(ip, n))
+        Dm = distance_matrix(descriptor_files.read_matrix(dp, n))
+        Im = distance_matrix(descriptor_files.read_matrix(ip, n))
         i, j = pair_index(n)
         frames.append(pd.DataFrame({"sequence": name, "i": i, "j": j, "D": Dm[i, j], "I": Im[i, j], "O": O[i, j]}))
         log.info("calibration %s: %d frames, %d pairs", name, n, len(i))
@@ -204,7 +205,7 @@ def frame_blocks(pairs: pd.DataFrame, frames_csvs: Sequence[str], block_s: float
         raise SynthlocError(f"joint model: {len(frames_csvs)} frames.csv files for {len(names)} sequences")
     n_frames, block = [], []
     for name, f in zip(names, frames_csvs):
-        t = pd.read_csv(f)["timestamp"].to_numpy(dtype=np.float64)
+        t = descriptor_files.read_timestamps(f)
         if len(t) <= int(pairs.loc[pairs["sequence"] == name, "j"].max()):
             raise SynthlocError(f"{f}: {len(t)} frames, fewer than the overlap matrix of {name}")
         dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0

@@ -9,11 +9,7 @@ Nothing here knows about models or estimators.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-
-from .utils import SynthlocError
 
 
 def distance_matrix(X: np.ndarray) -> np.ndarray:
@@ -30,19 +26,3 @@ def pair_index(n: int, min_gap: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Indices (i, j), i < j, of all pairs with j - i >= min_gap (the paper's non-consecutive pairs: gap 2)."""
     i, j = np.triu_indices(n, k=min_gap)
     return i, j
-
-
-def load_descriptors(path: str | Path, n: int | None = None) -> np.ndarray:
-    """A descriptor matrix (N x F float) from .npy, checked: 2-D, finite, `n` rows if given."""
-    try:
-        X = np.load(path, mmap_mode="r")
-    except (OSError, ValueError) as e:
-        raise SynthlocError(f"{path}: cannot read descriptors ({e})") from None
-    if X.ndim != 2 or X.shape[1] < 1:
-        raise SynthlocError(f"{path}: descriptors must be an N x F matrix, got shape {X.shape}")
-    if n is not None and X.shape[0] != n:
-        raise SynthlocError(f"{path}: {X.shape[0]} descriptor rows but the overlap matrix has {n} frames")
-    X = np.asarray(X, dtype=np.float64)
-    if not np.isfinite(X).all():
-        raise SynthlocError(f"{path}: descriptors contain NaN or infinite values")
-    return X

@@ -396,7 +396,7 @@ class Plan(PoseNetPlanning, ScanPlanning):
     def descriptor_files(self) -> dict[str, str]:
         """Evaluation method -> the descriptor file stem extract_descriptors writes (none without the Siamese
         branch): the learned ones and the baselines a sceptic asks for."""
-        from .descriptors import FILES
+        from .contracts.descriptors import FILES
 
         if not self.siamese_enabled():
             return {}

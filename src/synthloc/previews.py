@@ -112,13 +112,14 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 def distance_sheet(overlap_npy: str | Path, descriptors: dict, out_png: str | Path, title: str = "") -> dict:
     """The overlap matrix and each descriptor's distance matrix (name -> N x F .npy) side by side; returns
     {name: Spearman correlation of minus the distance with the overlap over the pairs |i - j| >= 2}."""
+    from .contracts import descriptors as descriptor_files
     from .contracts import overlap as overlap_file
-    from .pairs import distance_matrix, load_descriptors, pair_index
+    from .pairs import distance_matrix, pair_index
 
     O = overlap_file.read_pairs(overlap_npy)
     n = O.shape[0]
     i, j = pair_index(n)
-    dist = {m: distance_matrix(load_descriptors(p, n)) for m, p in descriptors.items()}
+    dist = {m: distance_matrix(descriptor_files.read_matrix(p, n)) for m, p in descriptors.items()}
     rho = {m: spearman(-D[i, j], O[i, j]) if len(i) > 2 else float("nan") for m, D in dist.items()}
     plt = _pyplot()
     panels = 1 + len(dist)

@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from .contracts import descriptors as descriptor_files
 from .contracts import overlap as overlap_file
 from .contracts import revisit_gap
 from .utils import SynthlocError, stable_seed
@@ -265,16 +266,16 @@ def load_run_sequence(folder: Path, key: str, role: str, kind: str):
     from . import evaluate
     from .joint import INTENSITY_METHODS
 
-    d = folder / "results" / "descriptors" / key
+    d = folder / "results" / descriptor_files.folder(key)
     return evaluate.load_sequence(
         key,
         role,
         kind,
         # Depth and the intensity files a joint model's I term may read (joint.intensity), those the run wrote
-        {"Depth": d / "depth.npy"}
+        {"Depth": d / descriptor_files.matrix_name("depth")}
         | {m: d / f"{f}.npy" for f, m in INTENSITY_METHODS.items() if (d / f"{f}.npy").exists()},
         str(folder / "results" / overlap_file.relpath(key)),
-        str(d / "frames.csv"),
+        str(d / descriptor_files.FRAMES),
     )
 
 

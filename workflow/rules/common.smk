@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from synthloc import config as slconfig
+from synthloc.contracts import descriptors as descriptor_contract
 from synthloc.contracts import overlap as overlap_contract
 from synthloc.contracts import revisit_gap
 from synthloc.plan import Plan, SeqKey, rule_path
@@ -98,9 +99,14 @@ def frames_file(modality="{modality}", ext="npy", k=SEQ):
     return res(f"shards/frames/{_key(k)}/{modality}.{ext}")
 
 
+DESCRIPTOR_FRAMES = descriptor_contract.FRAMES
+DESCRIPTOR_META = descriptor_contract.META
+
+
 def descriptor_file(name, k=SEQ):
-    """descriptors/<dataset>/<sequence>/{depth,intensity,thumbnail}.npy, frames.csv, meta.yaml"""
-    return res(f"descriptors/{_key(k)}/{name}")
+    """descriptors/<dataset>/<sequence>/{depth,intensity,thumbnail}.npy, frames.csv, meta.yaml (the names and
+    readers in synthloc.contracts.descriptors)"""
+    return res(f"{descriptor_contract.folder(_key(k))}/{name}")
 
 
 def per_sequence_file(k=SEQ):

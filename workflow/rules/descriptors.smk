@@ -58,8 +58,8 @@ rule extract_descriptors:
         depth_untrained=descriptor_file("depth_untrained.npy"),
         hha_thumbnail=descriptor_file("hha_thumbnail.npy"),
         orb_bow=descriptor_file("orb_bow.npy"),
-        frames=descriptor_file("frames.csv"),
-        meta=descriptor_file("meta.yaml"),
+        frames=descriptor_file(DESCRIPTOR_FRAMES),
+        meta=descriptor_file(DESCRIPTOR_META),
     log:
         log_of("extract_descriptors", "{dataset}/{sequence}"),
     benchmark:
@@ -87,7 +87,7 @@ TARGETS["descriptors"] = [
     descriptor_file(f, k)
     for k in PLAN.descriptor_sequences()
     for f in [f"{m}.npy" for m in DESCRIPTOR_METHODS if m != "intensity_imagenet" or IMAGENET_OUTPUT]
-    + ["frames.csv", "meta.yaml"]
+    + [DESCRIPTOR_FRAMES, DESCRIPTOR_META]
 ]
 
 

@@ -10,8 +10,8 @@ EVAL_METHODS = PLAN.descriptor_files()  # method -> descriptor file stem
 
 EVAL_INPUTS = {m: [descriptor_file(f"{stem}.npy", k) for k in EVAL_SEQS] for m, stem in EVAL_METHODS.items()}
 EVAL_INPUTS.update(
-    meta=[descriptor_file("meta.yaml", k) for k in EVAL_SEQS],
-    frames=[descriptor_file("frames.csv", k) for k in EVAL_SEQS],
+    meta=[descriptor_file(DESCRIPTOR_META, k) for k in EVAL_SEQS],
+    frames=[descriptor_file(DESCRIPTOR_FRAMES, k) for k in EVAL_SEQS],
     overlap=[overlap_file(k=k) for k in EVAL_SEQS],
     seqs=[seq_dir(k.dataset, k.sequence) for k in EVAL_SEQS],
     gap=revisit_gap_file(),

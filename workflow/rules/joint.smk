@@ -20,7 +20,7 @@ rule fit_joint_model:
         depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
         intensity=[descriptor_file(JOINT_I, k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
-        frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
+        frames=[descriptor_file(DESCRIPTOR_FRAMES, k) for k in JOINT_CAL],
         gap=revisit_gap_file(),
     output:
         fits=res("joint/fits/{model}.csv"),
@@ -57,7 +57,7 @@ rule summarise_joint:
         depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
         intensity=[descriptor_file(JOINT_I, k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
-        frames=[descriptor_file("frames.csv", k) for k in JOINT_CAL],
+        frames=[descriptor_file(DESCRIPTOR_FRAMES, k) for k in JOINT_CAL],
         gap=revisit_gap_file(),
     output:
         coefficients=report(
@@ -118,7 +118,7 @@ rule fit_joint_per_sequence:
         depth=descriptor_file("depth.npy"),
         intensity=descriptor_file(JOINT_I),
         overlap=overlap_file(),
-        frames=descriptor_file("frames.csv"),
+        frames=descriptor_file(DESCRIPTOR_FRAMES),
         gap=revisit_gap_file(),
         coefficients=[res("joint/coefficients.csv")] if PLAN.joint_enabled() else [],
     output:

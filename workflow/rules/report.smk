@@ -20,7 +20,7 @@ REPORT_INPUTS = {
     "siamese_timings": [siamese_file("timing.json", n) for n in REPORT_NETS],
     "siamese_validation": [siamese_file("validation.csv", n) for n in REPORT_NETS],
     "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
-    "meta": [descriptor_file("meta.yaml", k) for k in PLAN.descriptor_sequences()],
+    "meta": [descriptor_file(DESCRIPTOR_META, k) for k in PLAN.descriptor_sequences()],
     "per_sequence": [per_sequence_file(k) for k in PLAN.joint_per_sequence()],
     "posenet_tables": [f"{r}/table2.csv" for r in REPORT_POSENET],
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],

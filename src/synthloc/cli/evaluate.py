@@ -110,7 +110,8 @@ def _check_files(paths, what: str) -> None:
 
 def run_evaluate(args) -> None:
     """`synthloc evaluate`: pair the per-sequence options, gather the descriptor files, call `evaluate.run_job`."""
-    from ..descriptors import FILES
+    from ..contracts import descriptors as descriptor_files
+    from ..contracts.descriptors import FILES
     from ..evaluate import run_job
 
     n = len(args.overlap)
@@ -138,9 +139,10 @@ def run_evaluate(args) -> None:
                     raise SynthlocError(f"{dirs[present.index(False)]}: no {stem}.npy, which {dirs[0]} has")
                 descriptors.setdefault(method, [str(Path(d) / f"{stem}.npy") for d in dirs])
     for k, d in enumerate(dirs):
-        if d and frames[k] is None and (Path(d) / "frames.csv").is_file():
-            frames[k] = str(Path(d) / "frames.csv")
-    meta = [str(Path(d) / "meta.yaml") if d and (Path(d) / "meta.yaml").is_file() else None for d in dirs]
+        if d and frames[k] is None and (Path(d) / descriptor_files.FRAMES).is_file():
+            frames[k] = str(Path(d) / descriptor_files.FRAMES)
+    meta = [Path(d) / descriptor_files.META if d else None for d in dirs]
+    meta = [str(m) if m is not None and m.is_file() else None for m in meta]
     if not descriptors and not scores:
         raise SynthlocError("nothing to evaluate: give --descriptors, --descriptor NAME=FILE or --score NAME=FILE")
     e = read_block(args, "eval")

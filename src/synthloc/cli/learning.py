@@ -132,6 +132,7 @@ def _frames(seq: str, meta: dict, modality: str, given: str | None, out: Path, t
 
 def run_descriptors(args) -> None:
     """`synthloc descriptors`: encode the frames the models need (unless given) and call `descriptors.extract`."""
+    from ..contracts import descriptors as descriptor_files
     from ..descriptors import extract
 
     d = read_block(args, "descriptors")
@@ -160,8 +161,8 @@ def run_descriptors(args) -> None:
         hha,
         args.depth_model,
         {m: out / f"{m}.npy" for m in methods},
-        out / "frames.csv",
-        out / "meta.yaml",
+        out / descriptor_files.FRAMES,
+        out / descriptor_files.META,
         layer=d["layer"],
         l2=bool(d["l2_normalise"]),
         batch_size=int(d["batch_size"]),
