@@ -5,8 +5,7 @@ line naming the file."""
 
 import numpy as np
 import pytest
-from helpers.scan import BLOCK, ROOM_A, ROOM_A_BOXES, Frames, K, room_mesh, write_folder
-from scipy.spatial.transform import Rotation
+from helpers.scan import BLOCK, ROOM_A, Frames, K, cli, offset, room_mesh, scan_options, two_passes, views, write_folder
 
 from synthloc.geometry import Intrinsics, look_at
 from synthloc.render import Renderer
@@ -19,33 +18,6 @@ from synthloc.utils import SynthlocError
 
 # room B: another shape than room A (helpers.scan), other furniture (same floor height)
 ROOM_B = room_mesh([3.5, 5.0, 2.8], [((1.5, 4.2, 0.3), (2.0, 0.8, 0.6), 0), ((0.4, 1.0, 1.2), (0.6, 1.6, 2.4), 0)])
-C = (2.2, 1.9)
-
-
-BLOCKS_A = np.array([c for c, _, _ in ROOM_A_BOXES])
-
-
-def views(turn: float, radius: float, height: float) -> np.ndarray:
-    """One pose a block of room A: the camera on a circle round C (angle 2 pi j / n + turn), looking at block j."""
-    a = turn + 2 * np.pi * np.arange(len(BLOCKS_A)) / len(BLOCKS_A)
-    pos = np.stack([C[0] + radius * np.cos(a), C[1] + radius * np.sin(a), np.full(len(a), height)], axis=1)
-    return look_at(pos, BLOCKS_A)
-
-
-def two_passes() -> np.ndarray:
-    """Mapping poses of two passes (a view of each block; the second pass 6 cm lower and a few degrees on), in time
-    order: a block of one pass's frames has the other pass's views of the same furniture, as a real rescan has."""
-    return np.concatenate([views(0.0, 0.5, 1.3), views(0.25, 0.5, 1.24)])
-
-
-def offset(T: np.ndarray, metres: float, degrees: float, seed: int) -> np.ndarray:
-    """T moved by `metres` along a random direction and turned by `degrees` about a random axis (camera centre)."""
-    rng = np.random.default_rng(seed)
-    u, w = rng.normal(size=3), rng.normal(size=3)
-    out = T.copy()
-    out[:3, :3] = Rotation.from_rotvec(np.radians(degrees) * w / np.linalg.norm(w)).as_matrix() @ T[:3, :3]
-    out[:3, 3] += metres * u / np.linalg.norm(u)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -127,29 +99,6 @@ def folders(tmp_path_factory, scene_a):
     root = tmp_path_factory.mktemp("scan")
     queries = Frames(ROOM_A, np.concatenate([views(0.12, 0.5, 1.27), views(-0.12, 0.5, 1.27)[:1]]))
     return write_folder(root / "map", frames), write_folder(root / "query", queries), queries, root
-
-
-def cli(*args) -> int:
-    from synthloc.cli import main
-
-    return main([str(a) for a in args])
-
-
-def scan_options() -> list[str]:
-    keys = (
-        "map_voxel",
-        "map_truncation",
-        "map_points",
-        "query_stride",
-        "render_stride",
-        "min_points",
-        "candidates",
-        "refine_top",
-        "threshold_folds",
-        "n_bootstrap",
-        "block_s",
-    )
-    return [x for k in keys for x in (f"--{k.replace('_', '-')}", str(BLOCK[k]))] + ["--threads", "1"]
 
 
 def test_scan_cli_end_to_end(folders, tmp_path, capsys):

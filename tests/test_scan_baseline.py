@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from test_scan import BLOCK, ROOM_A, Frames, K, cli, offset, scan_options, two_passes, write_folder
+from helpers.scan import BLOCK, ROOM_A, Frames, K, cli, offset, scan_options, two_passes, write_folder
 
 from synthloc.scan.candidates import locate, nearest_icp, turned
 from synthloc.scan.evaluate import evaluate, pose_errors

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy.spatial.transform import Rotation
 
-from synthloc.geometry import Intrinsics
+from synthloc.geometry import Intrinsics, look_at
 from synthloc.render import Renderer
 from synthloc.schema import complete
 
@@ -86,3 +87,56 @@ def write_folder(folder: Path, frames: Frames, poses: bool = True, camera: Intri
     write_sequence_lists(folder, frames.timestamps, names, poses=frames.poses if poses else None)
     write_camera_yaml(folder / "camera.yaml", camera, scale)
     return folder
+
+
+# room A's views and the scan CLI, shared by tests/test_scan.py and tests/test_scan_baseline.py
+C = (2.2, 1.9)
+
+
+BLOCKS_A = np.array([c for c, _, _ in ROOM_A_BOXES])
+
+
+def views(turn: float, radius: float, height: float) -> np.ndarray:
+    """One pose a block of room A: the camera on a circle round C (angle 2 pi j / n + turn), looking at block j."""
+    a = turn + 2 * np.pi * np.arange(len(BLOCKS_A)) / len(BLOCKS_A)
+    pos = np.stack([C[0] + radius * np.cos(a), C[1] + radius * np.sin(a), np.full(len(a), height)], axis=1)
+    return look_at(pos, BLOCKS_A)
+
+
+def two_passes() -> np.ndarray:
+    """Mapping poses of two passes (a view of each block; the second pass 6 cm lower and a few degrees on), in time
+    order: a block of one pass's frames has the other pass's views of the same furniture, as a real rescan has."""
+    return np.concatenate([views(0.0, 0.5, 1.3), views(0.25, 0.5, 1.24)])
+
+
+def offset(T: np.ndarray, metres: float, degrees: float, seed: int) -> np.ndarray:
+    """T moved by `metres` along a random direction and turned by `degrees` about a random axis (camera centre)."""
+    rng = np.random.default_rng(seed)
+    u, w = rng.normal(size=3), rng.normal(size=3)
+    out = T.copy()
+    out[:3, :3] = Rotation.from_rotvec(np.radians(degrees) * w / np.linalg.norm(w)).as_matrix() @ T[:3, :3]
+    out[:3, 3] += metres * u / np.linalg.norm(u)
+    return out
+
+
+def cli(*args) -> int:
+    from synthloc.cli import main
+
+    return main([str(a) for a in args])
+
+
+def scan_options() -> list[str]:
+    keys = (
+        "map_voxel",
+        "map_truncation",
+        "map_points",
+        "query_stride",
+        "render_stride",
+        "min_points",
+        "candidates",
+        "refine_top",
+        "threshold_folds",
+        "n_bootstrap",
+        "block_s",
+    )
+    return [x for k in keys for x in (f"--{k.replace('_', '-')}", str(BLOCK[k]))] + ["--threads", "1"]
