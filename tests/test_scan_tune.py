@@ -159,14 +159,6 @@ def test_scan_tune_cli_bad_input_is_one_line(tuned, tmp_path, capsys, bad):
     assert not (tmp_path / "o").exists()
 
 
-def test_python_m_entry_is_the_subcommand(capsys):
-    from synthloc.scan.tune import main
-
-    with pytest.raises(SystemExit) as e:
-        main(["--help"])
-    assert e.value.code == 0 and "leave-block-out" in capsys.readouterr().out
-
-
 def test_the_report_says_the_defaults_came_from_the_mapping_frames():
     """The report's scan section: chosen on the mapping frames by leave-block-out, with the command; a run that sets
     a tuned key itself is told apart (the default config sets none, the smoke config several)."""

@@ -4,7 +4,7 @@ Why: the project's rule is that a default is chosen on training, validation, cal
 on evaluation or query frames. The settings that decide which coarse poses a query tries and how they are ranked
 (`TUNED`: `candidate_yaws`, `candidates`, `refine_top`, `agreement_tau`, `render_stride`, `query_stride`) change
 how often a query is found, so they need data to be set; this module gives them the scan's own mapping frames
-(`synthloc scan-tune MAP --out DIR`, also `python -m synthloc.scan.tune MAP --out DIR`).
+(`synthloc scan-tune MAP --out DIR`; the CLI lives in synthloc.cli.scan, so this stage imports no CLI).
 
 The study (`study`, then `score`): leave-block-out over the mapping frames, as the refusal threshold does
 (`threshold.leave_block_out`), but with fewer, larger blocks: the frames (in time order) are cut into
@@ -378,16 +378,3 @@ def tune(map_dir, out, block: dict | None = None, grid=None, threads: int = 1, c
     trials, folds = study(seq, idx, base, grid, threads, depths)
     rows, info = score(trials, seq, idx, folds, base)
     return write_outputs(out, rows, info, trials, seq, idx, folds, base, command)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m synthloc.scan.tune MAP --out DIR ...`: the same as `synthloc scan-tune`."""
-    import sys
-
-    from ..cli import main as cli_main
-
-    return cli_main(["scan-tune", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
