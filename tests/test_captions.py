@@ -21,7 +21,9 @@ CONFIGS = {
 
 def render(text: str, config: dict, **wildcards) -> str:
     sm = types.SimpleNamespace(config=config, wildcards=types.SimpleNamespace(**wildcards))
-    return jinja2.Environment(undefined=jinja2.StrictUndefined).from_string(text).render(snakemake=sm)
+    # Snakemake's report renders captions with trim_blocks and lstrip_blocks (a block tag eats its newline)
+    env = jinja2.Environment(trim_blocks=True, lstrip_blocks=True, undefined=jinja2.StrictUndefined)
+    return env.from_string(text).render(snakemake=sm)
 
 
 @pytest.mark.parametrize("name", list(CONFIGS))
@@ -35,7 +37,8 @@ def test_every_caption_renders_with_the_config_values(name):
             assert "{{" not in out and "None" not in out, p.name
     s = cfg["siamese"]
     text = render((ROOT / "workflow" / "report" / "siamese_loss.rst").read_text(), cfg, net="depth", scan="k")
-    assert f"{s['iterations']}\niterations of {s['batch_size']} pairs" in text and f"{s['loss']} loss" in text
+    flat = " ".join(text.split())
+    assert f" {s['iterations']} iterations of {s['batch_size']} pairs" in flat and f"{s['loss']} loss" in flat
 
 
 def test_a_misspelt_key_in_a_caption_is_caught():

@@ -148,7 +148,7 @@ def test_snakemake_html_report(smoke_run, tmp_path):
             assert len(re.sub(r"<[^>]+>", "", results[f]["caption"]).split()) >= 15, f"{f}: no caption"
     # captions show the run's config values (Jinja): the Siamese curve names the smoke config's iterations
     siamese = [results[f]["caption"] for files in cats["Siamese"].values() for f in files if f.endswith("loss.png")]
-    assert siamese and all(re.search(r"\b40\s+iterations of 32 pairs", re.sub(r"<[^>]+>", "", c)) for c in siamese)
+    assert siamese and all(re.search(r"\b40\s+iterations\s+of 32 pairs", re.sub(r"<[^>]+>", "", c)) for c in siamese)
     # every figure and table report.md links is in the HTML report
     text = (smoke_run / "results" / "report.md").read_text()
     links = set(re.findall(r"\]\(([^)]+)\)", text) + re.findall(r'src="([^"]+)"', text))
