@@ -57,7 +57,12 @@ rule validate_siamese:
         info=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], "json", k=k) for k in PLAN.siamese_val()],
         gap=revisit_gap_file() if PLAN.needs_revisit_gap() else [],
     output:
-        csv=siamese_file("validation.csv"),
+        csv=report(
+            siamese_file("validation.csv"),
+            caption="../report/siamese_validation.rst",
+            category="Siamese",
+            subcategory="{net} net",
+        ),
     log:
         log_of("validate_siamese", "{net}"),
     benchmark:
