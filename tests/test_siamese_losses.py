@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from helpers.siamese import train_tiny
 
 from synthloc import siamese
 from synthloc.siamese.losses import NEGATIVE, POSITIVE, UNKNOWN, BatchLabels
@@ -185,26 +186,6 @@ def pano(tmp_path_factory):
     return panorama_shards(tmp_path_factory.mktemp("pano"), n_train=3, n=40, size=48)
 
 
-def _run(pano, out, cfg, **kw):
-    from helpers.siamese import TINY
-
-    out.mkdir(parents=True, exist_ok=True)
-    return siamese.train(
-        "depth",
-        dict(TINY, **cfg),
-        pano["train_dir"],
-        pano["val_dir"],
-        pano["frames"],
-        out / "model.pt",
-        out / "train_log.csv",
-        out / "loss.png",
-        out / "ckpt",
-        seed=11,
-        device="cpu",
-        **kw,
-    )
-
-
 def _sets(pano):
     from synthloc.shards import PairSet
 
@@ -218,13 +199,13 @@ def _state(path):
 @pytest.mark.parametrize("loss", ["triplet", "multi_similarity"])
 def test_training_with_a_ranking_loss_resumes_exactly(pano, tmp_path, loss):
     cfg = {"loss": loss, "dropout": 0.0}
-    final = _run(pano, tmp_path / "full", cfg)
+    final = train_tiny(pano, tmp_path / "full", cfg)[0]
     branch, meta = siamese.load_model(tmp_path / "full" / "model.pt")
     assert meta["loss"] == loss and meta["metric"] == "cosine" and np.isfinite(final["val_auc"])
     log = pd.read_csv(tmp_path / "full" / "train_log.csv")
     assert (log["train_loss"].iloc[1:] > 0).all(), "the mined triplets / pairs must give a loss to train on"
-    assert _run(pano, tmp_path / "part", cfg, stop_after=5) is None
-    _run(pano, tmp_path / "part", cfg)  # resumes at iteration 3: the labels of a batch depend on t only
+    assert train_tiny(pano, tmp_path / "part", cfg, stop_after=5)[0] is None
+    train_tiny(pano, tmp_path / "part", cfg)  # resumes at iteration 3: the labels of a batch depend on t only
     a, b = _state(tmp_path / "full" / "model.pt"), _state(tmp_path / "part" / "model.pt")
     assert all(torch.equal(a[k], b[k]) for k in a)
     # another loss is another configuration: the checkpoints of this one are not resumed
@@ -242,7 +223,7 @@ def test_efficientnet_branch_trains_loads_and_keeps_imagenet_weights_in_init(pan
     from synthloc.siamese.effnet_branch import EfficientNetBranch
 
     cfg = {"backbone": "efficientnet_lite0", "init": "imagenet", "iterations": 2, "batch_size": 4, "val_every": 2}
-    _run(pano, tmp_path / "e", cfg)
+    train_tiny(pano, tmp_path / "e", cfg)
     branch, meta = siamese.load_model(tmp_path / "e" / "model.pt")
     init, init_meta = siamese.load_model(tmp_path / "e" / "init.pt")
     assert isinstance(branch, EfficientNetBranch) and meta["arch_args"]["backbone"] == "efficientnet_lite0"
