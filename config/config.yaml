@@ -1,4 +1,4 @@
-# synthloc default configuration: the laptop run (`snakemake --cores 2 all`), sized to finish in under an hour on
+# synthloc default configuration: the laptop run (`snakemake --cores 2 all`), sized to finish in under 40 minutes on
 # 2 CPU cores with results that mean something. Every key is typed and documented in schema/config.schema.yaml
 # and config/README.md. Relative paths are relative to the project root (the folder holding the Snakefile).
 
@@ -9,24 +9,25 @@ data_root: ../shared/data
 camera: {width: 640, height: 480, fx: 525.0, fy: 525.0, cx: 319.5, cy: 239.5}
 
 # Procedural rooms of the paper's three types (SceneNet is not redistributable; see config/README.md).
-# The five Siamese training rooms have 4 trajectories each (20 in all; config/README.md "How much training data"
-# says which data chose it). The evaluation rooms keep 2, the validation and calibration rooms 1.
+# The five Siamese training rooms have 2 trajectories each (10 in all: config/README.md "How much training data"
+# and "Budget" say which data chose it and why it is 10, not 20, on an AVX2-only 2-core machine). The evaluation
+# rooms keep 2, the validation and calibration rooms 1.
 scenes:
-  - {name: bathroom_00, type: bathroom, trajectories: 4}
-  - {name: bathroom_01, type: bathroom, trajectories: 4}
+  - {name: bathroom_00, type: bathroom}
+  - {name: bathroom_01, type: bathroom}
   - {name: bathroom_02, type: bathroom}
-  - {name: living_00, type: living_room, trajectories: 6, room_size: {x: [5.0, 6.5], y: [4.5, 6.0]}}
-  - {name: living_01, type: living_room, trajectories: 4}
+  - {name: living_00, type: living_room, trajectories: 5, room_size: {x: [5.0, 6.5], y: [4.5, 6.0]}}
+  - {name: living_01, type: living_room}
   - {name: living_02, type: living_room}
-  - {name: office_00, type: office, trajectories: 4}
-  - {name: office_01, type: office, trajectories: 4}
+  - {name: office_00, type: office}
+  - {name: office_01, type: office}
   - {name: office_02, type: office}
   - {name: office_03, type: office, trajectories: 1}   # the Siamese validation room, unseen in training (~30 s)
   - {name: living_04, type: living_room, trajectories: 1}  # the calibration room: no evaluation sequence uses it
 
 trajectory:
   per_scene: 2          # trajectories t00, t01, ... per scene unless the scene says otherwise
-  n_poses: 1200         # poses on the full curve (the paper: 3000)
+  n_poses: 1000         # poses on the full curve (the paper: 3000): 100 kept frames a trajectory
   rate_hz: 30
   keep_every: 10        # the paper keeps every 10th pose
   loops: [2, 4]         # the path circles the room this many times (drawn per trajectory)
@@ -37,16 +38,13 @@ trajectory:
 # Each synthetic trajectory plays exactly one role. The validation room is unseen in training; evaluation and
 # calibration rooms are unseen in training and validation (a config error otherwise, unless allow_seen_rooms).
 roles:
-  siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_00/t02, bathroom_00/t03,
-                  bathroom_01/t00, bathroom_01/t01, bathroom_01/t02, bathroom_01/t03,
-                  living_01/t00, living_01/t01, living_01/t02, living_01/t03,
-                  office_00/t00, office_00/t01, office_00/t02, office_00/t03,
-                  office_01/t00, office_01/t01, office_01/t02, office_01/t03]
+  siamese_train: [bathroom_00/t00, bathroom_00/t01, bathroom_01/t00, bathroom_01/t01, living_01/t00,
+                  living_01/t01, office_00/t00, office_00/t01, office_01/t00, office_01/t01]
   siamese_val: [office_03/t00]
   calibration: [living_04/t00]
   evaluation: [bathroom_02/t00, bathroom_02/t01, living_02/t00, living_02/t01, office_02/t00, office_02/t01]
-  posenet_train: [living_00/t00, living_00/t01, living_00/t02, living_00/t03, living_00/t04]
-  posenet_test: [living_00/t05]
+  posenet_train: [living_00/t00, living_00/t01, living_00/t02, living_00/t03]
+  posenet_test: [living_00/t04]
 
 render:
   noise:
@@ -63,8 +61,8 @@ overlap:
 siamese:
   input_size: 112
   width: 0.5            # layer-width factor (1.0 = CaffeNet widths)
-  iterations: 2000      # depth net (paper 100,000); batch 32 pairs = 64 images a step
-  rgb_iterations: 1200  # RGB net (the intensity descriptor without Places weights)
+  iterations: 1600      # depth net (paper 100,000); batch 32 pairs = 64 images a step
+  rgb_iterations: 400   # RGB net (a method beside Intensity-ImageNet, which is the joint model's intensity term)
   batch_size: 32
   val_every: 200
   threshold_pairs: 1000

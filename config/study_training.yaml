@@ -19,11 +19,11 @@ targets: [evaluate_place_recognition]
 roles: [calibration]
 variants:
   default:
-    description: "the default: AlexNet width 0.5 at 112 px from random init, contrastive loss, 2000 iterations, lr 0.01"
+    description: "the default: AlexNet width 0.5 at 112 px from random init, contrastive loss, 1600 iterations, lr 0.01"
     targets: [all]
   iters_2x:
-    description: "twice the iterations (4000; the rate steps at the same fraction): is the default under-trained?"
-    set: {siamese.iterations: 4000}
+    description: "twice the iterations (3200; the rate steps at the same fraction): is the default under-trained?"
+    set: {siamese.iterations: 3200}
   lr_low:
     description: "learning rate / 3 (0.00333)"
     set: {siamese.lr: 0.00333}

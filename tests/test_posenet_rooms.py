@@ -26,8 +26,8 @@ def test_a_run_with_the_living_room_and_the_real_kitchen():
     rooms = plan.posenet_rooms("res")
     assert list(rooms) == ["living_00", "redkitchen_fused"] and plan.posenet_scenes == list(rooms)
     assert rooms["living_00"] == {
-        "train": [f"res/render/living_00/t0{k}/on" for k in range(5)],
-        "tests": {"interpolation": ["res/render/living_00/t05/dim"], "extrapolation": [
+        "train": [f"res/render/living_00/t0{k}/on" for k in range(4)],
+        "tests": {"interpolation": ["res/render/living_00/t04/dim"], "extrapolation": [
             "res/render/living_00/pn_extrapolation/dim"]},
     }  # fmt: skip
     kitchen = rooms["redkitchen_fused"]
