@@ -46,6 +46,7 @@ def tuned(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune")
     map_dir = write_folder(root / "map", Frames(ROOM_A, turned_passes()))
     opts = [x for k, v in OPTIONS.items() for x in (f"--{k.replace('_', '-')}", str(v))]
+    opts += ["--descriptor", "depth_thumbnail", "--views", "{enabled: false}"]  # the database as the test was built
     grid = yaml.safe_dump([WRONG, RIGHT], default_flow_style=True)
     assert main(["scan-tune", str(map_dir), "--out", str(root / "out"), "--grid", grid, *opts, "--threads", "1"]) == 0
     return root / "out", map_dir

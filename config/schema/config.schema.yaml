@@ -692,7 +692,7 @@ properties:
       inlier_distance: {type: number, exclusiveMinimum: 0, default: 0.03, description: "A query point within this distance (m) of the map after refinement is an inlier (inlier fraction, residual, confidence)."}
       query_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the query's back-projected points (chosen with candidates, candidate_yaws, refine_top, agreement_tau and render_stride on the default scan's mapping frames by `synthloc scan-tune`, config/README.md \"Bring your scan\")."}
       min_points: {type: integer, minimum: 3, default: 200, description: "A query with fewer points at the finest ICP voxel is not refined (confidence 0)."}
-      descriptor: {enum: [depth_thumbnail, hha_thumbnail], default: depth_thumbnail, description: "Learning-free descriptor of the coarse retrieval over the mapping frames."}
+      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked], default: depth_masked, description: "Learning-free descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), or depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look)."}
       thumbnail_size:
         type: array
         items: {type: integer, minimum: 2, maximum: 640}
@@ -719,7 +719,26 @@ properties:
       block_s: {type: number, exclusiveMinimum: 0, default: 1.5, description: "Length (s) of the moving blocks of consecutive queries in the bootstrap intervals."}
       n_bootstrap: {type: integer, minimum: 0, default: 1000, description: "Moving-block bootstrap replicates of the query errors (0 = no intervals)."}
       ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the intervals."}
-      seed: {type: integer, minimum: 0, default: 0, description: "Seed of the mesh sampling and the bootstrap draws."}
+      seed: {type: integer, minimum: 0, default: 0, description: "Seed of the mesh sampling, the synthetic views and the bootstrap draws."}
+      views:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: >
+          Synthetic database views (synthloc.scan.views): depth rendered from the fused map at poses perturbed from
+          the mapping poses, kept where the mapping frames saw free space, described as the real frames are and added
+          to the retrieval database (the threshold's folds render their own). Defaults a priori (config/README.md
+          "Bring your scan"); the report pairs the chain against the same chain over the real frames only.
+        properties:
+          enabled: {type: boolean, default: true, description: "Render synthetic views into the database."}
+          per_frame: {type: integer, minimum: 1, maximum: 100, default: 4, description: "Views a mapping frame."}
+          translation_sigma: {type: number, minimum: 0, maximum: 2.0, default: 0.25, description: "Std (m) of the camera centre's move along the camera's x and z axes (a quarter of it along y)."}
+          yaw_range: {type: number, minimum: 0, maximum: 180, default: 45, description: "The view turns about the camera's y axis by an angle drawn uniformly in [-yaw_range, yaw_range] (deg)."}
+          tilt_sigma: {type: number, minimum: 0, maximum: 45, default: 5, description: "Std (deg) of the tilts about the camera's x and z axes."}
+          stride: {type: integer, minimum: 1, maximum: 16, default: 2, description: "Views are rendered at every stride-th pixel of the mapping camera (the descriptor is a small thumbnail)."}
+          noise: {type: boolean, default: true, description: "Views go through the Kinect depth noise model (render.noise's defaults)."}
+          attempts: {type: integer, minimum: 1, default: 10, description: "Draws per view until its camera centre lies in observed free space; then it is dropped."}
+          camera_radius: {type: number, minimum: 0, maximum: 2.0, default: 0.3, description: "Also free: within this distance (m) of a mapping camera centre, unless a frame saw a surface there (a handheld camera rarely looks back at where it is held)."}
 
   datasets:
     type: array

@@ -41,6 +41,11 @@ class Intrinsics:
             width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5
         )
 
+    def strided(self, stride: int) -> Intrinsics:
+        """The camera of `depth[::stride, ::stride]`: pixel (u, v) of it is pixel (stride u, stride v) of this one's."""
+        s = int(stride)
+        return Intrinsics(-(-self.width // s), -(-self.height // s), self.fx / s, self.fy / s, self.cx / s, self.cy / s)
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["width"], d["height"] = int(self.width), int(self.height)

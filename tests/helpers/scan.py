@@ -28,6 +28,7 @@ BLOCK = complete(
         "threshold_folds": 4,
         "n_bootstrap": 50,
         "block_s": 0.3,
+        "views": {"enabled": False},  # the chain on the real frames; tests/test_scan_views.py turns views on
     },
     "scan",
 )
@@ -139,4 +140,5 @@ def scan_options() -> list[str]:
         "n_bootstrap",
         "block_s",
     )
-    return [x for k in keys for x in (f"--{k.replace('_', '-')}", str(BLOCK[k]))] + ["--threads", "1"]
+    opts = [x for k in keys for x in (f"--{k.replace('_', '-')}", str(BLOCK[k]))]
+    return opts + ["--views", "{enabled: false}", "--threads", "1"]

@@ -1,8 +1,8 @@
 # scan stage (issue 23, "bring your scan"): per `scans:` entry, its mapping and query frames imported as TUM folders
 # (results/scans/{scan}/map/, query/), the query depth frames relocalised in the scan fused from the mapping frames
 # (results/scans/{scan}/reloc/: predictions.txt in the poses' own world frame, relocalised.txt, coarse.txt,
-# baseline_nearest_icp.txt, predictions.csv, summary.json, capture.json, mesh.ply, mapping.txt) and the report's
-# figures (top.png, cdf.png).
+# baseline_nearest_icp.txt, baseline_real_only.txt, predictions.csv, summary.json, capture.json, mesh.ply, mapping.txt)
+# and the report's figures (top.png, cdf.png).
 # The refusal threshold is chosen on the mapping frames alone (leave-block-out), never on the queries.
 
 SCAN_RUN_FILES = ("top.png", "cdf.png")
@@ -63,7 +63,8 @@ rule relocalise_scan:
     params:
         block=config["scan"],
         checks=config["checks"],
-        code=code("scan", "fusion.tsdf", "fusion.stage", "render", "geometry", "blockboot", "io.poses", "io.mesh"),
+        code=code("scan", "fusion.tsdf", "fusion.stage", "render", "depth_noise", "geometry", "blockboot", "io.poses")
+        + code("io.mesh", "descriptors", "encodings"),
     script:
         "../scripts/relocalise_scan.py"
 

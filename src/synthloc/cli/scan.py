@@ -9,12 +9,14 @@ from .options import add_block, add_common, read_block
 
 SCAN_HELP = """\
 Bring your scan: fuse the mapping frames into a mesh (TSDF), then relocalise every query depth frame in it:
-coarse candidates by retrieval over the mapping frames (a learning-free depth or HHA thumbnail), ranked by how
-well the query's depth agrees with the mesh rendered at each, the best refined by multi-scale point-to-plane ICP
-(small_gicp), kept by inlier fraction and residual. The confidence is the inlier fraction of the final fit; a
-query below the threshold, chosen on the mapping frames alone (leave-block-out), is listed as not relocalised.
-Beside the chain (unless --no-baselines) runs the baseline a sceptic asks for first: ICP from the top-1 retrieved
-mapping frame's pose alone (no turns, no ranking), one more ICP a query, compared paired per query.
+coarse candidates by retrieval (a learning-free depth thumbnail) over the mapping frames and synthetic views
+(--views: depth rendered from the mesh at poses perturbed from the mapping poses, in observed free space, through
+the Kinect noise model), ranked by how well the query's depth agrees with the mesh rendered at each, the best
+refined by multi-scale point-to-plane ICP (small_gicp), kept by inlier fraction and residual. The confidence is
+the inlier fraction of the final fit; a query below the threshold, chosen on the mapping frames alone
+(leave-block-out), is listed as not relocalised. Beside the chain (unless --no-baselines) run the baselines a
+sceptic asks for: ICP from the top-1 retrieved mapping frame's pose alone (no turns, no ranking), and, with views,
+the same chain over the real mapping frames only; each compared paired per query.
 
 input:  MAP, a TUM folder with poses (depth/, depth.txt, groundtruth.txt, camera.yaml; e.g. `synthloc import`);
         QUERY, a TUM folder of depth frames, with or without groundtruth.txt (without: no errors, predictions only).
@@ -22,8 +24,9 @@ output: DIR/predictions.txt (TUM, every query, refused ones included, in MAP's w
         accepted ones), coarse.txt, predictions.csv (status, confidence, fit; errors with ground truth),
         summary.json (threshold, medians and shares within 5 cm / 5 deg and 10 cm / 10 deg with block-bootstrap
         intervals, coarse against refined, wall time per stage), confidence_curve.csv (with ground truth);
-        baseline_nearest_icp.txt (TUM, the baseline's poses), its nearest_icp_* columns in predictions.csv and
-        summary.json `baselines` (its measures, full chain minus baseline with paired intervals, the verdict).
+        baseline_nearest_icp.txt and baseline_real_only.txt (TUM, the baselines' poses), their columns in
+        predictions.csv and summary.json `baselines` (measures, full chain minus baseline with paired intervals,
+        the verdict); summary.json `views` (views rendered, dropped, queries whose winning candidate was a view).
 """
 
 
@@ -60,26 +63,29 @@ def run_scan(args) -> None:
             f"; median {100 * r['median_t_m']['point']:.1f} cm / {r['median_r_deg']['point']:.2f} deg, "
             f"{100 * r['within_5cm_5deg']['point']:.0f} % within 5 cm / 5 deg"
         )
-        base = ev.get("baselines", {}).get("nearest_icp")
-        if base:
-            d, share = base["full_chain_minus_baseline"]["within_5cm_5deg"], base["measures"]["within_5cm_5deg"]
-            line += (
-                f"; baseline (ICP from the top-1 retrieved pose) {100 * share['point']:.0f} %, chain minus baseline "
-                f"{100 * d['diff']:+.0f} points ({base['verdict']})"
-            )
+        labels = {"nearest_icp": "ICP from the top-1 retrieved pose", "real_only": "real mapping frames only"}
+        for name, label in labels.items():
+            base = ev.get("baselines", {}).get(name)
+            if base:
+                d, share = base["full_chain_minus_baseline"]["within_5cm_5deg"], base["measures"]["within_5cm_5deg"]
+                line += (
+                    f"; baseline ({label}) {100 * share['point']:.0f} %, chain minus baseline "
+                    f"{100 * d['diff']:+.0f} points ({base['verdict']})"
+                )
     print(line)
 
 
 TUNE_HELP = """\
 Choose the scan's retrieval and ranking settings (candidate_yaws, candidates, refine_top, agreement_tau,
-render_stride, query_stride) on the mapping frames alone, never on queries: the mapping frames are cut into
---tune-folds blocks of consecutive frames, each block is relocalised against the map fused from the others, once
-per grid setting, and each setting is scored by the share of held-out frames within 5 cm / 5 deg of their own
-poses (moving-block bootstrap interval), its median errors and its CPU time a frame. The rule: the cheapest
-setting whose paired difference in share to the best has an interval reaching 0 (`synthloc.scan.tune`).
+render_stride, query_stride, descriptor, views) on the mapping frames alone, never on queries: the mapping
+frames are cut into --tune-folds blocks of consecutive frames, each block is relocalised against the map fused
+from the others, once per grid setting, and each setting is scored by the share of held-out frames within 5 cm /
+5 deg of their own poses (moving-block bootstrap interval), its median errors and its CPU time a frame. The
+rule: the cheapest setting whose paired difference in share to the best has an interval reaching 0
+(`synthloc.scan.tune`).
 
 input:  MAP, a TUM folder with poses (depth/, depth.txt, groundtruth.txt, camera.yaml; e.g. `synthloc import`).
-        --grid: a YAML file or YAML text, a list of settings, each a mapping of some of the six keys above and an
+        --grid: a YAML file or YAML text, a list of settings, each a mapping of some of the eight keys above and an
         optional name (other keys: the scan options below); default: the study grid of `synthloc.scan.tune.GRID`.
 output: DIR/tune.csv (one row per setting: its values, shares with intervals, paired difference to the best,
         medians, CPU and wall s a frame, best, chosen), DIR/choice.json (the rule, the chosen and best settings,

@@ -20,7 +20,10 @@ def _iv(e: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> 
     return f"{p} [{scale * e['low']:.{digits}f}, {scale * e['high']:.{digits}f}]"
 
 
-BASELINE_LABELS = {"nearest_icp": "baseline: ICP from the top-1 retrieved mapping pose alone"}
+BASELINE_LABELS = {
+    "nearest_icp": "baseline: ICP from the top-1 retrieved mapping pose alone",
+    "real_only": "baseline: the chain over the real mapping frames only (no synthetic views)",
+}
 
 
 def scan_rows(ev: dict, baselines: dict | None = None) -> list[dict]:
@@ -68,12 +71,17 @@ def baseline_sentence(name: str, base: dict) -> str:
         "not shown either way": "the full chain is not shown to beat it (the interval reaches 0)",
     }.get(v, "no interval, so neither is shown to beat the other")
     label = BASELINE_LABELS.get(name, f"baseline {name}")
+    same = (
+        "the same queries, ranking, ICP and map, retrieval over the real frames alone"
+        if name == "real_only"
+        else "the same queries, the same retrieval, the same ICP and map"
+    )
     return (
-        f"Full chain minus {label} (the same queries, the same retrieval, the same ICP and map; paired on the same "
-        f"bootstrap draws): share within 5 cm / 5 deg {_pts(share.get('diff'))} points "
+        f"Full chain minus {label} ({same}; paired on the same bootstrap draws): share within 5 cm / 5 deg "
+        f"{_pts(share.get('diff'))} points "
         f"[{_pts(share.get('low'))}, {_pts(share.get('high'))}], median translation error "
         f"{_iv({'point': med.get('diff'), 'low': med.get('low'), 'high': med.get('high')}, 100, ' cm')}: "
-        f"{plain}. Its ICP cost {base.get('wall_s') or float('nan'):.1f} s of wall time in all."
+        f"{plain}. It cost {base.get('wall_s') or float('nan'):.1f} s of wall time in all."
     )
 
 
@@ -81,10 +89,10 @@ def tuned_sentence(block: dict) -> str:
     """Where the retrieval and ranking settings come from: the defaults were chosen on the default scan's mapping
     frames by leave-block-out (`synthloc scan-tune`), never on queries; keys this run sets otherwise are named."""
     from ..scan.tune import TUNED
-    from ..schema import block_schema
+    from ..schema import complete
 
-    props = block_schema("scan").get("properties") or {}
-    own = [k for k in TUNED if k in block and block[k] != props.get(k, {}).get("default")]
+    defaults = complete({}, "scan")
+    own = [k for k in TUNED if k in block and block[k] != defaults[k]]
     text = (
         f"The retrieval and ranking defaults ({', '.join(TUNED)}) were chosen on the default scan's mapping frames "
         "alone (redkitchen frames 0-490), by leave-block-out over three blocks of consecutive mapping frames and a "
@@ -99,23 +107,37 @@ def tuned_sentence(block: dict) -> str:
 def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
     if not inp.scans:
         return
-    b = config.get("scan", {})
+    from ..schema import complete
+
+    b = complete(config.get("scan", {}), "scan")
+    v = b["views"]
     doc.h(2, "Bring your scan: real depth frames relocalised in a scanned room")
     doc.add(
         "Each scan's mapping frames are fused (TSDF) into a mesh in the world frame of their own poses; each query "
-        "depth frame takes coarse candidates by retrieval over the real mapping frames "
-        f"({b.get('descriptor')}, each also turned by {b.get('candidate_yaws')} deg about the camera's vertical), "
+        "depth frame takes coarse candidates by retrieval over the real mapping frames"
+        + (
+            f" and {v.get('per_frame')} synthetic views a mapping frame, depth rendered from the mesh at poses "
+            f"perturbed from the mapping poses ({v.get('translation_sigma')} m, +-{v.get('yaw_range')} deg of "
+            "turn) where the mapping frames saw free space, through the Kinect noise model"
+            if v.get("enabled", True)
+            else ""
+        )
+        + f" ({b.get('descriptor')}, each also turned by {b.get('candidate_yaws')} deg about the camera's vertical), "
         "ranked by how well its depth agrees with the mesh rendered there, the best refined by multi-scale "
         "point-to-plane ICP (small_gicp). Confidence: the share of the query's points within "
         f"{b.get('inlier_distance')} m of the mesh after ICP; the refusal threshold is chosen on the mapping "
         "frames alone (leave-block-out), never on the queries. Intervals: 95 % moving-block bootstrap over "
-        f"blocks of {b.get('block_s')} s of consecutive queries. Not yet built: synthetic views rendered around the "
-        "mapping path, learned descriptors and PoseNet as candidates (so 'real mapping frames only' is the chain "
-        "itself, not a baseline beside it). "
+        f"blocks of {b.get('block_s')} s of consecutive queries. Not yet built: learned descriptors and PoseNet as "
+        "candidates. "
         + (
-            "The baseline beside it is the one a sceptic asks for first: ICP from the single top-1 retrieved "
-            "mapping frame's pose (no turns, no ranking by rendered depth), its difference to the chain paired per "
-            "query. "
+            "The baselines beside it are the ones a sceptic asks for: ICP from the single top-1 retrieved mapping "
+            "frame's pose (no turns, no ranking by rendered depth)"
+            + (
+                ", and the same chain over the real mapping frames only (do the rendered views earn their place?)"
+                if v.get("enabled", True)
+                else ""
+            )
+            + ", each paired per query. "
             if b.get("baselines", True)
             else ""
         )

@@ -123,9 +123,8 @@ def locate(scan_map: ScanMap, depth: np.ndarray, K, block: dict, extra_poses: np
     database indices retrieved)."""
     from .retrieval import describe, top_k
 
-    idx = top_k(
-        scan_map.database, describe(depth, K, block["descriptor"], block["thumbnail_size"]), int(block["candidates"])
-    )
+    query = describe(depth, K, block["descriptor"], block["thumbnail_size"])
+    idx = top_k(scan_map.database, query, int(block["candidates"]), block["descriptor"])
     poses = turned(scan_map.database.poses[idx], block["candidate_yaws"])
     if extra_poses is not None and len(extra_poses):
         poses = np.concatenate([poses, np.asarray(extra_poses, np.float64).reshape(-1, 4, 4)])

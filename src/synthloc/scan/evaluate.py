@@ -229,6 +229,8 @@ def _write_files(out: Path, timestamps, results, threshold, evaluation: dict | N
         pd.DataFrame(evaluation["curve"]).to_csv(out / "confidence_curve.csv", index=False, float_format="%.6f")
     if baselines:
         summary["baselines"] = baselines
+    if extra.get("views") is not None:
+        summary["views"] = extra["views"]
     with open(out / "summary.json", "w") as fh:
         json.dump(_plain(summary), fh, indent=2, sort_keys=False)
         fh.write("\n")

@@ -70,6 +70,8 @@ def plot_scan(run_dir: str | Path, top_png: str | Path, cdf_png: str | Path, dow
         curves = [("t_m", "refined (ICP)"), ("coarse_t_m", "coarse (retrieval, ranked)")]
         if "nearest_icp_t_err_m" in tab:
             curves.append(("nearest_icp_t_err_m", "baseline: ICP from the top-1 retrieved pose"))
+        if "real_only_t_err_m" in tab:
+            curves.append(("real_only_t_err_m", "baseline: the chain over the real mapping frames only"))
         for col, lab in curves:
             e = np.sort(tab[col].to_numpy())
             ax.step(e, np.arange(1, len(e) + 1) / len(e), where="post", label=lab)

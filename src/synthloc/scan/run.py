@@ -3,18 +3,19 @@
 1. read the mapping folder (poses needed) and the query folder (poses optional: without `groundtruth.txt` the
    queries get predictions and confidences, no errors); depth is checked for plausibility (`checks`) as at import;
 2. the threshold, on the mapping frames only (`threshold.leave_block_out`);
-3. the map of all mapping frames (`scanmap.build_map`: TSDF mesh, ICP target, renderer, database);
+3. the map of all mapping frames (`scanmap.build_map`: TSDF mesh, ICP target, renderer, database of the mapping
+   frames and the synthetic views rendered around them, `views`);
 4. every query: coarse candidates by retrieval, ranked by rendered-depth agreement, the best refined by ICP, a
    confidence (`candidates.locate`); refused below the threshold;
-5. with `baselines` (default on), the baseline a sceptic asks for first: ICP from the top-1 retrieved mapping
-   frame's pose alone (`candidates.nearest_icp`: the retrieval step 4 already did, no turns, no ranking, the same
-   ICP and map), one more ICP a query, timed apart from the chain;
+5. with `baselines` (default on), the baselines a sceptic asks for: ICP from the top-1 retrieved mapping frame's
+   pose alone (`candidates.nearest_icp`: no turns, no ranking, the same ICP and map), and, when the database
+   holds synthetic views (`scan.views`), the same chain over the real mapping frames only (`ScanMap.real_only`:
+   do the rendered views earn their place?), each timed apart from the chain;
 6. the outputs and, with ground truth, the evaluation (`evaluate`; the baseline paired per query against the
    chain), with the wall time of every stage.
 
-Not done yet (issue 23, the next step): synthetic database views rendered around the mapping path, learned
-descriptors (the depth net fine-tuned on the scan's renders) and PoseNet as extra candidates: the hooks are
-`retrieval.Database.extend` and `candidates.locate(extra_poses=...)`.
+Not done yet (issue 23, the next step): learned descriptors (the depth net fine-tuned on the scan's renders) and
+PoseNet as extra candidates: the hook is `candidates.locate(extra_poses=...)`.
 """
 
 from __future__ import annotations
@@ -99,18 +100,30 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     timing.update({f"map_{k}": v for k, v in scan_map.timing.items() if k != "read_s"})
 
     t0 = time.perf_counter()
-    results, nearest, base_fits, base_s = [], [], [], 0.0
+    views = bool(b["views"]["enabled"]) and bool((scan_map.database.source == "render").any())
+    real_map = scan_map.real_only() if views else scan_map
+    n_yaws = len(b["candidate_yaws"])
+    results, sources, nearest, base_fits, base_s = [], [], [], [], 0.0
+    real_fits, real_nearest, real_s = [], [], 0.0
     for i, d in enumerate(qdepth):
         reloc, idx = locate(scan_map, d, qseq.intrinsics, b)
         results.append(reloc)
-        nearest.append(int(idx[0]))
-        if b["baselines"]:  # the same retrieval's top-1, refined alone; timed apart from the chain
+        won = reloc.candidate // n_yaws
+        sources.append(str(scan_map.database.source[idx[won]]) if won < len(idx) else "extra")
+        if b["baselines"] and views:  # the same chain over the real mapping frames alone; timed apart
             t1 = time.perf_counter()
-            base_fits.append(nearest_icp(scan_map, d, qseq.intrinsics, idx[0]))
+            r_real, idx = locate(real_map, d, qseq.intrinsics, b)
+            real_fits.append(r_real.fit)
+            real_nearest.append(int(idx[0]))
+            real_s += time.perf_counter() - t1
+        if b["baselines"]:  # the top-1 retrieved MAPPING frame (idx: the real-only retrieval's when views are on)
+            nearest.append(int(idx[0]))
+            t1 = time.perf_counter()
+            base_fits.append(nearest_icp(real_map, d, qseq.intrinsics, idx[0]))
             base_s += time.perf_counter() - t1
         if (i + 1) % 10 == 0 or i + 1 == len(qdepth):
             log.info("relocalised %d/%d queries (%.1f s)", i + 1, len(qdepth), time.perf_counter() - t0)
-    timing["relocalise_s"] = time.perf_counter() - t0 - base_s
+    timing["relocalise_s"] = time.perf_counter() - t0 - base_s - real_s
     timing["relocalise_per_query_s"] = timing["relocalise_s"] / len(qdepth)
     baselines = {}
     if b["baselines"]:
@@ -119,8 +132,16 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
         baselines["nearest_icp"] = {
             "what": "ICP from the pose of the top-1 retrieved mapping frame alone (no turns, no ranking)",
             "fits": base_fits,
-            "mapping_timestamps": scan_map.database.timestamps[nearest],
+            "mapping_timestamps": real_map.database.timestamps[nearest],
             "wall_s": base_s,
+        }
+    if b["baselines"] and views:
+        timing["baseline_real_only_s"] = real_s
+        baselines["real_only"] = {
+            "what": "the full chain over the real mapping frames alone (no synthetic views in the database)",
+            "fits": real_fits,
+            "mapping_timestamps": real_map.database.timestamps[real_nearest],
+            "wall_s": real_s,
         }
 
     conf = np.array([r.confidence for r in results])
@@ -130,6 +151,7 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     timing["capture_s"] = time.perf_counter() - t0
     # outside the mapped area? the predicted camera's distance to the mapping path needs no ground truth
     columns = {"predicted_nearest_mapping_m": nearest_mapping(np.stack([r.T_wc[:3, 3] for r in results]), mseq.poses)}
+    columns["candidate_source"] = np.array(sources)  # real: a mapping frame's pose won; render: a synthetic view's
     if has_gt:
         columns["nearest_mapping_m"] = nearest_mapping(qseq.poses[:, :3, 3], mseq.poses)
     if has_gt:
@@ -149,6 +171,13 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
         "mesh": (scan_map.vertices, scan_map.faces),
         "mapping": (mseq.timestamps, mseq.poses),
         "baselines": baselines,
+        "views": {
+            "enabled": views,
+            "n_views": int((scan_map.database.source == "render").sum()),
+            "n_real": int((scan_map.database.source == "real").sum()),
+            "views_dropped": scan_map.stats.get("views_dropped", 0),
+            "queries_won_by_view": int(sum(x == "render" for x in sources)),
+        },
     }
     write_outputs(out, qseq.timestamps, results, th, evaluation, extra)
     timing["write_s"] = time.perf_counter() - t0

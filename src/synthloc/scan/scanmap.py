@@ -1,5 +1,5 @@
 """The map of a scan, built once and shared by every query: the fused mesh, its ICP target, a depth renderer and
-the retrieval database of the mapping frames.
+the retrieval database of the mapping frames and (`scan.views`) of synthetic views rendered around them.
 
 The mapping frames are fused with the fusion stage's TSDF (`fusion.stage.fuse_frames`, `TSDFVolume`) in the
 world frame of the poses the user gave: unlike the fusion stage, nothing is turned z-up, so every predicted pose
@@ -22,15 +22,10 @@ from .retrieval import Database, database_from_frames
 log = logging.getLogger(__name__)
 
 
-def strided(K: Intrinsics, stride: int) -> Intrinsics:
-    """The camera of `depth[::stride, ::stride]`: pixel (u, v) of it is pixel (stride u, stride v) of K's."""
-    s = int(stride)
-    return Intrinsics(-(-K.width // s), -(-K.height // s), K.fx / s, K.fy / s, K.cx / s, K.cy / s)
-
-
 @dataclass
 class ScanMap:
-    """Mesh (vertices, faces), ICP target, depth renderer at `render_K` (the query camera, strided), database."""
+    """Mesh (vertices, faces), ICP target, depth renderer at `render_K` (the query camera, strided), database
+    (source `real` for mapping frames, `render` for synthetic views)."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -53,7 +48,7 @@ class ScanMap:
         target = MapTarget.from_mesh(
             vertices, faces, ICPSettings.from_block(b), stable_seed(b["seed"], "scan", "map"), threads
         )
-        rK = strided(K, b["render_stride"])
+        rK = K.strided(b["render_stride"])
         renderer = Renderer(vertices, faces, rK, colour=False)
         if database is None:
             database = Database(np.zeros((0, 1), np.float32), np.zeros((0, 4, 4)), np.zeros(0), np.zeros(0, str))
@@ -68,10 +63,17 @@ class ScanMap:
 
         from ..render import Renderer
 
-        rK = strided(K, self.render_stride)
+        rK = K.strided(self.render_stride)
         if rK == self.render_K:
             return self
         return replace(self, renderer=Renderer(self.vertices, self.faces, rK, colour=False), render_K=rK)
+
+    def real_only(self) -> ScanMap:
+        """This map with the real mapping frames alone as its database (no synthetic views): the baseline that
+        asks whether the rendered views earn their place."""
+        from dataclasses import replace
+
+        return replace(self, database=self.database.subset(self.database.source == "real"))
 
     def render_depth(self, T_wc: np.ndarray) -> np.ndarray:
         """Depth (m, 0 = nothing) of the mesh at pose T_wc, at the strided query camera."""
@@ -80,7 +82,8 @@ class ScanMap:
 
 def fuse_mesh(depths, K: Intrinsics, poses, block: dict, stats: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(vertices, faces) of the TSDF fused from depth frames at camera-to-world poses, in their world frame.
-    `stats`, when given, receives the volume the frames saw free (`observed_free_m3`, for the capture report)."""
+    `stats`, when given, receives the volume the frames saw free (`observed_free_m3`, for the capture report) and
+    where a camera may stand (`free_space`, a `views.FreeSpace`, for the synthetic views)."""
     from ..fusion.stage import backprojected_bounds
     from ..fusion.tsdf import TSDFVolume
 
@@ -94,12 +97,17 @@ def fuse_mesh(depths, K: Intrinsics, poses, block: dict, stats: dict | None = No
     for d, T in zip(depths, poses):
         vol.integrate(d, K, T, rng)
     if stats is not None:
+        from .views import FreeSpace
+
         stats["observed_free_m3"] = float(vol.observed_free().sum()) * float(block["map_voxel"]) ** 3
+        radius = float(block["views"]["camera_radius"]) if "views" in block else 0.0
+        stats["free_space"] = FreeSpace.from_volume(vol, poses[:, :3, 3], radius)
     return vol.extract_mesh(int(block["min_component_faces"]))
 
 
 def build_map(seq, idx, block: dict | None, threads: int = 1, depths=None) -> ScanMap:
-    """The map of frames `idx` of a sequence: fused mesh, ICP target, renderer and their retrieval database.
+    """The map of frames `idx` of a sequence: fused mesh, ICP target, renderer and their retrieval database (the
+    frames, and with `scan.views.enabled` the synthetic views rendered around their poses, `views`).
 
     `depths` (optional): the frames' depth images already read (in `idx` order), to read each file once.
     """
@@ -116,16 +124,26 @@ def build_map(seq, idx, block: dict | None, threads: int = 1, depths=None) -> Sc
     t2 = time.perf_counter()
     db = database_from_frames(depths, K, seq.poses[idx], seq.timestamps[idx], b["descriptor"], b["thumbnail_size"])
     t3 = time.perf_counter()
+    if b["views"]["enabled"]:
+        from .views import view_database
+
+        views, vstats = view_database(V, F, K, seq.poses[idx], seq.timestamps[idx], stats["free_space"], b)
+        db = db.extend(views)
+        stats.update(vstats)
+    t4 = time.perf_counter()
     m = ScanMap.from_mesh(V, F, K, b, db, threads)
-    m.timing.update(read_s=t1 - t0, fuse_s=t2 - t1, describe_s=t3 - t2)
+    m.timing.update(read_s=t1 - t0, fuse_s=t2 - t1, describe_s=t3 - t2, views_s=t4 - t3)
     m.stats.update(stats)
     log.info(
-        "scan map: %d frames fused into %d faces (read %.1f s, fuse %.1f s, describe %.1f s, ICP target %.1f s)",
+        "scan map: %d frames fused into %d faces, database %d frames (read %.1f s, fuse %.1f s, describe %.1f s, "
+        "views %.1f s, ICP target %.1f s)",
         len(idx),
         len(F),
+        len(db),
         t1 - t0,
         t2 - t1,
         t3 - t2,
+        t4 - t3,
         m.timing["target_s"],
     )
     return m

@@ -2,8 +2,9 @@
 
 Why: the project's rule is that a default is chosen on training, validation, calibration or mapping data, never
 on evaluation or query frames. The settings that decide which coarse poses a query tries and how they are ranked
-(`TUNED`: `candidate_yaws`, `candidates`, `refine_top`, `agreement_tau`, `render_stride`, `query_stride`) change
-how often a query is found, so they need data to be set; this module gives them the scan's own mapping frames
+(`TUNED`: `candidate_yaws`, `candidates`, `refine_top`, `agreement_tau`, `render_stride`, `query_stride`, and
+the database: `descriptor` and whether synthetic `views` join it) change how often a query is found, so they need
+data to be set; this module gives them the scan's own mapping frames
 (`synthloc scan-tune MAP --out DIR`; the CLI lives in synthloc.cli.scan, so this stage imports no CLI).
 
 The study (`study`, then `score`): leave-block-out over the mapping frames, as the refusal threshold does
@@ -32,7 +33,8 @@ Cost is CPU time rather than wall time because the machine may be shared: CPU se
 
 `GRID` is the study's default grid: the settings before the study (`current`, the defaults that had been tuned on
 the default scan's queries), the settings before that tuning as far as the record tells (`pre-tuning`: no turns,
-fewer candidates; see config/README.md "Bring your scan"), and variants around them. Outputs (`write_outputs`,
+fewer candidates; see config/README.md "Bring your scan"), variants around them, and the database variants of
+the chosen strides (the masked depth thumbnail, synthetic views, both). Outputs (`write_outputs`,
 one folder written atomically): `tune.csv` (one row per setting), `choice.json` (the rule, the best and chosen
 settings, the folds, the bootstrap) and `frames.csv` (per setting and frame: fold, errors, confidence, time).
 """
@@ -52,7 +54,16 @@ from ..utils import SynthlocError
 
 log = logging.getLogger(__name__)
 
-TUNED = ("candidate_yaws", "candidates", "refine_top", "agreement_tau", "render_stride", "query_stride")
+TUNED = (
+    "candidate_yaws",
+    "candidates",
+    "refine_top",
+    "agreement_tau",
+    "render_stride",
+    "query_stride",
+    "descriptor",
+    "views",
+)
 SHARE = "within_5cm_5deg"
 RULE = (
     "best = the highest share within 5 cm / 5 deg (ties: lower median translation error, then grid order); "
@@ -67,7 +78,10 @@ _BASE = {
     "agreement_tau": 0.10,
     "render_stride": 8,
     "query_stride": 4,
+    "descriptor": "depth_thumbnail",
+    "views": {"enabled": False},
 }
+_COARSE = {**_BASE, "render_stride": 16, "query_stride": 8}
 GRID = [  # every tuned key given explicitly, so the table does not depend on the defaults of the day
     {"name": "pre-tuning", **_BASE, "candidate_yaws": [0], "candidates": 10, "refine_top": 3},
     {"name": "yaws3-c20", **_BASE, "candidate_yaws": [-30, 0, 30], "candidates": 20, "refine_top": 3},
@@ -76,7 +90,12 @@ GRID = [  # every tuned key given explicitly, so the table does not depend on th
     {"name": "current-top3", **_BASE, "refine_top": 3},
     {"name": "yaws13", **_BASE, "candidate_yaws": list(range(-90, 91, 15))},
     {"name": "tau0.05", **_BASE, "agreement_tau": 0.05},
-    {"name": "coarse-strides", **_BASE, "render_stride": 16, "query_stride": 8},
+    {"name": "coarse-strides", **_COARSE},
+    # the database (issue 23 part 2): the masked depth thumbnail, synthetic views, both (the views' own settings
+    # are the schema's a-priori defaults)
+    {"name": "masked", **_COARSE, "descriptor": "depth_masked"},
+    {"name": "views", **_COARSE, "views": {"enabled": True}},
+    {"name": "masked-views", **_COARSE, "descriptor": "depth_masked", "views": {"enabled": True}},
 ]
 
 
@@ -158,18 +177,32 @@ class Trial:
 
 
 def fold_map(seq, idx, base: dict, depths, threads: int = 1):
-    """(mesh vertices, faces, ICP target, database) of the frames `idx` (their depths given), built once a fold."""
+    """(mesh vertices, faces, ICP target, free space) of the frames `idx` (their depths given), built once a
+    fold."""
     from ..utils import stable_seed
     from .refine import ICPSettings, MapTarget
-    from .retrieval import database_from_frames
     from .scanmap import fuse_mesh
 
-    V, F = fuse_mesh(depths, seq.intrinsics, seq.poses[idx], base)
+    stats: dict = {}
+    V, F = fuse_mesh(depths, seq.intrinsics, seq.poses[idx], base, stats)
     target = MapTarget.from_mesh(V, F, ICPSettings.from_block(base), stable_seed(base["seed"], "scan", "map"), threads)
-    db = database_from_frames(
-        depths, seq.intrinsics, seq.poses[idx], seq.timestamps[idx], base["descriptor"], base["thumbnail_size"]
-    )
-    return V, F, target, db
+    return V, F, target, stats["free_space"]
+
+
+def fold_database(seq, idx, depths, V, F, free, block: dict, cache: dict):
+    """The fold's retrieval database as a setting builds it (its `descriptor`, its `views`), once per distinct
+    pair in `cache`."""
+    from .retrieval import database_from_frames
+    from .views import view_database
+
+    key = (block["descriptor"], json.dumps(block["views"], sort_keys=True))
+    if key not in cache:
+        K, P, ts = seq.intrinsics, seq.poses[idx], seq.timestamps[idx]
+        db = database_from_frames(depths, K, P, ts, block["descriptor"], block["thumbnail_size"])
+        if block["views"]["enabled"]:
+            db = db.extend(view_database(V, F, K, P, ts, free, block)[0])
+        cache[key] = db
+    return cache[key]
 
 
 def map_for(V, F, target, db, K, block: dict, renderers: dict):
@@ -177,7 +210,7 @@ def map_for(V, F, target, db, K, block: dict, renderers: dict):
     `query_stride`; nothing on the map side is tuned) and a renderer at its `render_stride` (one a stride)."""
     from ..render import Renderer
     from .refine import ICPSettings
-    from .scanmap import ScanMap, strided
+    from .scanmap import ScanMap
 
     s = ICPSettings.from_block(block)
     map_side = ("voxels", "max_distances", "map_points", "normal_neighbors")
@@ -187,8 +220,8 @@ def map_for(V, F, target, db, K, block: dict, renderers: dict):
     t.settings = s
     rs = int(block["render_stride"])
     if rs not in renderers:
-        renderers[rs] = Renderer(V, F, strided(K, rs), colour=False)
-    return ScanMap(V, F, t, renderers[rs], strided(K, rs), rs, db)
+        renderers[rs] = Renderer(V, F, K.strided(rs), colour=False)
+    return ScanMap(V, F, t, renderers[rs], K.strided(rs), rs, db)
 
 
 def study(seq, idx, base: dict, grid=None, threads: int = 1, depths=None) -> tuple[list[Trial], list[np.ndarray]]:
@@ -206,10 +239,13 @@ def study(seq, idx, base: dict, grid=None, threads: int = 1, depths=None) -> tup
     for f, held in enumerate(folds):
         rest = np.setdiff1d(np.arange(n), held)
         t0 = time.perf_counter()
-        V, F, target, db = fold_map(seq, idx[rest], base, [depths[k] for k in rest], threads)
+        rest_depths = [depths[k] for k in rest]
+        V, F, target, free = fold_map(seq, idx[rest], base, rest_depths, threads)
         log.info("tune fold %d/%d: map of %d frames (%.1f s)", f + 1, len(folds), len(rest), time.perf_counter() - t0)
         renderers: dict = {}
+        databases: dict = {}
         for tr in trials:
+            db = fold_database(seq, idx[rest], rest_depths, V, F, free, tr.block, databases)
             m = map_for(V, F, target, db, seq.intrinsics, tr.block, renderers)
             for k in held:
                 c0, w0 = time.process_time(), time.perf_counter()
@@ -266,8 +302,8 @@ def score(trials: list[Trial], seq, idx, folds, base: dict) -> tuple[list[dict],
     rows = []
     for tr, m in zip(trials, meas):
         row = {"setting": tr.name}
-        for k in TUNED:
-            row[k] = tr.block[k]
+        for k in TUNED:  # views: whether they join the database (their own settings are a priori)
+            row[k] = bool(tr.block[k]["enabled"]) if k == "views" else tr.block[k]
         row["n_frames"] = len(idx)
         for key in (SHARE, "within_10cm_10deg"):
             p, reps = m[key]
