@@ -2,7 +2,7 @@
 the observed room and out of walls and furniture; views are seeded, free and near the frame they came from; a view
 at an unperturbed pose is the mapping frame itself (its descriptor equal to the real frame's); views reach queries
 turned away from every mapping frame that the real frames alone do not; and the CLI writes the real-frames-only
-baseline beside the chain."""
+baseline beside the chain (and, with views off, the chain with views beside it)."""
 
 import json
 
@@ -150,7 +150,7 @@ def folders(tmp_path_factory):
 def test_cli_writes_the_real_only_baseline(folders, tmp_path):
     """`synthloc scan` with views: the summary's `views` block counts them, `baselines.real_only` has its measures,
     the paired difference and a verdict; evo reads baseline_real_only.txt; predictions.csv names each query's
-    winning candidate's source and has the baseline's columns. With views off there is no such baseline."""
+    winning candidate's source and has the baseline's columns. With views off the chain with views runs beside it."""
     from evo.tools import file_interface
 
     map_dir, query_dir = folders
@@ -170,4 +170,7 @@ def test_cli_writes_the_real_only_baseline(folders, tmp_path):
     off = tmp_path / "off"
     assert cli("scan", map_dir, query_dir, "--out", off, *scan_options()) == 0
     s = json.loads((off / "summary.json").read_text())
-    assert "real_only" not in s["baselines"] and not s["views"]["enabled"]
+    assert "real_only" not in s["baselines"] and not s["views"]["enabled"] and s["views"]["n_views"] == 0
+    # without views the chain runs with them beside it: the same comparison, the other way round
+    assert s["views"]["comparison"] == "with_views" and "within_5cm_5deg" in s["baselines"]["with_views"]["measures"]
+    assert (off / "baseline_with_views.txt").is_file()

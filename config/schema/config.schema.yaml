@@ -692,7 +692,7 @@ properties:
       inlier_distance: {type: number, exclusiveMinimum: 0, default: 0.03, description: "A query point within this distance (m) of the map after refinement is an inlier (inlier fraction, residual, confidence)."}
       query_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the query's back-projected points (chosen with candidates, candidate_yaws, refine_top, agreement_tau and render_stride on the default scan's mapping frames by `synthloc scan-tune`, config/README.md \"Bring your scan\")."}
       min_points: {type: integer, minimum: 3, default: 200, description: "A query with fewer points at the finest ICP voxel is not refined (confidence 0)."}
-      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked], default: depth_masked, description: "Learning-free descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), or depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look)."}
+      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked], default: depth_masked, description: "(chosen by synthloc scan-tune on the default scan's mapping frames) Learning-free descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), or depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look)."}
       thumbnail_size:
         type: array
         items: {type: integer, minimum: 2, maximum: 640}
@@ -730,7 +730,7 @@ properties:
           to the retrieval database (the threshold's folds render their own). Defaults a priori (config/README.md
           "Bring your scan"); the report pairs the chain against the same chain over the real frames only.
         properties:
-          enabled: {type: boolean, default: true, description: "Render synthetic views into the database."}
+          enabled: {type: boolean, default: false, description: "Render synthetic views into the database (off: synthloc scan-tune did not choose them on the default scan's mapping frames; with baselines on, the chain with views is still run beside it for the comparison)."}
           per_frame: {type: integer, minimum: 1, maximum: 100, default: 4, description: "Views a mapping frame."}
           translation_sigma: {type: number, minimum: 0, maximum: 2.0, default: 0.25, description: "Std (m) of the camera centre's move along the camera's x and z axes (a quarter of it along y)."}
           yaw_range: {type: number, minimum: 0, maximum: 180, default: 45, description: "The view turns about the camera's y axis by an angle drawn uniformly in [-yaw_range, yaw_range] (deg)."}

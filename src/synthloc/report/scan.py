@@ -23,6 +23,7 @@ def _iv(e: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> 
 BASELINE_LABELS = {
     "nearest_icp": "baseline: ICP from the top-1 retrieved mapping pose alone",
     "real_only": "baseline: the chain over the real mapping frames only (no synthetic views)",
+    "with_views": "alternative: the chain with synthetic views added to the database",
 }
 
 
@@ -71,17 +72,25 @@ def baseline_sentence(name: str, base: dict) -> str:
         "not shown either way": "the full chain is not shown to beat it (the interval reaches 0)",
     }.get(v, "no interval, so neither is shown to beat the other")
     label = BASELINE_LABELS.get(name, f"baseline {name}")
-    same = (
-        "the same queries, ranking, ICP and map, retrieval over the real frames alone"
-        if name == "real_only"
-        else "the same queries, the same retrieval, the same ICP and map"
-    )
+    same = {
+        "real_only": "the same queries, ranking, ICP and map, retrieval over the real frames alone",
+        "with_views": "the same queries, ranking, ICP and map, retrieval over the real frames and the views",
+    }.get(name, "the same queries, the same retrieval, the same ICP and map")
     return (
         f"Full chain minus {label} ({same}; paired on the same bootstrap draws): share within 5 cm / 5 deg "
         f"{_pts(share.get('diff'))} points "
         f"[{_pts(share.get('low'))}, {_pts(share.get('high'))}], median translation error "
         f"{_iv({'point': med.get('diff'), 'low': med.get('low'), 'high': med.get('high')}, 100, ' cm')}: "
         f"{plain}. It cost {base.get('wall_s') or float('nan'):.1f} s of wall time in all."
+    )
+
+
+def views_text(v: dict) -> str:
+    """What the synthetic views are, from the `scan.views` block."""
+    return (
+        f"{v['per_frame']} synthetic views a mapping frame (depth rendered from the mesh at poses perturbed from the "
+        f"mapping poses, {v['translation_sigma']} m and +-{v['yaw_range']} deg of turn, where the mapping frames saw "
+        "free space, through the Kinect noise model)"
     )
 
 
@@ -115,13 +124,7 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
     doc.add(
         "Each scan's mapping frames are fused (TSDF) into a mesh in the world frame of their own poses; each query "
         "depth frame takes coarse candidates by retrieval over the real mapping frames"
-        + (
-            f" and {v.get('per_frame')} synthetic views a mapping frame, depth rendered from the mesh at poses "
-            f"perturbed from the mapping poses ({v.get('translation_sigma')} m, +-{v.get('yaw_range')} deg of "
-            "turn) where the mapping frames saw free space, through the Kinect noise model"
-            if v.get("enabled", True)
-            else ""
-        )
+        + (f" and {views_text(v)}" if v["enabled"] else "")
         + f" ({b.get('descriptor')}, each also turned by {b.get('candidate_yaws')} deg about the camera's vertical), "
         "ranked by how well its depth agrees with the mesh rendered there, the best refined by multi-scale "
         "point-to-plane ICP (small_gicp). Confidence: the share of the query's points within "
@@ -134,8 +137,9 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
             "frame's pose (no turns, no ranking by rendered depth)"
             + (
                 ", and the same chain over the real mapping frames only (do the rendered views earn their place?)"
-                if v.get("enabled", True)
-                else ""
+                if v["enabled"]
+                else f", and the same chain with {views_text(v)} added to its database (the views were not chosen "
+                "on the mapping frames; do they earn their place on the queries?)"
             )
             + ", each paired per query. "
             if b.get("baselines", True)

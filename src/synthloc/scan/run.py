@@ -8,9 +8,11 @@
 4. every query: coarse candidates by retrieval, ranked by rendered-depth agreement, the best refined by ICP, a
    confidence (`candidates.locate`); refused below the threshold;
 5. with `baselines` (default on), the baselines a sceptic asks for: ICP from the top-1 retrieved mapping frame's
-   pose alone (`candidates.nearest_icp`: no turns, no ranking, the same ICP and map), and, when the database
-   holds synthetic views (`scan.views`), the same chain over the real mapping frames only (`ScanMap.real_only`:
-   do the rendered views earn their place?), each timed apart from the chain;
+   pose alone (`candidates.nearest_icp`: no turns, no ranking, the same ICP and map), and the database
+   comparison: when the database holds synthetic views (`scan.views`), the same chain over the real mapping
+   frames only (`ScanMap.real_only`: do the rendered views earn their place?), else the same chain with views
+   added (`with_views`; the default, since scan-tune did not choose them on the mapping frames), each timed apart
+   from the chain;
 6. the outputs and, with ground truth, the evaluation (`evaluate`; the baseline paired per query against the
    chain), with the wall time of every stage.
 
@@ -29,6 +31,31 @@ import numpy as np
 from ..utils import SynthlocError
 
 log = logging.getLogger(__name__)
+
+
+OTHER_WHAT = {
+    "real_only": "the full chain over the real mapping frames alone (no synthetic views in the database)",
+    "with_views": "the full chain with synthetic views added to the database (scan.views, for this comparison)",
+}
+
+
+def with_views(scan_map, mseq, block: dict):
+    """The map with synthetic views rendered around all mapping frames added to its database (`views`), for the
+    comparison when the chain itself runs without them."""
+    from dataclasses import replace
+
+    from .views import view_database
+
+    db, _ = view_database(
+        scan_map.vertices,
+        scan_map.faces,
+        mseq.intrinsics,
+        mseq.poses,
+        mseq.timestamps,
+        scan_map.stats["free_space"],
+        block,
+    )
+    return replace(scan_map, database=scan_map.database.extend(db))
 
 
 def read_frames(folder: str | Path, what: str):
@@ -102,28 +129,39 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     t0 = time.perf_counter()
     views = bool(b["views"]["enabled"]) and bool((scan_map.database.source == "render").any())
     real_map = scan_map.real_only() if views else scan_map
+    # the database comparison (issue 23): with views in the chain, the chain over the real frames alone; without,
+    # the chain with views added (rendered here for the full map only; the threshold stays the chain's)
+    other, other_map = (
+        (None, None) if not b["baselines"] else ("real_only", real_map) if views else ("with_views", None)
+    )
+    if other == "with_views":
+        t1 = time.perf_counter()
+        other_map = with_views(scan_map, mseq, b)
+        timing["with_views_render_s"] = time.perf_counter() - t1
     n_yaws = len(b["candidate_yaws"])
     results, sources, nearest, base_fits, base_s = [], [], [], [], 0.0
-    real_fits, real_nearest, real_s = [], [], 0.0
+    other_fits, other_nearest, other_s = [], [], 0.0
     for i, d in enumerate(qdepth):
         reloc, idx = locate(scan_map, d, qseq.intrinsics, b)
         results.append(reloc)
         won = reloc.candidate // n_yaws
         sources.append(str(scan_map.database.source[idx[won]]) if won < len(idx) else "extra")
-        if b["baselines"] and views:  # the same chain over the real mapping frames alone; timed apart
+        real_idx = idx
+        if other_map is not None:  # the same chain over the other database; timed apart
             t1 = time.perf_counter()
-            r_real, idx = locate(real_map, d, qseq.intrinsics, b)
-            real_fits.append(r_real.fit)
-            real_nearest.append(int(idx[0]))
-            real_s += time.perf_counter() - t1
-        if b["baselines"]:  # the top-1 retrieved MAPPING frame (idx: the real-only retrieval's when views are on)
-            nearest.append(int(idx[0]))
+            r_other, o_idx = locate(other_map, d, qseq.intrinsics, b)
+            other_fits.append(r_other.fit)
+            other_nearest.append(int(o_idx[0]))
+            other_s += time.perf_counter() - t1
+            real_idx = o_idx if views else idx
+        if b["baselines"]:  # ICP from the top-1 retrieved MAPPING frame (of the retrieval over real frames only)
+            nearest.append(int(real_idx[0]))
             t1 = time.perf_counter()
-            base_fits.append(nearest_icp(real_map, d, qseq.intrinsics, idx[0]))
+            base_fits.append(nearest_icp(real_map, d, qseq.intrinsics, real_idx[0]))
             base_s += time.perf_counter() - t1
         if (i + 1) % 10 == 0 or i + 1 == len(qdepth):
             log.info("relocalised %d/%d queries (%.1f s)", i + 1, len(qdepth), time.perf_counter() - t0)
-    timing["relocalise_s"] = time.perf_counter() - t0 - base_s - real_s
+    timing["relocalise_s"] = time.perf_counter() - t0 - base_s - other_s - timing.get("with_views_render_s", 0.0)
     timing["relocalise_per_query_s"] = timing["relocalise_s"] / len(qdepth)
     baselines = {}
     if b["baselines"]:
@@ -135,13 +173,13 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
             "mapping_timestamps": real_map.database.timestamps[nearest],
             "wall_s": base_s,
         }
-    if b["baselines"] and views:
-        timing["baseline_real_only_s"] = real_s
-        baselines["real_only"] = {
-            "what": "the full chain over the real mapping frames alone (no synthetic views in the database)",
-            "fits": real_fits,
-            "mapping_timestamps": real_map.database.timestamps[real_nearest],
-            "wall_s": real_s,
+    if other is not None:
+        timing[f"baseline_{other}_s"] = other_s
+        baselines[other] = {
+            "what": OTHER_WHAT[other],
+            "fits": other_fits,
+            "mapping_timestamps": other_map.database.timestamps[other_nearest],
+            "wall_s": other_s,
         }
 
     conf = np.array([r.confidence for r in results])
@@ -173,6 +211,7 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
         "baselines": baselines,
         "views": {
             "enabled": views,
+            "comparison": other,
             "n_views": int((scan_map.database.source == "render").sum()),
             "n_real": int((scan_map.database.source == "real").sum()),
             "views_dropped": scan_map.stats.get("views_dropped", 0),
