@@ -68,7 +68,8 @@ def baseline_sentence(name: str, base: dict) -> str:
     v = base.get("verdict")
     plain = {
         "full chain better": "the full chain beats it (the interval lies above 0)",
-        "baseline better": "the baseline beats the full chain (the interval lies below 0)",
+        "baseline better": f"the {'alternative' if name == 'with_views' else 'baseline'} beats the full chain (the "
+        "interval lies below 0)",
         "not shown either way": "the full chain is not shown to beat it (the interval reaches 0)",
     }.get(v, "no interval, so neither is shown to beat the other")
     label = BASELINE_LABELS.get(name, f"baseline {name}")
@@ -174,9 +175,9 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
                 "the mapping frames).",
                 "",
             )
-            for name, base in (s.get("baselines") or {}).items():
+            for bname, base in (s.get("baselines") or {}).items():  # `name` stays the scan's (figure labels)
                 if base.get("full_chain_minus_baseline"):
-                    doc.add(baseline_sentence(name, base), "")
+                    doc.add(baseline_sentence(bname, base), "")
         else:
             doc.add(
                 f"The queries have no ground truth: predictions and confidences only (threshold "
