@@ -1,7 +1,7 @@
 """A tiny analytic box room for the PoseNet tests: exact ray-plane depth and coloured walls seen along circling
 cameras, written as TUM folders (`make_room`: two lit training folders and one dim test folder), its encoded frames
-(`encoded`), the tiny PoseNet settings (`TINY`), and the fixtures `room` (the box room, module scope) and
-`one_thread` (autouse where a test module binds it: torch on one thread for the module)."""
+(`encoded`), the tiny PoseNet settings (`TINY`, the schema's with a few overrides), and the fixtures `room` (the
+box room, module scope) and `one_thread` (autouse where a test module binds it: torch on one thread for it)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ import torch
 from synthloc.geometry import Intrinsics, look_at
 from synthloc.io.images import write_depth_png, write_rgb_png
 from synthloc.io.tum_folder import frame_name, write_sequence_lists
+from synthloc.plan_posenet import POSENET_NON_TRAINING_KEYS
+from synthloc.schema import complete
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -26,29 +28,21 @@ def one_thread():
 
 ROOM = np.array([4.0, 3.5, 2.5])
 WALL_RGB = np.array([[200, 60, 60], [60, 200, 60], [60, 60, 200], [200, 200, 60], [120, 120, 120], [230, 230, 230]])
-TINY = dict(
+# the schema's `posenet` training settings (what the workflow's train_posenet gets, `Plan.posenet_train_settings`)
+# with only what a tiny test must change: small frames, a narrow net, a few full-batch epochs, no dropout
+TINY_OVERRIDES = dict(
     resize=[64, 48],
     crop=48,
     width=0.125,
-    lrn=False,
     channels_last=True,
-    amp=True,
-    optimizer="adam",
-    lr=1e-3,
-    momentum=0.9,
-    weight_decay=0.0,
     lr_schedule="constant",
-    lr_step_epochs=80,
-    lr_gamma=0.94,
     epochs=3,
     batch_size=8,
-    beta=300.0,
-    head_weights=[0.3, 0.3, 1.0],
     dropout_aux=0.0,
     dropout_final=0.0,
-    input_norm="dataset",
-    init_pose_bias=True,
+    precision="fp32",  # the same numbers on a CPU with native bf16 (auto would pick bf16 there)
 )
+TINY = {k: v for k, v in complete(TINY_OVERRIDES, "posenet").items() if k not in POSENET_NON_TRAINING_KEYS}
 
 
 def box_room_frame(T: np.ndarray, K: Intrinsics, dim: bool = False) -> tuple[np.ndarray, np.ndarray]:
