@@ -13,7 +13,7 @@ from synthloc.scan.candidates import locate
 from synthloc.scan.evaluate import pose_errors, weighted_median
 from synthloc.scan.refine import ICPSettings, MapTarget, query_points, refine
 from synthloc.scan.scanmap import build_map
-from synthloc.scan.threshold import choose_threshold, leave_block_out
+from synthloc.scan.threshold import choose_threshold, false_accept_floor, leave_block_out
 from synthloc.utils import SynthlocError
 
 # room B: another shape than room A (helpers.scan), other furniture (same floor height)
@@ -72,6 +72,29 @@ def test_choose_threshold_on_planted_confidences():
     assert choose_threshold(conf, right, 0.8) == 0.2  # 6 of 7 right from 0.2 up (5 of 6 from 0.3 up: also)
     assert choose_threshold(conf, np.zeros(8, bool), 0.95) == np.inf
     assert choose_threshold(np.array([0.4, 0.4, 0.9]), np.array([1, 0, 1], bool), 0.95) == 0.9  # ties go together
+
+
+def test_false_accept_floor_on_planted_confidences():
+    """The lowest threshold that accepts at most the given share of planted wrong answers; none: -inf."""
+    wrong = np.array([0.9, 0.1, 0.5, 0.3, 0.7, 0.2, 0.6, 0.4, 0.8, 0.35])
+    assert 0.9 < false_accept_floor(wrong, 0.05) < 0.9 + 1e-12  # 10 wrong: none may pass, just above the largest
+    c = false_accept_floor(wrong, 0.2)  # 2 of 10 may pass: 0.9 and 0.8; 0.7 must not
+    assert 0.7 < c <= 0.8 and ((wrong >= c).sum(), (wrong >= 0.7).sum()) == (2, 3)
+    assert false_accept_floor(np.zeros(0), 0.05) == -np.inf and false_accept_floor(wrong, 1.0) == -np.inf
+
+
+def test_impostors_bring_wrong_answers_to_the_threshold(scene_a):
+    """Room A's mapping frames relocalised with their own neighbourhood withheld come back mostly wrong, and the
+    threshold accepts no more than threshold_false_accept of the wrong answers; without impostors the threshold is
+    the precision rule's alone and rests on the folds' few wrong frames."""
+    frames, th, _ = scene_a
+    s = th.summary()
+    assert s["n_impostors"] == len(frames) and s["n_impostors"] - s["impostors_right"] >= len(frames) // 2, s
+    assert th.value >= th.by_false_accept and th.value >= th.by_precision
+    wrong = np.concatenate([th.confidence[~th.right], th.impostor_confidence[~th.impostor_right]])
+    assert (wrong >= th.value).mean() <= BLOCK["threshold_false_accept"] + 1e-9, (np.sort(wrong), th.value)
+    off = leave_block_out(frames, np.arange(len(frames)), {**BLOCK, "threshold_impostors": False})
+    assert off.summary()["n_impostors"] == 0 and off.value == off.by_precision <= th.value
 
 
 def test_weighted_median_is_the_median_of_the_repeated_frames():

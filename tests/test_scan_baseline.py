@@ -105,6 +105,9 @@ def test_turned_queries_beat_the_nearest_pose_baseline(turned_folders, tmp_path)
     assert "| baseline: ICP from the top-1 retrieved mapping pose alone |" in text
     assert "Full chain minus baseline: ICP from the top-1 retrieved mapping pose alone" in text
     assert "the full chain beats it (the interval lies above 0)" in text
+    th = s["threshold"]  # the threshold's evidence: the folds' frames and their impostors, the rule that set it
+    assert th["n_impostors"] > 0 and f"and {th['n_impostors']} impostor relocalisations" in text
+    assert f"set by the {th['set_by'].replace('_', '-')} rule" in text
     # the CDF figure draws the baseline beside refined and coarse
     from synthloc.scan.figures import plot_scan
 

@@ -692,7 +692,9 @@ properties:
       inlier_distance: {type: number, exclusiveMinimum: 0, default: 0.03, description: "A query point within this distance (m) of the map after refinement is an inlier (inlier fraction, residual, confidence)."}
       query_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the query's back-projected points (chosen with candidates, candidate_yaws, refine_top, agreement_tau and render_stride on the default scan's mapping frames by `synthloc scan-tune`, config/README.md \"Bring your scan\")."}
       min_points: {type: integer, minimum: 3, default: 200, description: "A query with fewer points at the finest ICP voxel is not refined (confidence 0)."}
-      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked], default: depth_masked, description: "(chosen by synthloc scan-tune on the default scan's mapping frames) Learning-free descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), or depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look)."}
+      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked, depth_net], default: depth_masked, description: "(chosen by synthloc scan-tune on the default scan's mapping frames) Descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look), or depth_net (the L2-normalised net_layer activations of the Siamese depth net in `net` on the frame's HHA, gravity estimated from the frame's own depth)."}
+      net: {type: ["string", "null"], default: null, description: "The Siamese depth model file (a train_siamese model.pt, or its init.pt for the untrained baseline) the depth_net descriptor runs; required with it."}
+      net_layer: {enum: [conv5, pool5, fc6, fc7], default: fc6, description: "The layer of `net` the depth_net descriptor takes (the paper's fc6)."}
       thumbnail_size:
         type: array
         items: {type: integer, minimum: 2, maximum: 640}
@@ -716,6 +718,9 @@ properties:
       threshold_translation: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A relocalised mapping frame is right within this translation error (m) ..."}
       threshold_rotation: {type: number, exclusiveMinimum: 0, default: 10.0, description: "... and this rotation error (deg)."}
       threshold_precision: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "The threshold is the lowest confidence at which this share of the accepted mapping frames is right."}
+      threshold_impostors: {type: boolean, default: true, description: "Also relocalise each held-out mapping frame with every database frame within threshold_impostor_radius of its own pose withheld (retrieval gone wrong, as for a query from a new viewpoint or another room), so the threshold meets wrong answers as well as right ones; one more relocalisation a mapping frame."}
+      threshold_impostor_radius: {type: number, exclusiveMinimum: 0, default: 0.5, description: "The impostor relocalisation withholds the database frames whose camera centres lie within this distance (m) of the mapping frame's own."}
+      threshold_false_accept: {type: number, minimum: 0, maximum: 1, default: 0.05, description: "The threshold is also at least the lowest confidence that accepts no more than this share of the wrong relocalisations of the mapping frames (the folds' and the impostors')."}
       block_s: {type: number, exclusiveMinimum: 0, default: 1.5, description: "Length (s) of the moving blocks of consecutive queries in the bootstrap intervals."}
       n_bootstrap: {type: integer, minimum: 0, default: 1000, description: "Moving-block bootstrap replicates of the query errors (0 = no intervals)."}
       ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the intervals."}

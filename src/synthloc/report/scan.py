@@ -10,6 +10,19 @@ from pathlib import Path
 from .common import Doc, Inputs, md_table, read_json
 
 
+def threshold_evidence(th: dict) -> str:
+    """What the refusal threshold rests on, from summary.json's `threshold` block: the mapping frames, the
+    impostors and which rule set it."""
+    text = f"chosen on {th.get('n_frames')} mapping frames"
+    if th.get("n_impostors"):
+        text += (
+            f" and {th['n_impostors']} impostor relocalisations of them with their own neighbourhood withheld "
+            f"({th.get('n_wrong')} wrong answers in all, {100 * _num(th.get('wrong_accepted')):.0f} % of them "
+            f"accepted; set by the {str(th.get('set_by', 'precision')).replace('_', '-')} rule)"
+        )
+    return text
+
+
 def _iv(e: dict | None, scale: float = 1.0, unit: str = "", digits: int = 1) -> str:
     """'1.6 cm [1.3, 3.2]' from a {point, low, high} estimate (the point alone without an interval)."""
     if not e or e.get("point") is None:
@@ -131,8 +144,9 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         "point-to-plane ICP (small_gicp). Confidence: the share of the query's points within "
         f"{b.get('inlier_distance')} m of the mesh after ICP; the refusal threshold is chosen on the mapping "
         "frames alone (leave-block-out), never on the queries. Intervals: 95 % moving-block bootstrap over "
-        f"blocks of {b.get('block_s')} s of consecutive queries. Not yet built: learned descriptors and PoseNet as "
-        "candidates. "
+        f"blocks of {b.get('block_s')} s of consecutive queries. The learned depth net's retrieval (`scan.descriptor: "
+        "depth_net`) is an option that synthloc scan-tune compares on the mapping frames; not yet built: PoseNet's "
+        "pose as a candidate. "
         + (
             "The baselines beside it are the ones a sceptic asks for: ICP from the single top-1 retrieved mapping "
             "frame's pose (no turns, no ranking by rendered depth)"
@@ -168,11 +182,12 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
                 f"Refined minus coarse, share within 5 cm / 5 deg: {100 * _num(d.get('diff')):+.0f} points "
                 f"[{100 * _num(d.get('low')):+.0f}, {100 * _num(d.get('high')):+.0f}] "
                 f"({'decided' if d.get('decided') else 'not decided'} at two Monte Carlo errors). At the threshold "
-                f"{th.get('threshold', float('nan')):.3f} (chosen on {th.get('n_frames')} mapping frames) "
+                f"{th.get('threshold', float('nan')):.3f} ({threshold_evidence(th)}) "
                 f"{at.get('n_accepted')} queries are accepted ({100 * at.get('share_accepted', float('nan')):.0f} %),"
                 f" {100 * _num(at.get('accepted_within_10cm_10deg')):.0f} % of them within 10 cm / 10 deg "
-                f"(the threshold was chosen for {100 * float(b.get('threshold_precision', float('nan'))):.0f} % on "
-                "the mapping frames).",
+                f"(the threshold was chosen for {100 * float(b.get('threshold_precision', float('nan'))):.0f} % of "
+                f"the mapping frames' accepted answers right and at most "
+                f"{100 * float(b.get('threshold_false_accept', float('nan'))):.0f} % of their wrong ones accepted).",
                 "",
             )
             for bname, base in (s.get("baselines") or {}).items():  # `name` stays the scan's (figure labels)
@@ -181,7 +196,7 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         else:
             doc.add(
                 f"The queries have no ground truth: predictions and confidences only (threshold "
-                f"{th.get('threshold', float('nan')):.3f}, chosen on {th.get('n_frames')} mapping frames).",
+                f"{th.get('threshold', float('nan')):.3f}, {threshold_evidence(th)}).",
                 "",
             )
         if cap:

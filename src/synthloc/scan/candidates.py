@@ -116,15 +116,27 @@ def turned(poses: np.ndarray, yaws_deg) -> np.ndarray:
     return out
 
 
-def locate(scan_map: ScanMap, depth: np.ndarray, K, block: dict, extra_poses: np.ndarray | None = None):
+def locate(
+    scan_map: ScanMap,
+    depth: np.ndarray,
+    K,
+    block: dict,
+    extra_poses: np.ndarray | None = None,
+    exclude: np.ndarray | None = None,
+):
     """Relocalise one query: coarse candidates by retrieval over the map's database (`retrieval.top_k`, the
     `candidates` best), each also turned by `candidate_yaws`, plus `extra_poses` (k, 4, 4) from elsewhere (the hook
-    for PoseNet's prediction or a learned descriptor's retrieval), then `relocalise`. Returns (Relocalisation,
+    for PoseNet's prediction or a learned descriptor's retrieval), then `relocalise`. `exclude` (bool, one a
+    database frame): frames retrieval may not return (the threshold's impostors). Returns (Relocalisation,
     database indices retrieved)."""
-    from .retrieval import describe, top_k
+    from .retrieval import describe_block, top_k
 
-    query = describe(depth, K, block["descriptor"], block["thumbnail_size"])
-    idx = top_k(scan_map.database, query, int(block["candidates"]), block["descriptor"])
+    query = describe_block(depth, K, block)
+    db, allowed = scan_map.database, np.arange(len(scan_map.database))
+    if exclude is not None:
+        allowed = np.flatnonzero(~np.asarray(exclude, bool))
+        db = db.subset(allowed)
+    idx = allowed[top_k(db, query, int(block["candidates"]), block["descriptor"])]
     poses = turned(scan_map.database.poses[idx], block["candidate_yaws"])
     if extra_poses is not None and len(extra_poses):
         poses = np.concatenate([poses, np.asarray(extra_poses, np.float64).reshape(-1, 4, 4)])
