@@ -88,8 +88,8 @@ def test_an_unperturbed_noiseless_view_is_the_mapping_frame(mapping):
     pass's view of the same block."""
     frames, (V, F), free = mapping
     b = block(translation_sigma=0.0, yaw_range=0.0, tilt_sigma=0.0, stride=1, noise=False, per_frame=1)
-    kind, size = b["descriptor"], b["thumbnail_size"]
-    real = database_from_frames(frames.depths, K, frames.poses, frames.timestamps, kind, size)
+    kind = b["descriptor"]
+    real = database_from_frames(frames.depths, K, frames.poses, frames.timestamps, b)
     exact, stats = view_database(*ROOM_A, K, frames.poses, frames.timestamps, free, b)
     assert stats["n_views"] == len(frames) and (exact.source == "render").all()
     assert np.array_equal(exact.timestamps, frames.timestamps)
@@ -100,7 +100,7 @@ def test_an_unperturbed_noiseless_view_is_the_mapping_frame(mapping):
     # noise at a sensor's resolution (the model's disparity steps and holes are in its pixels; 80 x 60 is too coarse)
     K4 = Intrinsics(320, 240, 240.0, 240.0, 159.5, 119.5)
     r4 = Renderer(*ROOM_A, K4, colour=False)
-    real4 = database_from_frames([r4.depth(T) for T in frames.poses], K4, frames.poses, frames.timestamps, kind, size)
+    real4 = database_from_frames([r4.depth(T) for T in frames.poses], K4, frames.poses, frames.timestamps, b)
     b_noisy = dict(b, views=dict(b["views"], noise=True))
     noisy, _ = view_database(*ROOM_A, K4, frames.poses, frames.timestamps, free, b_noisy)
     d = np.array([masked_similarity(real4.descriptors[i : i + 1], v)[0] for i, v in enumerate(noisy.descriptors)])

@@ -8,6 +8,14 @@
 SCAN_RUN_FILES = ("top.png", "cdf.png")
 
 
+def scan_net():
+    """The depth net file the `depth_net` descriptor runs: `scan.net` when set, else the run's own trained depth
+    net (so the scan waits for train_siamese only when that descriptor is chosen); none for the other descriptors."""
+    if config["scan"]["descriptor"] != "depth_net":
+        return []
+    return rule_path(config["scan"]["net"]) if config["scan"].get("net") else siamese_file("model.pt", "depth")
+
+
 rule import_scan:
     input:
         source=lambda wc: rule_path(PLAN.scan_source(wc.scan, wc.half)),
@@ -46,6 +54,7 @@ rule relocalise_scan:
     input:
         map=res("scans/{scan}/map"),
         query=res("scans/{scan}/query"),
+        net=scan_net(),
     output:
         run=directory(res("scans/{scan}/reloc")),
     log:
@@ -64,7 +73,8 @@ rule relocalise_scan:
         block=config["scan"],
         checks=config["checks"],
         code=code("scan", "fusion.tsdf", "fusion.stage", "render", "depth_noise", "geometry", "blockboot", "io.poses")
-        + code("io.mesh", "descriptors", "encodings"),
+        + code("io.mesh", "descriptors", "encodings")
+        + (code("shards", "siamese") if scan_net() else ""),
     script:
         "../scripts/relocalise_scan.py"
 

@@ -3,9 +3,10 @@ from synthloc.smk import run
 
 
 def main(smk):
-    run_scan(
-        smk.input.map, smk.input.query, smk.output.run, dict(smk.params.block), smk.threads, dict(smk.params.checks)
-    )
+    block = dict(smk.params.block)
+    if smk.input.get("net"):  # the depth_net descriptor's model: the configured file or the run's depth net
+        block["net"] = str(smk.input.net)
+    run_scan(smk.input.map, smk.input.query, smk.output.run, block, smk.threads, dict(smk.params.checks))
 
 
 run(snakemake, main)

@@ -1,22 +1,24 @@
-"""Coarse candidates for a query: top-k retrieval over the map's database frames with a learning-free descriptor.
+"""Coarse candidates for a query: top-k retrieval over the map's database frames.
 
-The database is the real mapping frames (their depth and poses). A descriptor is a small zero-mean, unit-norm
-image (`synthloc.descriptors.small_image`): `depth_thumbnail`, the depth itself area-resized (missing depth
-averaged in as 0), `hha_thumbnail`, the HHA encoding (disparity, height, angle; gravity estimated from the
+The database is the real mapping frames (their depth and poses). A learning-free descriptor is a small zero-mean,
+unit-norm image (`synthloc.descriptors.small_image`): `depth_thumbnail`, the depth itself area-resized (missing
+depth averaged in as 0), `hha_thumbnail`, the HHA encoding (disparity, height, angle; gravity estimated from the
 query's own depth, since a query's pose is unknown), or `depth_masked`, the depth thumbnail with missing depth
 unknown rather than 0 (`masked_thumbnail`, compared over the cells valid in both: a synthetic view rendered from
-the fused map is blank wherever the mapping frames did not look). Similarity is the dot product (the masked
+the fused map is blank wherever the mapping frames did not look). The learned one, `depth_net` (`net_descriptor`),
+runs the project's Siamese depth net (the file `scan.net`: a trained model.pt, or its init.pt, the untrained
+baseline a sceptic asks for) on the frame's HHA resized to the net's input, as the descriptor stage does for
+rendered frames, and L2-normalises the `net_layer` activations. Similarity is the dot product (the masked
 correlation for `depth_masked`); the candidates are the k most similar database frames, and their poses are the
 coarse guesses.
 
-The database may be extended with rendered synthetic views (`Database.extend`, `views.view_database`). Hooks
-for the next step of issue 23: descriptors of the project's nets (the depth Siamese net fine-tuned on the scan's
-renders, its untrained init, ORB-BoW) or PoseNet's pose as one more candidate (`extra_poses` of
-`candidates.relocalise`) need no change here.
+The database may be extended with rendered synthetic views (`Database.extend`, `views.view_database`). PoseNet's
+pose as one more candidate goes in through `extra_poses` of `candidates.locate` and needs no change here.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +26,7 @@ import numpy as np
 from ..geometry import Intrinsics
 from ..utils import SynthlocError
 
-DESCRIPTORS = ("depth_thumbnail", "hha_thumbnail", "depth_masked")
+DESCRIPTORS = ("depth_thumbnail", "hha_thumbnail", "depth_masked", "depth_net")
 MASKED_MIN_CELLS = 0.3  # depth_masked: pairs sharing fewer valid cells than this share of all score -1
 MASKED_FULL_CELLS = 0.6  # ... and their correlation is scaled down below this share (little overlap, little trust)
 
@@ -62,10 +64,49 @@ def masked_similarity(db: np.ndarray, query: np.ndarray) -> np.ndarray:
     return np.where(n >= MASKED_MIN_CELLS * F, r * np.minimum(1.0, n / (MASKED_FULL_CELLS * F)), -1.0)
 
 
-def describe(depth: np.ndarray, K: Intrinsics, kind: str, size) -> np.ndarray:
+@functools.lru_cache(maxsize=4)
+def _load_net(path: str):
+    """The Siamese depth branch (CPU, eval) and its meta of a model file, loaded once per process."""
+    from ..siamese import load_model
+
+    branch, meta = load_model(path, "cpu")
+    if meta.get("modality") != "hha":
+        raise SynthlocError(
+            f"{path} (config key scan.net): a Siamese net trained on {meta.get('modality')!r} frames; the depth_net "
+            "descriptor needs the depth (HHA) net"
+        )
+    return branch, meta
+
+
+def net_descriptor(depth: np.ndarray, K: Intrinsics, net: str | None, layer: str = "fc6") -> np.ndarray:
+    """`depth_net`: the L2-normalised `layer` activations (float32) of the Siamese depth net in file `net` on the
+    frame's HHA (gravity estimated from its depth), resized to the net's input as the descriptor stage does."""
+    import torch
+
+    from ..descriptors import l2_normalise
+    from ..encodings import hha
+    from ..shards import resize_square
+    from ..siamese import normalise
+
+    if not net:
+        raise SynthlocError(
+            "config key scan.net: the depth_net descriptor needs a Siamese depth model file (a train_siamese "
+            "model.pt, e.g. results/models/siamese/depth/model.pt, or its init.pt)"
+        )
+    branch, meta = _load_net(str(net))
+    img = resize_square(hha(np.asarray(depth, np.float32), K), int(meta["input_size"]))
+    with torch.no_grad():
+        f = branch.features(normalise(torch.from_numpy(img[None].copy())), layer)
+    return l2_normalise(torch.flatten(f, 1).float().numpy())[0]
+
+
+def describe(depth: np.ndarray, K: Intrinsics, kind: str, size, net: str | None = None, layer: str = "fc6"):
     """The descriptor (float32; unit norm or zero, or `masked_thumbnail`'s values and mask) of one z-depth frame
-    (m, 0 = missing)."""
+    (m, 0 = missing); `net`, `layer`: the depth net's file and layer (`depth_net` only)."""
     from ..descriptors import small_image
+
+    if kind == "depth_net":
+        return net_descriptor(depth, K, net, layer)
 
     if kind == "depth_thumbnail":
         return small_image(np.asarray(depth, np.float32), tuple(size))
@@ -114,9 +155,14 @@ class Database:
         return len(self.poses)
 
 
-def database_from_frames(depths, K: Intrinsics, poses, timestamps, kind: str, size) -> Database:
-    """A database of real frames: their descriptors, poses and timestamps."""
-    desc = np.stack([describe(d, K, kind, size) for d in depths]) if len(depths) else np.zeros((0, 1), np.float32)
+def describe_block(depth: np.ndarray, K: Intrinsics, block: dict) -> np.ndarray:
+    """`describe` with the completed `scan` block's descriptor keys (descriptor, thumbnail_size, net, net_layer)."""
+    return describe(depth, K, block["descriptor"], block["thumbnail_size"], block.get("net"), block["net_layer"])
+
+
+def database_from_frames(depths, K: Intrinsics, poses, timestamps, block: dict) -> Database:
+    """A database of real frames: their descriptors (`describe_block`), poses and timestamps."""
+    desc = np.stack([describe_block(d, K, block) for d in depths]) if len(depths) else np.zeros((0, 1), np.float32)
     return Database(desc, np.asarray(poses, np.float64), np.asarray(timestamps, np.float64), np.full(len(desc), "real"))
 
 

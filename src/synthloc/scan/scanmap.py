@@ -122,7 +122,7 @@ def build_map(seq, idx, block: dict | None, threads: int = 1, depths=None) -> Sc
     stats: dict = {}
     V, F = fuse_mesh(depths, K, seq.poses[idx], b, stats)
     t2 = time.perf_counter()
-    db = database_from_frames(depths, K, seq.poses[idx], seq.timestamps[idx], b["descriptor"], b["thumbnail_size"])
+    db = database_from_frames(depths, K, seq.poses[idx], seq.timestamps[idx], b)
     t3 = time.perf_counter()
     if b["views"]["enabled"]:
         from .views import view_database

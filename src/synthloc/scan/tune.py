@@ -3,7 +3,8 @@
 Why: the project's rule is that a default is chosen on training, validation, calibration or mapping data, never
 on evaluation or query frames. The settings that decide which coarse poses a query tries and how they are ranked
 (`TUNED`: `candidate_yaws`, `candidates`, `refine_top`, `agreement_tau`, `render_stride`, `query_stride`, and
-the database: `descriptor` and whether synthetic `views` join it) change how often a query is found, so they need
+the database: `descriptor`, the depth net file `net` the learned descriptor runs, and whether synthetic `views`
+join it) change how often a query is found, so they need
 data to be set; this module gives them the scan's own mapping frames
 (`synthloc scan-tune MAP --out DIR`; the CLI lives in synthloc.cli.scan, so this stage imports no CLI).
 
@@ -62,6 +63,7 @@ TUNED = (
     "render_stride",
     "query_stride",
     "descriptor",
+    "net",
     "views",
 )
 SHARE = "within_5cm_5deg"
@@ -79,6 +81,7 @@ _BASE = {
     "render_stride": 8,
     "query_stride": 4,
     "descriptor": "depth_thumbnail",
+    "net": None,
     "views": {"enabled": False},
 }
 _COARSE = {**_BASE, "render_stride": 16, "query_stride": 8}
@@ -198,7 +201,7 @@ def fold_database(seq, idx, depths, V, F, free, block: dict, cache: dict):
     key = (block["descriptor"], json.dumps(block["views"], sort_keys=True))
     if key not in cache:
         K, P, ts = seq.intrinsics, seq.poses[idx], seq.timestamps[idx]
-        db = database_from_frames(depths, K, P, ts, block["descriptor"], block["thumbnail_size"])
+        db = database_from_frames(depths, K, P, ts, block)
         if block["views"]["enabled"]:
             db = db.extend(view_database(V, F, K, P, ts, free, block)[0])
         cache[key] = db

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..geometry import Intrinsics
 from ..utils import stable_seed
-from .retrieval import Database, describe
+from .retrieval import Database, describe_block
 
 log = logging.getLogger(__name__)
 
@@ -184,7 +184,7 @@ def view_database(vertices, faces, K: Intrinsics, poses, timestamps, free: FreeS
     P, src, dropped = view_poses(poses, free, st)
     sK = K.strided(st.stride)
     depths = render_views(vertices, faces, K, P, st)
-    desc = [describe(d, sK, b["descriptor"], b["thumbnail_size"]) for d in depths]
+    desc = [describe_block(d, sK, b) for d in depths]
     D = np.stack(desc) if desc else np.zeros((0, 1), np.float32)  # an empty database extends nothing
     db = Database(D, P, np.asarray(timestamps, np.float64)[src], np.full(len(P), "render"))
     log.info(
