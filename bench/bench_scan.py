@@ -60,6 +60,9 @@ def main() -> None:
     ap.add_argument("--wrong-room", type=int, default=0, help="every K-th ICL office frame as other-room queries")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
+    from synthloc.utils import set_threads
+
+    set_threads(args.threads)  # as `synthloc scan --threads` does: torch's default of every core oversubscribes
     out = Path(args.out)
     t0 = time.perf_counter()
     map_dir, query_dir = import_halves(out)

@@ -82,3 +82,5 @@ scan:
   map_truncation: 0.09
   map_points: 60000
   n_bootstrap: 200
+  # the scan's PoseNet once, small: two training views a mapping frame, four epochs
+  posenet: {views_per_frame: 2, train: {resize: [85, 64], crop: 56, width: 0.25, lrn: false, optimizer: adam, lr: 0.001, lr_schedule: cosine, epochs: 4, batch_size: 16, beta: 300.0}}

@@ -744,6 +744,25 @@ properties:
           noise: {type: boolean, default: true, description: "Views go through the Kinect depth noise model (render.noise's defaults)."}
           attempts: {type: integer, minimum: 1, default: 10, description: "Draws per view until its camera centre lies in observed free space; then it is dropped."}
           camera_radius: {type: number, minimum: 0, maximum: 2.0, default: 0.3, description: "Also free: within this distance (m) of a mapping camera centre, unless a frame saw a surface there (a handheld camera rarely looks back at where it is held)."}
+      posenet:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: >
+          PoseNet trained on the scan's own renders (synthloc.scan.posenet): the real mapping frames and synthetic
+          views around them, encoded as PoseNet's depth input; its pose per query is the PoseNet-alone baseline and,
+          turned, ranked and refined, the alternative `with_posenet` (the chain's answer or PoseNet's refined
+          candidate, the better fit), both paired per query against the chain. Needs scan.baselines.
+        properties:
+          enabled: {type: boolean, default: true, description: "Train the scan's PoseNet and report the two comparisons (about a minute on a 2-core CPU)."}
+          views_per_frame: {type: integer, minimum: 0, maximum: 100, default: 8, description: "Training views a mapping frame (scan.views' perturbation and free-space test, their own seed)."}
+          stride: {type: integer, minimum: 1, maximum: 16, default: 4, description: "Training views are rendered, and queries read, at every stride-th pixel of the camera (PoseNet's frames are small)."}
+          noise: {type: boolean, default: false, description: "Training views go through the Kinect noise model (rendered at full resolution, then subsampled; about 5x the render time)."}
+          input: {enum: [single, triple, normals, jet], default: single, description: "PoseNet's depth encoding (Li et al. 2016's four)."}
+          train:
+            type: object
+            default: {resize: [85, 64], crop: 56, width: 0.25, lrn: false, optimizer: adam, lr: 0.001, lr_schedule: cosine, epochs: 40, batch_size: 32, beta: 300.0}
+            description: "Keys of the `posenet` block that train the scan's PoseNet (the rest take the posenet schema's defaults); the default is the CPU default run's PoseNet."
 
   datasets:
     type: array

@@ -29,6 +29,7 @@ BLOCK = complete(
         "n_bootstrap": 50,
         "block_s": 0.3,
         "views": {"enabled": False},  # the chain on the real frames; tests/test_scan_views.py turns views on
+        "posenet": {"enabled": False},  # tests/test_scan_posenet.py trains one
     },
     "scan",
 )
@@ -141,4 +142,4 @@ def scan_options() -> list[str]:
         "block_s",
     )
     opts = [x for k in keys for x in (f"--{k.replace('_', '-')}", str(BLOCK[k]))]
-    return opts + ["--views", "{enabled: false}", "--threads", "1"]
+    return opts + ["--views", "{enabled: false}", "--posenet", "{enabled: false}", "--threads", "1"]

@@ -63,7 +63,11 @@ def run_scan(args) -> None:
             f"; median {100 * r['median_t_m']['point']:.1f} cm / {r['median_r_deg']['point']:.2f} deg, "
             f"{100 * r['within_5cm_5deg']['point']:.0f} % within 5 cm / 5 deg"
         )
-        labels = {"nearest_icp": "ICP from the top-1 retrieved pose", "real_only": "real mapping frames only"}
+        labels = {
+            "nearest_icp": "ICP from the top-1 retrieved pose",
+            "real_only": "real mapping frames only",
+            "posenet": "PoseNet alone",
+        }
         for name, label in labels.items():
             base = ev.get("baselines", {}).get(name)
             if base:

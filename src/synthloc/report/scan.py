@@ -37,7 +37,10 @@ BASELINE_LABELS = {
     "nearest_icp": "baseline: ICP from the top-1 retrieved mapping pose alone",
     "real_only": "baseline: the chain over the real mapping frames only (no synthetic views)",
     "with_views": "alternative: the chain with synthetic views added to the database",
+    "posenet": "baseline: PoseNet alone (trained on the scan's renders, unrefined)",
+    "with_posenet": "alternative: the chain with PoseNet's pose as one more candidate",
 }
+ALTERNATIVES = ("with_views", "with_posenet")  # methods that add to the chain rather than replace it
 
 
 def scan_rows(ev: dict, baselines: dict | None = None) -> list[dict]:
@@ -81,7 +84,7 @@ def baseline_sentence(name: str, base: dict) -> str:
     v = base.get("verdict")
     plain = {
         "full chain better": "the full chain beats it (the interval lies above 0)",
-        "baseline better": f"the {'alternative' if name == 'with_views' else 'baseline'} beats the full chain (the "
+        "baseline better": f"the {'alternative' if name in ALTERNATIVES else 'baseline'} beats the full chain (the "
         "interval lies below 0)",
         "not shown either way": "the full chain is not shown to beat it (the interval reaches 0)",
     }.get(v, "no interval, so neither is shown to beat the other")
@@ -89,6 +92,8 @@ def baseline_sentence(name: str, base: dict) -> str:
     same = {
         "real_only": "the same queries, ranking, ICP and map, retrieval over the real frames alone",
         "with_views": "the same queries, ranking, ICP and map, retrieval over the real frames and the views",
+        "posenet": "the same queries and map; PoseNet's pose, no retrieval, no ICP",
+        "with_posenet": "the same queries, ranking, ICP and map, PoseNet's pose added as a candidate",
     }.get(name, "the same queries, the same retrieval, the same ICP and map")
     return (
         f"Full chain minus {label} ({same}; paired on the same bootstrap draws): share within 5 cm / 5 deg "

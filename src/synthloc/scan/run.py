@@ -36,6 +36,8 @@ log = logging.getLogger(__name__)
 OTHER_WHAT = {
     "real_only": "the full chain over the real mapping frames alone (no synthetic views in the database)",
     "with_views": "the full chain with synthetic views added to the database (scan.views, for this comparison)",
+    "posenet": "PoseNet alone: trained on the scan's mapping frames and renders, its pose unrefined (scan.posenet)",
+    "with_posenet": "the chain's answer or PoseNet's pose turned, ranked and refined as a candidate, the better fit",
 }
 
 
@@ -56,6 +58,33 @@ def with_views(scan_map, mseq, block: dict):
         block,
     )
     return replace(scan_map, database=scan_map.database.extend(db))
+
+
+def posenet_comparisons(scan_map, mseq, mdepth, K, qdepth, results, block: dict, timing: dict) -> dict:
+    """PoseNet trained on the scan's renders (`posenet`): the baselines `posenet` (its pose alone, unrefined) and
+    `with_posenet` (the chain's answer or PoseNet's refined candidate, the better fit), timed into `timing`."""
+    from .posenet import ScanPoseNet, alone, refine_candidate
+
+    t0 = time.perf_counter()
+    net = ScanPoseNet.train(scan_map, mseq, mdepth, block)
+    T = net.predict(qdepth, K)
+    t1 = time.perf_counter()
+    only = [alone(scan_map, d, K, T[i]) for i, d in enumerate(qdepth)]
+    t2 = time.perf_counter()
+    better = [refine_candidate(scan_map, d, K, T[i], results[i], block) for i, d in enumerate(qdepth)]
+    t3 = time.perf_counter()
+    timing.update({f"posenet_{k}": v for k, v in net.timing.items()})
+    timing.update(posenet_predict_s=t1 - t0 - sum(net.timing.values()), baseline_with_posenet_s=t3 - t2)
+    none = np.full(len(qdepth), np.nan)
+    return {
+        "posenet": {"what": OTHER_WHAT["posenet"], "fits": only, "mapping_timestamps": none, "wall_s": t2 - t0},
+        "with_posenet": {
+            "what": OTHER_WHAT["with_posenet"],
+            "fits": better,
+            "mapping_timestamps": none,
+            "wall_s": t3 - t2,
+        },
+    }
 
 
 def read_frames(folder: str | Path, what: str):
@@ -181,6 +210,9 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
             "mapping_timestamps": other_map.database.timestamps[other_nearest],
             "wall_s": other_s,
         }
+
+    if b["baselines"] and b["posenet"]["enabled"]:
+        baselines.update(posenet_comparisons(scan_map, mseq, mdepth, qseq.intrinsics, qdepth, results, b, timing))
 
     conf = np.array([r.confidence for r in results])
     evaluation = None
