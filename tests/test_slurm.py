@@ -29,8 +29,18 @@ SNAKEMAKE = str(Path(sys.executable).with_name("snakemake"))
 PROFILE = ROOT / "profiles" / "slurm" / "config.yaml"
 STATE = Path(os.environ.get("SLURM_LOCAL_DIR", "/tmp/synthloc-slurm"))
 # The stages whose artefacts must be byte-identical between a local and a SLURM run.
-GEOMETRY_TARGETS = ["scenes", "trajectories", "render", "overlap"]
-GEOMETRY_GLOBS = ["scenes/*", "trajectories/*", "render/*", "datasets/*", "overlap/*"]
+# One sequence of each kind, not the whole geometry half (25 jobs, 6 min through SLURM at ~15 s a job): the synthetic
+# chain of one trajectory (scene, plan, render, overlap) and one real dataset (import, overlap). Every geometry rule
+# goes through SLURM once; the other trajectories run the same rules on other wildcards.
+GEOMETRY_TARGETS = ["results/overlap/smoke_room/t00/overlap.npy", "results/overlap/7scenes/redkitchen/overlap.npy"]
+GEOMETRY_GLOBS = [
+    "scenes/*",
+    "trajectories/smoke_room/t00/*",
+    "render/smoke_room/t00/*",
+    "datasets/*",
+    "overlap/smoke_room/t00/*",
+    "overlap/7scenes/redkitchen/*",
+]
 # under those folders but built by other stages than GEOMETRY_TARGETS: the report's contact sheets beside each
 # sequence, and PoseNet's extrapolation test poses (trajectory and render)
 NOT_GEOMETRY_STAGES = ["*_preview.png", "render/*/pn_extrapolation/*", "trajectories/*/pn_extrapolation/*"]
@@ -80,6 +90,7 @@ def slurm_profile(cluster, tmp_path_factory) -> Path:
         {
             "slurm-status-command": "squeue",  # sacct needs slurmdbd, which the test cluster lacks
             "slurm-init-seconds-before-status-checks": 2,  # the default waits 40 s before the first check
+            "seconds-between-status-checks": 2,  # the default, 10 s, notices a finished job up to 10 s late
             "cores": cluster["cpus"],
             "max-threads": cluster["cpus"],
             "retries": 0,
@@ -192,19 +203,21 @@ def test_profile_sends_training_rules_to_gpu_partition(tiny_run):
 
 @pytest.mark.workflow
 def test_geometry_identical_to_local_run(cluster, slurm_profile, smoke_run, tmp_path):
-    """The geometry half of the smoke workflow through SLURM equals the local run byte for byte."""
+    """The geometry stages of the smoke workflow through SLURM (one trajectory's chain, one real dataset) equal the
+    local run byte for byte."""
     wd = tmp_path / "slurm-smoke"
     p, seconds = run_slurm(wd, slurm_profile, *GEOMETRY_TARGETS, limit_s=1500)
-    _report_time(f"smoke geometry ({' '.join(GEOMETRY_TARGETS)}) through SLURM", seconds)
+    _report_time("smoke geometry (one trajectory, one dataset) through SLURM", seconds)
     assert p.returncode == 0, f"snakemake --executor slurm failed ({p.returncode}):\n{p.stderr[-6000:]}"
     # The jobs really went through SLURM: every geometry job rule was submitted with sbatch.
     submitted = re.findall(r"submitted with SLURM jobid \d+ \(log: \S*/slurm_logs/rule_(\w+)/", p.stderr)
-    assert {"make_scene", "plan_trajectory", "render_sequence", "compute_overlap"} <= set(submitted), p.stderr[-3000:]
+    expected = {"make_scene", "plan_trajectory", "render_sequence", "compute_overlap", "import_dataset"}
+    assert expected <= set(submitted), p.stderr[-3000:]
 
     local = mf.write_manifest(smoke_run / "results", tmp_path / "local.tsv", threads=cluster["cpus"])
     remote = mf.write_manifest(wd / "results", tmp_path / "slurm.tsv", threads=cluster["cpus"])
     local_geometry = [path for path in local if mf.matches(path, GEOMETRY_GLOBS)]
-    assert any(path.startswith("render/") for path in local_geometry)
-    assert any(path.startswith("overlap/") for path in local_geometry)
+    for kind in ("scenes/", "trajectories/", "render/", "datasets/", "overlap/smoke_room/", "overlap/7scenes/"):
+        assert any(path.startswith(kind) for path in local_geometry), kind
     diffs = mf.compare_manifests(local, remote, only=GEOMETRY_GLOBS, exclude=NOT_GEOMETRY_STAGES)
     assert not diffs, "local and SLURM geometry differ:\n" + "\n".join(map(str, diffs[:50]))
