@@ -1,7 +1,8 @@
 # scan stage (issue 23, "bring your scan"): per `scans:` entry, its mapping and query frames imported as TUM folders
 # (results/scans/{scan}/map/, query/), the query depth frames relocalised in the scan fused from the mapping frames
 # (results/scans/{scan}/reloc/: predictions.txt in the poses' own world frame, relocalised.txt, coarse.txt,
-# baseline_nearest_icp.txt, baseline_real_only.txt, predictions.csv, summary.json, capture.json, mesh.ply, mapping.txt)
+# baseline_nearest_icp.txt, baseline_real_only.txt or baseline_with_views.txt, baseline_posenet.txt,
+# baseline_with_posenet.txt, predictions.csv, summary.json, capture.json, mesh.ply, mapping.txt)
 # and the report's figures (top.png, cdf.png).
 # The refusal threshold is chosen on the mapping frames alone (leave-block-out), never on the queries.
 

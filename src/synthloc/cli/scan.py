@@ -14,9 +14,11 @@ coarse candidates by retrieval (a learning-free depth thumbnail) over the mappin
 the Kinect noise model), ranked by how well the query's depth agrees with the mesh rendered at each, the best
 refined by multi-scale point-to-plane ICP (small_gicp), kept by inlier fraction and residual. The confidence is
 the inlier fraction of the final fit; a query below the threshold, chosen on the mapping frames alone
-(leave-block-out), is listed as not relocalised. Beside the chain (unless --no-baselines) run the baselines a
-sceptic asks for: ICP from the top-1 retrieved mapping frame's pose alone (no turns, no ranking), and, with views,
-the same chain over the real mapping frames only; each compared paired per query.
+(leave-block-out, each frame also relocalised with its neighbourhood withheld so that wrong answers are refused),
+is listed as not relocalised. Beside the chain (unless --no-baselines) run the baselines a sceptic asks for: ICP
+from the top-1 retrieved mapping frame's pose alone (no turns, no ranking), the chain with views added (or, with
+views, over the real mapping frames only), and a PoseNet trained on the mapping frames and renders (--posenet),
+alone and as one more candidate; each compared paired per query.
 
 input:  MAP, a TUM folder with poses (depth/, depth.txt, groundtruth.txt, camera.yaml; e.g. `synthloc import`);
         QUERY, a TUM folder of depth frames, with or without groundtruth.txt (without: no errors, predictions only).
@@ -24,7 +26,8 @@ output: DIR/predictions.txt (TUM, every query, refused ones included, in MAP's w
         accepted ones), coarse.txt, predictions.csv (status, confidence, fit; errors with ground truth),
         summary.json (threshold, medians and shares within 5 cm / 5 deg and 10 cm / 10 deg with block-bootstrap
         intervals, coarse against refined, wall time per stage), confidence_curve.csv (with ground truth);
-        baseline_nearest_icp.txt and baseline_real_only.txt (TUM, the baselines' poses), their columns in
+        baseline_nearest_icp.txt, baseline_with_views.txt or baseline_real_only.txt, baseline_posenet.txt and
+        baseline_with_posenet.txt (TUM, the baselines' poses), their columns in
         predictions.csv and summary.json `baselines` (measures, full chain minus baseline with paired intervals,
         the verdict); summary.json `views` (views rendered, dropped, queries whose winning candidate was a view).
 """
