@@ -66,6 +66,11 @@ siamese:
   batch_size: 32
   val_every: 200
   threshold_pairs: 1000
+  # triplet (semi-hard negatives within the batch, cross-room negatives) rather than the paper's contrastive loss:
+  # chosen on the validation room and the calibration sequence only (docs/study_training.md): validation AUC 0.986
+  # against 0.926, +0.060 [+0.006, +0.143]; calibration Depth AP +0.081 [+0.011, +0.158]; the only setting whose
+  # trained net beats its initialisation there (+0.029 [+0.000, +0.058])
+  loss: triplet
 
 descriptors:
   imagenet: true        # Intensity-ImageNet (EfficientNet-Lite0, ImageNet weights from a wheel): ~80 ms CPU a frame

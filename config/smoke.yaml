@@ -27,6 +27,7 @@ siamese:
   width: 0.25
   iterations: 40
   rgb_iterations: 40      # (config.yaml's value would apply otherwise: --configfile overlays it)
+  loss: contrastive       # the paper's loss (config.yaml's triplet is run by tests/test_siamese_losses.py)
   batch_size: 32
   positive_overlap: 0.5   # smoke only: 30-frame trajectories have ~15 pairs above the paper's 0.75
   warmup: 5
