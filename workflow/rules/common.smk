@@ -119,6 +119,14 @@ def siamese_file(name, net="{net}"):
     return res(f"models/siamese/{net}/{name}")
 
 
+def scan_net():
+    """The depth net file the `depth_net` descriptor runs: `scan.net` when set, else the run's own trained depth
+    net (so the scan waits for train_siamese only when that descriptor is chosen); none for the other descriptors."""
+    if config["scan"]["descriptor"] != "depth_net":
+        return []
+    return rule_path(config["scan"]["net"]) if config["scan"].get("net") else siamese_file("model.pt", "depth")
+
+
 def posenet_file(name, room="{scene}"):
     """posenet/<room>/...: a PoseNet room's frames, models, predictions and tables"""
     return res(f"posenet/{room}/{name}")

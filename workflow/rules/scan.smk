@@ -9,14 +9,6 @@
 SCAN_RUN_FILES = ("top.png", "cdf.png")
 
 
-def scan_net():
-    """The depth net file the `depth_net` descriptor runs: `scan.net` when set, else the run's own trained depth
-    net (so the scan waits for train_siamese only when that descriptor is chosen); none for the other descriptors."""
-    if config["scan"]["descriptor"] != "depth_net":
-        return []
-    return rule_path(config["scan"]["net"]) if config["scan"].get("net") else siamese_file("model.pt", "depth")
-
-
 rule import_scan:
     input:
         source=lambda wc: rule_path(PLAN.scan_source(wc.scan, wc.half)),
