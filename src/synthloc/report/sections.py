@@ -219,7 +219,14 @@ def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
     doc.add(
         f"{branch}, input {s['input_size']} px, {s['iterations']} iterations; the paper: AlexNet, 227 px, full "
         f"width, 100,000 SGD iterations), {loss.replace('_', '-')} loss on pairs labelled by overlap > "
-        f"{s['positive_overlap']:g}.",
+        f"{s['positive_overlap']:g}."
+        + (
+            " The loss was chosen by the training study on the validation room and the calibration sequence only "
+            "(config/study_training.yaml, docs/study_training.md: the triplet loss beat the contrastive reference "
+            "and its own initialisation there), never on evaluation sequences."
+            if loss == "triplet"
+            else ""
+        ),
         "",
     )
     rows, untimed = [], []
