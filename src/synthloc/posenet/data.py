@@ -148,11 +148,17 @@ def targets(table: pd.DataFrame) -> np.ndarray:
 
 def encode_frame(seq, i: int, kind: str, size: tuple[int, int]) -> np.ndarray:
     """Frame i of `seq` in input `kind`, resized to size = (width, height): uint8 (h, w, C)."""
+    return encode_image(seq.rgb(i) if kind == "rgb" else seq.depth(i), kind, seq.intrinsics, size)
+
+
+def encode_image(img: np.ndarray, kind: str, K, size: tuple[int, int]) -> np.ndarray:
+    """A colour image (`rgb`) or a depth image (m) seen with camera K in input `kind`, resized to size = (width,
+    height) with area interpolation: uint8 (h, w, C)."""
     import cv2
 
     from ..encodings import encode_depth
 
-    img = seq.rgb(i) if kind == "rgb" else encode_depth(seq.depth(i), kind, seq.intrinsics)
+    img = img if kind == "rgb" else encode_depth(img, kind, K)
     img = cv2.resize(img, tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
     return img[..., None] if img.ndim == 2 else img
 

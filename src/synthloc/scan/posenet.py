@@ -59,15 +59,9 @@ def training_frames(scan_map, mseq, mdepth, block: dict) -> tuple[list[np.ndarra
 
 def encode(depths, K: Intrinsics, kind: str, size) -> np.ndarray:
     """uint8 (n, h, w, C) PoseNet inputs of depth frames seen with camera K, resized to size = (width, height)."""
-    import cv2
+    from ..posenet.data import encode_image
 
-    from ..encodings import encode_depth
-
-    out = []
-    for d in depths:
-        img = cv2.resize(encode_depth(d, kind, K), tuple(int(v) for v in size), interpolation=cv2.INTER_AREA)
-        out.append(img[..., None] if img.ndim == 2 else img)
-    return np.stack(out)
+    return np.stack([encode_image(d, kind, K, size) for d in depths])
 
 
 @dataclass
