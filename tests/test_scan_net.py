@@ -55,6 +55,11 @@ def test_a_missing_or_wrong_net_is_one_line(tmp_path, net_block):
     rgb = tiny_model(tmp_path / "rgb.pt", "rgb", seed=1)
     with pytest.raises(SynthlocError, match=r"rgb\.pt \(config key scan\.net\): .*'rgb' frames"):
         describe_block(depth, K, {**net_block, "net": str(rgb)})
+    hostile = tmp_path / "hostile.pt"  # a pickle whose loading would run a shell command
+    hostile.write_bytes(b"cos\nsystem\n(S'touch " + str(tmp_path / "pwned").encode() + b"'\ntR.")
+    with pytest.raises(SynthlocError, match="hostile.pt"):
+        describe_block(depth, K, {**net_block, "net": str(hostile)})
+    assert not (tmp_path / "pwned").exists()
     with pytest.raises(SynthlocError, match="nothing.pt: Siamese model not found"):
         describe_block(depth, K, {**net_block, "net": str(tmp_path / "nothing.pt")})
 

@@ -18,7 +18,9 @@ def threshold_evidence(th: dict) -> str:
         text += (
             f" and {th['n_impostors']} impostor relocalisations of them with their own neighbourhood withheld "
             f"({th.get('n_wrong')} wrong answers in all, {100 * _num(th.get('wrong_accepted')):.0f} % of them "
-            f"accepted; set by the {str(th.get('set_by', 'precision')).replace('_', '-')} rule)"
+            f"accepted; set by the {str(th.get('set_by', 'precision')).replace('_', '-')} rule; the impostor design "
+            "was added after the default scan's query confidences were seen, its value is computed on mapping "
+            "frames alone)"
         )
     return text
 
