@@ -30,10 +30,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from synthloc import joint, robust
+from synthloc import joint
 from synthloc.contracts import descriptors as descriptor_files
 from synthloc.contracts import overlap as overlap_file
 from synthloc.contracts import revisit_gap
+from synthloc.joint import robust
 from synthloc.schema import complete
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +98,7 @@ JOB = """
 import sys, json
 from synthloc import joint
 try:
-    from synthloc import joint_summary, transfer
+    from synthloc.joint import summary as joint_summary, per_sequence
 except ImportError:  # the code before the per-sequence and summary jobs moved out of joint
     transfer = joint_summary = None
 kind, a = sys.argv[1], json.loads(sys.argv[2])

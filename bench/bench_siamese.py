@@ -39,6 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from synthloc import precision, shards, siamese  # noqa: E402
+from synthloc.contracts import frames as frames_file  # noqa: E402
+from synthloc.contracts import shards as shard_files  # noqa: E402
 from synthloc.pair_sampling import Sampling  # noqa: E402
 from synthloc.schema import complete  # noqa: E402
 from synthloc.utils import set_threads  # noqa: E402
@@ -70,7 +72,7 @@ def synthetic_pairs(root: Path, size: int, n_traj: int = 4, n: int = 120) -> dic
     return {
         "train": root / "train",
         "val": root / "val",
-        "frames": shards.frames_paths(root / "frames", list(train) + list(val), "hha"),
+        "frames": frames_file.frames_paths(root / "frames", list(train) + list(val), "hha"),
     }
 
 
@@ -134,17 +136,17 @@ def main() -> None:
     if args.pairs:
         if args.frames_root is None:
             ap.error("--pairs needs --frames-root")
-        df = shards.read_split(args.pairs)
+        df = shard_files.read_split(args.pairs)
         ids = sorted(df["trajectory"].unique())
         data = {
             "train": args.pairs,
             "val": args.pairs,
-            "frames": shards.frames_paths(args.frames_root, ids, args.modality),
+            "frames": frames_file.frames_paths(args.frames_root, ids, args.modality),
         }
     else:
         data = synthetic_pairs(Path(tmp.name), args.size)
-    train = shards.PairSet(data["train"], data["frames"], args.size)
-    val = shards.PairSet(data["val"], data["frames"], args.size)
+    train = shard_files.PairSet(data["train"], data["frames"], args.size)
+    val = shard_files.PairSet(data["val"], data["frames"], args.size)
     trainers = {
         label: siamese.Trainer(
             "depth", settings(args, p, cl), train, val, Path(tmp.name) / "ckpt" / label, seed=0, device="cpu"

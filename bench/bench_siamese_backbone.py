@@ -29,7 +29,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from bench_siamese import load, settings, synthetic_pairs  # noqa: E402
 
-from synthloc import precision, shards, siamese  # noqa: E402
+from synthloc import precision, siamese  # noqa: E402
+from synthloc.contracts import shards as shard_files  # noqa: E402
 from synthloc.utils import set_threads  # noqa: E402
 
 SUBJECTS = {  # label -> siamese keys
@@ -57,8 +58,8 @@ def main() -> None:
     set_threads(args.threads)
     tmp = tempfile.TemporaryDirectory(prefix="bench_backbone_")
     data = synthetic_pairs(Path(tmp.name), args.size)
-    train = shards.PairSet(data["train"], data["frames"], args.size)
-    val = shards.PairSet(data["val"], data["frames"], args.size)
+    train = shard_files.PairSet(data["train"], data["frames"], args.size)
+    val = shard_files.PairSet(data["val"], data["frames"], args.size)
     base = settings(args, args.precision, "auto").as_dict()
     trainers = {
         label: siamese.Trainer(

@@ -144,14 +144,14 @@ def seq_setup(tmp_path_factory):
     from helpers.descriptors import SIZE, tiny_model
     from helpers.shards import tum_folder
 
-    from synthloc import shards
+    from synthloc import encode_frames
     from synthloc.io.tum_folder import read_sequence
 
     root = tmp_path_factory.mktemp("desc")
     folder = tum_folder(root / "seq", n=5)
     seq = read_sequence(folder)
-    shards.encode_sequence(seq, root / "hha.npy", "hha", SIZE, info_path=root / "hha.json")
-    shards.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE, info_path=root / "rgb.json")
+    encode_frames.encode_sequence(seq, root / "hha.npy", "hha", SIZE, info_path=root / "hha.json")
+    encode_frames.encode_sequence(seq, root / "rgb.npy", "rgb", SIZE, info_path=root / "rgb.json")
     return {
         "root": root,
         "seq": folder,

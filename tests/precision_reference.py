@@ -93,7 +93,7 @@ def siamese_batches(steps: int = SIAMESE_STEPS, n: int = 16, size: int = 48) -> 
 def siamese_pairs(root: Path):
     """Train and validation `PairSet`s over panorama shards (the trainer needs them to exist; the weights of
     `siamese_run` do not depend on them)."""
-    from synthloc.shards import PairSet
+    from synthloc.contracts.shards import PairSet
 
     p = panorama_shards(root, n_train=2, n=24, size=48)
     return PairSet(p["train_dir"], p["frames"], 48), PairSet(p["val_dir"], p["frames"], 48)

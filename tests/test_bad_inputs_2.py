@@ -22,7 +22,7 @@ import torch
 from helpers.descriptors import SIZE, tiny_model
 from helpers.shards import tum_folder
 
-from synthloc import cli, shards, siamese
+from synthloc import cli, encode_frames, siamese
 from synthloc.io.tum_folder import read_sequence
 from synthloc.utils import SynthlocError
 
@@ -77,7 +77,7 @@ def tiny(tmp_path_factory):
     seq = tum_folder(root / "seq", n=5)
     s = read_sequence(seq)
     for m in ("hha", "rgb"):
-        shards.encode_sequence(s, root / f"{m}.npy", m, SIZE, info_path=root / f"{m}.json")
+        encode_frames.encode_sequence(s, root / f"{m}.npy", m, SIZE, info_path=root / f"{m}.json")
     return {
         "root": root,
         "seq": seq,

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 from conftest import SHARED_DATA
 
-from synthloc import checks
-from synthloc.io import datasets, fingerprint
+from synthloc.io import checks, datasets, fingerprint
 from synthloc.scenes.free_space import barycentric_chunks, bounded_resolution, surface_samples
 from synthloc.utils import SynthlocError
 

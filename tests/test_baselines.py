@@ -18,10 +18,10 @@ from helpers.shards import panorama_shards
 from helpers.siamese import TINY
 
 from synthloc import bow, descriptors, siamese
+from synthloc.contracts.shards import PairSet
 from synthloc.geometry import Intrinsics, write_camera_yaml
 from synthloc.io.images import read_rgb, write_depth_png, write_rgb_png
 from synthloc.io.tum_folder import read_sequence, write_sequence_lists
-from synthloc.shards import PairSet
 from synthloc.utils import SynthlocError
 
 KITCHEN = "7scenes/redkitchen/seq-01/frame-{:06d}.color.jpg"

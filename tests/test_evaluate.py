@@ -342,7 +342,8 @@ def imagenet_planted(tmp_path, name, n, seed):
 def fit_planted(tmp_path, cal, intensity: str) -> dict:
     """The joint stage as the workflow runs it with joint.intensity = `intensity`: fits of O ~ I and
     O ~ D + I + D:I on the calibration sequence's `intensity`.npy, then models.json; returns the summaries."""
-    from synthloc import joint, joint_summary
+    from synthloc import joint
+    from synthloc.joint import summary as joint_summary
     from synthloc.schema import complete
 
     J = complete({}, "joint")
@@ -429,7 +430,8 @@ def test_the_joint_model_reads_the_intensity_joint_intensity_names(tmp_path):
 def test_a_joint_model_without_its_intensity_descriptor_or_files_is_refused(tmp_path):
     """A sequence without the descriptor models.json's I term names, and a summary whose calibration files are
     not joint.intensity's, are errors naming what is missing (not a silent score with another file)."""
-    from synthloc import joint, joint_summary
+    from synthloc import joint
+    from synthloc.joint import summary as joint_summary
 
     cal = imagenet_planted(tmp_path, "x/cal", 60, 1)
     good = fit_planted(tmp_path, cal, "intensity_imagenet")

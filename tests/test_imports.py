@@ -1,77 +1,22 @@
-"""The synthloc package's internal imports form no cycle (and name modules that exist).
+"""The synthloc package's internal imports: no cycle, no stale name, at most nine layers of stages, and a code
+hash that follows them.
 
-Every module under src/synthloc is parsed with `ast` (nothing is imported): each `import synthloc.x`,
-`from synthloc.x import n`, `from .x import n` and `from .. import n` anywhere in the file, function-level (lazy)
-imports included, since a lazy import still makes a circle, is an edge to the module it names. `from pkg import
-name` is an edge to `pkg.name` when that is a module, else to `pkg` (its `__init__`). A package's `__init__` is the
-node `pkg`, so `pkg` re-exporting its submodules is fine as long as no submodule imports `pkg` back: such an edge
-closes a cycle through `pkg` and is reported. Importing `pkg.sub` is an edge to `pkg.sub` only (Python runs
-`pkg/__init__` first, but counting that would make every re-exporting `__init__` a cycle).
+The graph is `synthloc.imports.import_graph` (read from source with `ast`, lazy imports included: a lazy import still
+makes a circle). A package's `__init__` is the node `pkg`, so `pkg` re-exporting its submodules is fine as long as no
+submodule imports `pkg` back: such an edge closes a cycle through `pkg` and is reported.
 
-The walk uses `pkgutil.iter_modules` folder by folder rather than `pkgutil.walk_packages`, which imports every
-subpackage to recurse into it, i.e. torch for some, and whichever synthloc comes first on sys.path (the editable
-install may be another checkout than this one).
+Layers are counted by stage, as a new engineer reads the package: each top-level module and each subpackage is one
+unit (`contracts`, a folder of independent file contracts, counts file by file); a unit stands one layer above the
+highest unit it imports. At most nine layers, and no cycle among units (a subpackage importing a module that
+imports the subpackage back would hide one).
 """
 
 from __future__ import annotations
 
-import ast
-import pkgutil
-from pathlib import Path
-
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "synthloc"
-
-
-# -- the graph ----------------------------------------------------------------------------------------------------
-def package_modules(root: Path = SRC, name: str = "synthloc") -> dict[str, tuple[Path, bool]]:
-    """{module name: (file, is_package)} of the package at `root` and everything below it."""
-    out = {name: (root / "__init__.py", True)}
-    for info in pkgutil.iter_modules([str(root)]):
-        full = f"{name}.{info.name}"
-        if info.ispkg:
-            out.update(package_modules(root / info.name, full))
-        else:
-            out[full] = (root / f"{info.name}.py", False)
-    return out
-
-
-def imports_of(module: str, is_package: bool, source: str, known: set[str], top: str = "synthloc") -> list[str]:
-    """The modules of `known` that `module`'s source imports (sorted, without itself); names under `top` that
-    resolve to no known module come back prefixed with '?', so a stale import (a renamed module) is caught too."""
-    package = module if is_package else module.rpartition(".")[0]
-    found: set[str] = set()
-
-    def add(target: str) -> None:
-        if target == top or target.startswith(top + "."):
-            found.add(target if target in known else f"?{target}")
-
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                add(alias.name)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = package.split(".")
-                if node.level - 1 >= len(parts):
-                    found.add(f"?{'.' * node.level}{node.module or ''} (beyond the top package)")
-                    continue
-                base = ".".join(parts[: len(parts) - (node.level - 1)])
-                target = f"{base}.{node.module}" if node.module else base
-            else:
-                target = node.module
-            for alias in node.names:
-                sub = f"{target}.{alias.name}"
-                add(sub if sub in known else target)
-    found.discard(module)
-    return sorted(found)
-
-
-def import_graph(root: Path = SRC, name: str = "synthloc") -> dict[str, list[str]]:
-    mods = package_modules(root, name)
-    known = set(mods)
-    return {m: imports_of(m, pkg, path.read_text(), known, name) for m, (path, pkg) in sorted(mods.items())}
+from synthloc.imports import closure, import_graph, imports_of, layers, longest_chain, source_hash, unit_graph
+from synthloc.utils import SynthlocError
 
 
 # -- the cycle finder ---------------------------------------------------------------------------------------------
@@ -215,3 +160,81 @@ def test_the_package_has_no_import_cycle(graph):
     assert not found, "import cycles:\n" + "\n".join(
         f"  {' -> '.join(_cycle_in(graph, set(c)))}   (one circle of imports among: {', '.join(c)})" for c in found
     )
+
+
+# -- layers by stage ------------------------------------------------------------------------------------------------
+MAX_LAYERS = 9
+SPLIT = ("contracts",)
+
+
+def test_layer_count_on_a_planted_package():
+    g = {
+        "p.a": ["p.b.x"],
+        "p.b.x": ["p.b.y"],
+        "p.b.y": ["p.c"],
+        "p.c": [],
+        "p.k.one": ["p.c"],
+        "p.k.two": ["p.a"],
+    }
+    units = unit_graph(g, split=("k",))
+    lay = layers(units)
+    assert lay == {"p.a": 3, "p.b": 2, "p.c": 1, "p.k.one": 2, "p.k.two": 4}
+    assert longest_chain(units, lay) == ["p.k.two", "p.a", "p.b", "p.c"]
+    g["p.c"] = ["p.b.x"]  # a module below the folder importing the folder back: a cycle among units
+    with pytest.raises(SynthlocError, match="cycle"):
+        layers(unit_graph(g))
+    g["p.c"] = []
+    # a imports k.one, k.two imports a: no module cycle, but a cycle between a and the folder k read as one unit
+    with pytest.raises(SynthlocError, match="cycle"):
+        layers(unit_graph({**g, "p.a": ["p.b.x", "p.k.one"], "p.k.one": ["p.k.two"]}, split=()))
+
+
+def test_the_package_has_at_most_nine_layers_of_stages(graph):
+    units = unit_graph(graph, split=SPLIT)
+    lay = layers(units)
+    chain = longest_chain(units, lay)
+    assert max(lay.values()) <= MAX_LAYERS, (
+        f"{max(lay.values())} layers of imports (at most {MAX_LAYERS}): " + " -> ".join(chain)
+    )
+
+
+def test_importing_the_evaluation_does_not_import_torch():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, synthloc.evaluate, synthloc.joint, synthloc.contracts.descriptors; print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"
+
+
+# -- the code hash --------------------------------------------------------------------------------------------------
+def test_code_hash_covers_what_a_module_imports_lazily_or_not(tmp_path):
+    pkg = tmp_path / "toy"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "stage.py").write_text("from .sub import leaf\n")
+    (pkg / "sub" / "leaf.py").write_text("def f():\n    from ..deep import g\n    return g\n")
+    (pkg / "deep.py").write_text("g = 1\n")
+    (pkg / "other.py").write_text("x = 1\n")
+    h = lambda *m: source_hash(*m, root=pkg, name="toy")  # noqa: E731
+    assert closure(["stage"], pkg, "toy") == ["toy.deep", "toy.stage", "toy.sub.leaf"]
+    assert closure(["sub"], pkg, "toy") == ["toy.deep", "toy.sub", "toy.sub.leaf"]  # a folder: all it holds
+    assert closure(["sub.__init__"], pkg, "toy") == ["toy.sub"]  # its __init__ alone
+    a = h("stage")
+    assert a == h("stage") and len(a) == 16
+    (pkg / "other.py").write_text("x = 2\n")  # not imported: same hash
+    assert h("stage") == a
+    (pkg / "deep.py").write_text("g = 2\n")  # imported lazily, two steps away: a new hash
+    assert h("stage") != a
+    with pytest.raises(SynthlocError, match="no module toy.nothing"):
+        h("nothing")
+
+
+def test_the_workflow_code_hash_names_real_modules():
+    assert len(source_hash("geometry")) == 16
+    assert source_hash("geometry") != source_hash("render")
+    with pytest.raises(SynthlocError):
+        source_hash("no_such_module")

@@ -11,7 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from synthloc import joint, joint_summary, pairs, robust, transfer
+from synthloc import joint, pairs
+from synthloc.joint import per_sequence, robust
+from synthloc.joint import summary as joint_summary
 from synthloc.schema import complete
 from synthloc.utils import SynthlocError, stable_seed
 
@@ -203,7 +205,7 @@ def test_fit_and_summarise_jobs(tmp_path):
 def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_sequences(tmp_path):
     s = write_sequence(tmp_path, "seq", seed=2, n=50)
     out = tmp_path / "per_seq.csv"
-    ps = transfer.per_sequence_job(
+    ps = per_sequence.per_sequence_job(
         "x/seq",
         "evaluation",
         str(s["depth"]),
@@ -246,7 +248,7 @@ def test_per_sequence_job_matches_the_calibration_fit_and_names_unfittable_seque
     np.save(full / "overlap.npy", np.ones((20, 20), np.float32))
     for m in ("depth", "intensity"):
         np.save(full / f"{m}.npy", np.eye(20, 8, dtype=np.float32))
-    bad = transfer.per_sequence_job(
+    bad = per_sequence.per_sequence_job(
         "x/full",
         "evaluation",
         str(full / "depth.npy"),
@@ -364,7 +366,7 @@ def test_blocks_never_span_calibration_sequences():
 
 
 def test_out_of_sample_r2_is_the_in_sample_one_on_the_calibration_sequence(tmp_path):
-    from synthloc import transfer
+    from synthloc.joint import per_sequence
 
     cal = planted_sequence(tmp_path, "x/cal", 50, BETA, 3)
     ev = planted_sequence(tmp_path, "x/ev", 40, BETA + np.array([0.0, 0.1, -0.1, 0.0]), 4)
@@ -395,7 +397,7 @@ def test_out_of_sample_r2_is_the_in_sample_one_on_the_calibration_sequence(tmp_p
     comp = pd.read_csv(names[1]).set_index(["model", "estimator"])
     per = {}
     for key, s in (("x/cal", cal), ("x/ev", ev)):
-        per[key] = transfer.per_sequence_job(
+        per[key] = per_sequence.per_sequence_job(
             key,
             "calibration" if key == "x/cal" else "evaluation",
             s["depth"],
@@ -431,13 +433,13 @@ def test_out_of_sample_r2_is_the_in_sample_one_on_the_calibration_sequence(tmp_p
 
 
 def test_slopes_and_the_monotone_choice():
-    from synthloc import transfer
+    from synthloc.joint import per_sequence
 
     D, I = np.array([0.2, 0.5, 1.0, 1.5]), np.array([0.1, 0.9, 1.2, 2.0])
-    s = transfer.slopes(("D", "I", "D:I"), np.array([1.0, -0.5, -0.2, 0.4]), D, I)
+    s = per_sequence.slopes(("D", "I", "D:I"), np.array([1.0, -0.5, -0.2, 0.4]), D, I)
     np.testing.assert_allclose(s["D"], -0.5 + 0.4 * I)  # rises where I > 1.25: one pair of four
     np.testing.assert_allclose(s["I"], -0.2 + 0.4 * D)  # rises where D > 0.5: two pairs
-    assert set(transfer.slopes(("I",), np.array([1.0, -0.3]), D, I)) == {"I"}
+    assert set(per_sequence.slopes(("I",), np.array([1.0, -0.3]), D, I)) == {"I"}
     rows = []
     for model, est, coef in (
         ("D + I + D:I", "MM", [1.0, -0.5, -0.2, 0.4]),
@@ -454,31 +456,35 @@ def test_slopes_and_the_monotone_choice():
         f = joint.parse_formula(model)
         rows += [{"model": f.text, "estimator": est, "term": t, "mean": c} for t, c in zip(f.names, coef)]
     coefs = pd.DataFrame(rows)
-    tab = transfer.slope_table(coefs, [joint.parse_formula("D + I + D:I")], D, I).set_index(["estimator", "distance"])
+    tab = per_sequence.slope_table(coefs, [joint.parse_formula("D + I + D:I")], D, I).set_index(
+        ["estimator", "distance"]
+    )
     assert tab.loc[("MM", "D"), "share_rising"] == 0.25 and tab.loc[("MM", "I"), "share_rising"] == 0.5
     formulas = joint.model_set(joint.PAPER_MODELS, [])
-    ch = transfer.monotone_choice(coefs, formulas, ["D + I + D:I", "I + D:I"], D, I, 0.0)
+    ch = per_sequence.monotone_choice(coefs, formulas, ["D + I + D:I", "I + D:I"], D, I, 0.0)
     assert ch["D + I + D:I"]["MM"]["dropped"] == ["D:I"]  # D + I is monotone
     assert ch["D + I + D:I"]["OLS"]["dropped"] == []  # no interaction: already monotone
     # I + D:I rises and so does I alone: nothing monotone is left, the model is kept and says so
     assert ch["I + D:I"]["MM"]["dropped"] == [] and "note" in ch["I + D:I"]["MM"]
     assert ch["I + D:I"]["OLS"]["dropped"] == []
     # the tolerance: a quarter of the pairs rising with D is allowed, half rising with I is not
-    assert transfer.monotone_choice(coefs, formulas, ["D + I + D:I"], D, I, 0.5)["D + I + D:I"]["MM"]["dropped"] == []
+    assert (
+        per_sequence.monotone_choice(coefs, formulas, ["D + I + D:I"], D, I, 0.5)["D + I + D:I"]["MM"]["dropped"] == []
+    )
     models = {"D + I + D:I": {"slug": "D_I_DxI", "terms": ["Intercept", "D", "I", "D:I"], "MM": {}, "OLS": {}}}
-    models = transfer.apply_monotone(models, coefs, ch)
+    models = per_sequence.apply_monotone(models, coefs, ch)
     assert models["D + I + D:I"]["MM"] == {"Intercept": 1.0, "D": -0.3, "I": -0.1, "D:I": 0.0}
     pred = joint.predict(models["D + I + D:I"], "MM", D, I)
     np.testing.assert_allclose(pred, 1.0 - 0.3 * D - 0.1 * I)
     # D + I whose D slope is positive falls back to I alone
-    ch = transfer.monotone_choice(coefs, formulas, ["D + I"], D, I, 0.0)
+    ch = per_sequence.monotone_choice(coefs, formulas, ["D + I"], D, I, 0.0)
     assert ch["D + I"]["OLS"]["terms"] == ["I"] and ch["D + I"]["OLS"]["dropped"] == ["D"]
     # the nested models must be fitted: a one-line config error names joint.models
     with pytest.raises(SynthlocError, match=r"joint.models: .*O ~ D \+ I \(nested"):
-        transfer.check_monotone(
+        per_sequence.check_monotone(
             {"monotone": "drop_terms", "eval_models": ["D + I + D:I"]}, joint.model_set(["D + I + D:I", "I"], [])
         )
-    transfer.check_monotone({"monotone": "drop_terms", "eval_models": ["D + I + D:I"]}, formulas)
+    per_sequence.check_monotone({"monotone": "drop_terms", "eval_models": ["D + I + D:I"]}, formulas)
 
 
 def test_a_calibration_list_naming_an_unknown_sequence_is_a_config_error():

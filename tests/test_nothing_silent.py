@@ -14,8 +14,8 @@ import pytest
 import yaml
 from conftest import ROOT, SHARED_DATA, mesh_only_config, snakemake_with
 
-from synthloc import checks, config
-from synthloc.io import datasets
+from synthloc import config
+from synthloc.io import checks, datasets
 from synthloc.io.datasets import import_dataset
 from synthloc.plan import Plan
 from synthloc.schema import complete

@@ -13,7 +13,9 @@ from conftest import loop_sequence
 
 from synthloc import config as slconfig
 from synthloc import evaluate as ev
-from synthloc import joint, joint_summary, report, transfer
+from synthloc import joint, report
+from synthloc.joint import per_sequence
+from synthloc.joint import summary as joint_summary
 from synthloc.report import common, papers, provenance, recognition
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -111,7 +113,7 @@ def fake_results(tmp_path: Path, posenet=True, real=True, joint_on=True) -> tupl
     inp.per_sequence = []
     for key in ev_keys:
         out = R / "joint" / "per_sequence" / f"{key}.csv"
-        transfer.per_sequence_job(
+        per_sequence.per_sequence_job(
             key,
             seqs[key],
             str(R / "descriptors" / key / "depth.npy"),

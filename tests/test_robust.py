@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from synthloc import joint, robust, robust_starts
+from synthloc import joint
+from synthloc.joint import robust, robust_starts
 
 # R 4.3 / robustbase: summary(lmrob(stack.loss ~ ., data = stackloss)) (tests/lmrob-data.Rout.save of robustbase)
 R_STACKLOSS = {"coef": [-41.52462, 0.93885, 0.57955, -0.11292], "scale": 1.912, "r2": 0.9593, "adj_r2": 0.9521}

@@ -10,8 +10,9 @@ import pandas as pd
 import pytest
 from helpers.shards import PAIRS_PER_SHARD, PAPER_BUILD, panorama_shards, paper_sampling, tum_folder
 
-from synthloc import shards
+from synthloc import encode_frames, pair_sampling, shards
 from synthloc.contracts import overlap as overlap_file
+from synthloc.contracts import shards as shard_files
 from synthloc.utils import SynthlocError, rng
 
 
@@ -35,18 +36,18 @@ def test_all_pairs_labels_strictly_above_threshold():
 
 def test_balanced_sampling_counts_and_cap():
     y = np.array([1] * 30 + [0] * 200, np.int8)
-    k = shards.balanced_indices(y, rng(1, "x"))
+    k = pair_sampling.balanced_indices(y, rng(1, "x"))
     assert len(k) == 60 and y[k].sum() == 30 and len(np.unique(k)) == 60
     assert (y[k] == 1).sum() == 30  # every positive kept
-    k = shards.balanced_indices(y, rng(1, "x"), max_pairs=20)
+    k = pair_sampling.balanced_indices(y, rng(1, "x"), max_pairs=20)
     assert len(k) == 20 and y[k].sum() == 10
     # more positives than negatives: all negatives, as many positives
-    k = shards.balanced_indices(1 - y, rng(1, "x"))
+    k = pair_sampling.balanced_indices(1 - y, rng(1, "x"))
     assert len(k) == 60 and (1 - y)[k].sum() == 30
     # seeded: same seed -> same sample, different seed -> different sample
-    a = shards.balanced_indices(y, rng(1, "x"))
-    assert np.array_equal(a, shards.balanced_indices(y, rng(1, "x")))
-    assert not np.array_equal(a, shards.balanced_indices(y, rng(2, "x")))
+    a = pair_sampling.balanced_indices(y, rng(1, "x"))
+    assert np.array_equal(a, pair_sampling.balanced_indices(y, rng(1, "x")))
+    assert not np.array_equal(a, pair_sampling.balanced_indices(y, rng(2, "x")))
 
 
 def test_build_shards_role_split_summary_and_parquet(tmp_path):
@@ -66,7 +67,7 @@ def test_build_shards_role_split_summary_and_parquet(tmp_path):
         seed=5,
         pairs_per_shard=100,
     )
-    tr, va = shards.read_split(dirs["train"]), shards.read_split(dirs["val"])
+    tr, va = shard_files.read_split(dirs["train"]), shard_files.read_split(dirs["val"])
     assert set(tr["trajectory"]) == {"a/t00", "a/t01"} and set(va["trajectory"]) == {"b/t00"}
     assert list(tr.columns) == ["trajectory", "i", "j", "O", "label", "hard"] and tr["hard"].sum() == 0
     assert len(list(dirs["train"].glob("part-*.parquet"))) == int(np.ceil(len(tr) / 100)) > 1
@@ -96,7 +97,7 @@ def test_build_shards_role_split_summary_and_parquet(tmp_path):
         seed=5,
         pairs_per_shard=100,
     )
-    pd.testing.assert_frame_equal(tr, shards.read_split(tmp_path / "train2"))
+    pd.testing.assert_frame_equal(tr, shard_files.read_split(tmp_path / "train2"))
 
 
 # -- hard negatives, the positive time gap and the band, on a planted trajectory ------------------------------
@@ -211,7 +212,7 @@ def test_build_shards_records_the_distributions_of_both_splits(tmp_path):
         r = csv[(csv["split"] == split) & (csv["trajectory"] == "all")].iloc[0]
         assert (r["positives"], r["negatives"], r["hard_negatives"], r["hard_share"]) == (10, 10, 5, 0.5)
         assert r["pos_lag_4_10"] == 1.0 and r["pos_lag_1_3"] == 0.0 and r["close_positives_left_out"] == 37
-        df = shards.read_split(dirs[split])
+        df = shard_files.read_split(dirs[split])
         neg = df[df["label"] == 0]
         assert r["neg_O_below_0.1"] == pytest.approx((neg["O"] < 0.1).mean())
         assert r["neg_O_0.3_0.75"] == pytest.approx((neg["O"] >= 0.3).mean())
@@ -268,7 +269,7 @@ def test_bad_overlap_matrix_names_the_file(tmp_path):
 # -- frames and the pair set -----------------------------------------------------------------------------------
 def test_pairset_memory_maps_frames_and_gathers_the_right_pixels(tmp_path):
     s = panorama_shards(tmp_path, n_train=2, n=20, size=48)
-    ps = shards.PairSet(s["train_dir"], s["frames"], 48)
+    ps = shard_files.PairSet(s["train_dir"], s["frames"], 48)
     assert all(isinstance(f, np.memmap) for f in ps.frames)
     assert {Path(f.filename).resolve() for f in ps.frames} == {s["frames"][t].resolve() for t in ps.trajectories}
     # no per-pair (or per-frame) copies are held: besides the maps, only index arrays
@@ -290,9 +291,9 @@ def test_dataloader_workers_read_the_memory_map(tmp_path):
     from torch.utils.data import DataLoader
 
     s = panorama_shards(tmp_path, n_train=1, n=16, size=48)
-    ps = shards.PairSet(s["train_dir"], s["frames"], 48)
+    ps = shard_files.PairSet(s["train_dir"], s["frames"], 48)
     batches = [np.arange(0, 8), np.arange(8, 16)]
-    got = list(DataLoader(shards.PairBatches(ps), batch_size=None, sampler=batches, num_workers=1))
+    got = list(DataLoader(shard_files.PairBatches(ps), batch_size=None, sampler=batches, num_workers=1))
     for rows, (a, b, y) in zip(batches, got):
         ea, eb, ey = ps.fetch(rows)
         assert np.array_equal(a.numpy(), ea) and np.array_equal(b.numpy(), eb) and np.array_equal(y.numpy(), ey)
@@ -303,14 +304,14 @@ def test_shard_naming_a_missing_frames_file_or_frame_is_a_clear_error(tmp_path):
     f = s["frames"]["pano0/t00"]
     np.save(f, np.load(f)[:10])  # now frames 10..15 do not exist
     with pytest.raises(SynthlocError, match=rf"{f}.*frames 0\.\.9"):
-        shards.PairSet(s["train_dir"], s["frames"], 48)
+        shard_files.PairSet(s["train_dir"], s["frames"], 48)
     f.unlink()
     with pytest.raises(SynthlocError, match=rf"{f}: frames file not found"):
-        shards.PairSet(s["train_dir"], s["frames"], 48)
+        shard_files.PairSet(s["train_dir"], s["frames"], 48)
     with pytest.raises(SynthlocError, match="pano0/t00"):
-        shards.PairSet(s["train_dir"], {}, 48)
+        shard_files.PairSet(s["train_dir"], {}, 48)
     with pytest.raises(SynthlocError, match="expects 64 px"):
-        shards.PairSet(s["val_dir"], s["frames"], 64)
+        shard_files.PairSet(s["val_dir"], s["frames"], 64)
 
 
 def test_encode_sequence_hha_and_rgb(tmp_path):
@@ -320,24 +321,24 @@ def test_encode_sequence_hha_and_rgb(tmp_path):
     folder = tum_folder(tmp_path / "seq", n=3)
     seq = read_sequence(folder)
     out = tmp_path / "hha.npy"
-    info = shards.encode_sequence(seq, out, "hha", 32, threads=2, info_path=tmp_path / "hha.json")
+    info = encode_frames.encode_sequence(seq, out, "hha", 32, threads=2, info_path=tmp_path / "hha.json")
     arr = np.load(out, mmap_mode="r")
     assert arr.shape == (3, 32, 32, 3) and arr.dtype == np.uint8
-    expect = shards.resize_square(hha(seq.depth(1), seq.intrinsics, gravity_cam=seq.gravity_camera(1)), 32)
+    expect = encode_frames.resize_square(hha(seq.depth(1), seq.intrinsics, gravity_cam=seq.gravity_camera(1)), 32)
     assert np.array_equal(arr[1], expect)
     assert json.loads((tmp_path / "hha.json").read_text())["gravity"].startswith("pose")
     assert info["frames"] == 3
     # one thread gives the same bytes
-    shards.encode_sequence(seq, tmp_path / "hha1.npy", "hha", 32, threads=1)
+    encode_frames.encode_sequence(seq, tmp_path / "hha1.npy", "hha", 32, threads=1)
     assert (tmp_path / "hha1.npy").read_bytes() == out.read_bytes()
-    shards.encode_sequence(seq, tmp_path / "rgb.npy", "rgb", 32, threads=2)
-    assert np.array_equal(np.load(tmp_path / "rgb.npy")[2], shards.resize_square(seq.rgb(2), 32))
+    encode_frames.encode_sequence(seq, tmp_path / "rgb.npy", "rgb", 32, threads=2)
+    assert np.array_equal(np.load(tmp_path / "rgb.npy")[2], encode_frames.resize_square(seq.rgb(2), 32))
     # without gravity the HHA estimates it, and says so
     seq2 = read_sequence(tum_folder(tmp_path / "seq2", n=2, gravity=False))
-    info = shards.encode_sequence(seq2, tmp_path / "h2.npy", "hha", 32, info_path=tmp_path / "h2.json")
+    info = encode_frames.encode_sequence(seq2, tmp_path / "h2.npy", "hha", 32, info_path=tmp_path / "h2.json")
     assert info["gravity"] == "estimated"
     with pytest.raises(SynthlocError, match="modality"):
-        shards.encode_sequence(seq, tmp_path / "x.npy", "depth", 32)
+        encode_frames.encode_sequence(seq, tmp_path / "x.npy", "depth", 32)
     # from the folder, as the rule calls it
-    info = shards.encode_frames(folder, tmp_path / "f.npy", "hha", 32, info_path=tmp_path / "f.json")
+    info = encode_frames.encode_frames(folder, tmp_path / "f.npy", "hha", 32, info_path=tmp_path / "f.json")
     assert info["sequence"] == str(folder) and (tmp_path / "f.npy").read_bytes() == out.read_bytes()

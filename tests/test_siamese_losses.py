@@ -187,7 +187,7 @@ def pano(tmp_path_factory):
 
 
 def _sets(pano):
-    from synthloc.shards import PairSet
+    from synthloc.contracts.shards import PairSet
 
     return PairSet(pano["train_dir"], pano["frames"], 48), PairSet(pano["val_dir"], pano["frames"], 48)
 

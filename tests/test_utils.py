@@ -43,14 +43,6 @@ def test_stable_seed():
     assert utils.rng(3, "t").integers(1 << 30) == utils.rng(3, "t").integers(1 << 30)
 
 
-def test_source_hash_changes_with_module_set():
-    a = utils.source_hash("geometry")
-    assert a == utils.source_hash("geometry") and len(a) == 16
-    assert a != utils.source_hash("geometry", "utils")
-    with pytest.raises(utils.SynthlocError):
-        utils.source_hash("no_such_module")
-
-
 def test_resolve_device_errors():
     assert str(utils.resolve_device("cpu")) == "cpu"
     with pytest.raises(utils.SynthlocError, match="device"):

@@ -13,6 +13,8 @@ from conftest import ROOT
 
 from synthloc import config as slconfig
 from synthloc import shards, siamese
+from synthloc.contracts import frames as frames_file
+from synthloc.contracts import shards as shard_files
 from synthloc.plan import Plan
 
 pytestmark = pytest.mark.workflow
@@ -28,7 +30,7 @@ def test_shards_are_balanced_and_respect_the_roles(smoke_results, plan):
     summary = pd.read_csv(smoke_results / "shards" / "summary.csv")
     assert (summary["positives"] == summary["negatives"]).all() and (summary["pairs"] > 0).all()
     for split, role in (("train", "siamese_train"), ("val", "siamese_val")):
-        df = shards.read_split(smoke_results / "shards" / "pairs" / split)
+        df = shard_files.read_split(smoke_results / "shards" / "pairs" / split)
         assert set(df["trajectory"]) == {k.id for k in plan.sequences(role)}
         assert ((df["O"] > T) == (df["label"] == 1)).all()
         for tid, g in df.groupby("trajectory"):
@@ -39,7 +41,7 @@ def test_shards_are_balanced_and_respect_the_roles(smoke_results, plan):
     gap = json.loads((smoke_results / "eval" / "revisit_gap.json").read_text())["gap_s"]
     low = plan.config["eval"]["positive_overlap"]
     for split in ("train", "val"):
-        df = shards.read_split(smoke_results / "shards" / "pairs" / split)
+        df = shard_files.read_split(smoke_results / "shards" / "pairs" / split)
         for tid, g in df.groupby("trajectory"):
             t, _ = shards.read_cameras(smoke_results / "render" / tid / "on")
             pos = g[g["label"] == 1]
@@ -85,9 +87,9 @@ def test_siamese_nets_learn(smoke_run, smoke_results):
     d = smoke_results / "models" / "siamese" / "depth"
     log = pd.read_csv(d / "train_log.csv")
     ids = [k.id for k in Plan(slconfig.load(ROOT / "config" / "smoke.yaml")).siamese_train()]
-    pairs = shards.PairSet(
+    pairs = shard_files.PairSet(
         smoke_results / "shards" / "pairs" / "train",
-        shards.frames_paths(smoke_results / "shards" / "frames", ids, "hha"),
+        frames_file.frames_paths(smoke_results / "shards" / "frames", ids, "hha"),
     )
     rows = np.arange(len(pairs))
     auc = {}

@@ -229,7 +229,7 @@ def _imagenet_descriptor(weights, seq, device, batch) -> tuple[np.ndarray, dict]
 
 def _check_frames(path: str | Path, n: int, size: int, seq_dir, modality: str) -> np.ndarray:
     """The frames file of `modality` (checked by its sidecar), `size` px, one frame per frame of the sequence."""
-    from .shards import open_frames
+    from .contracts.frames import open_frames
 
     arr = open_frames(path, size, modality)
     if arr.shape[0] != n:
@@ -462,8 +462,8 @@ def _extract(
     import torch
 
     from . import bow
+    from .contracts.frames import check_frames_modality
     from .io.tum_folder import read_sequence
-    from .shards import check_frames_modality
 
     seq = read_sequence(seq_dir)
     n = len(seq)

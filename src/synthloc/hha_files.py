@@ -2,7 +2,7 @@
 
 Full resolution: each frame's HHA (`encodings.hha`, gravity from the sequence's poses where it knows gravity, else
 estimated from the frame's normals) as an RGB PNG (R = disparity, G = height, B = angle), named after the depth
-file. With `size`, the frames are the workflow's Siamese input instead: `shards.encode_sequence` writes the
+file. With `size`, the frames are the workflow's Siamese input instead: `encode_frames.encode_sequence` writes the
 `hha.npy` (N x S x S x 3) and `hha.json` that the encode_frames rule writes, byte for byte, and the PNGs show
 those same arrays.
 """
@@ -33,7 +33,7 @@ def check_valid_depth(seq, checks: dict | None, threads: int = 1, where: str | N
     valid depth pixel (their HHA would be black), warn about fewer: what overlap does with frames without points.
 
     Why: all-zero depth (a wrong folder, a failed export) gave black images and exit status 0."""
-    from .checks import Checks, check_points
+    from .io.checks import Checks, check_points
 
     def valid(i: int) -> int:
         d = seq.depth(i)
@@ -57,9 +57,9 @@ def write_hha(
     after `check_valid_depth` (config block `checks`).
 
     Returns {"frames", "size", "gravity", "files"}."""
+    from .encode_frames import encode_sequence, gravity_source
     from .encodings import hha
     from .io.images import write_rgb_png
-    from .shards import encode_sequence, gravity_source
 
     n = len(seq)
     if n == 0:

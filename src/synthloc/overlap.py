@@ -285,7 +285,7 @@ def compute_overlap(
     more than `checks.max_frames_without_points` of them stop the stage before anything is written."""
     import time
 
-    from .checks import Checks, check_points
+    from .io.checks import Checks, check_points
 
     seq = read_for_overlap(seq_dir)
     if len(seq) == 0:

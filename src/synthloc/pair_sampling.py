@@ -247,3 +247,16 @@ def plot_sample(all_o: dict, all_pos_lags: np.ndarray, chosen: dict, s: Sampling
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+def balanced_indices(labels: np.ndarray, generator: np.random.Generator, max_pairs: int | None = None) -> np.ndarray:
+    """Indices of a balanced, seeded sample of `labels`: n positives and n negatives, n = min(#pos, #neg),
+    capped at max_pairs // 2 each. Returned sorted, so the sample depends only on the generator's seed."""
+    pos = np.flatnonzero(labels == 1)
+    neg = np.flatnonzero(labels == 0)
+    n = min(len(pos), len(neg))
+    if max_pairs is not None:
+        n = min(n, int(max_pairs) // 2)
+    take_p = generator.choice(pos, size=n, replace=False) if n < len(pos) else pos
+    take_n = generator.choice(neg, size=n, replace=False) if n < len(neg) else neg
+    return np.sort(np.concatenate([take_p, take_n]))

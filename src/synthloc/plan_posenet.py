@@ -10,8 +10,8 @@ of paths planned in its fused mesh and tested on the real depth of the frames th
 
 from __future__ import annotations
 
-from .posenet.inputs import EXTRAPOLATION_TRAJ, RESERVED_SET_NAMES
-from .posenet.inputs import NON_TRAINING_KEYS as POSENET_NON_TRAINING_KEYS
+from .contracts.posenet import EXTRAPOLATION_TRAJ, RESERVED_SET_NAMES
+from .contracts.posenet import NON_TRAINING_KEYS as POSENET_NON_TRAINING_KEYS
 from .utils import SynthlocError
 
 POSENET_ROLES = ("posenet_train", "posenet_test")

@@ -7,6 +7,19 @@ from pathlib import Path
 from .utils import SynthlocError
 
 
+def source_of(entry: dict, half: str) -> tuple[str, str, dict]:
+    """(format, path, reader options) of a half: the query's own sequence when it names a path, else the entry's."""
+    sel = entry[half]
+    if half == "query" and sel.get("path"):
+        return sel.get("format") or entry["format"], sel["path"], dict(sel.get("reader") or {})
+    return entry["format"], entry["path"], dict(entry.get("reader") or {})
+
+
+def shares_source(entry: dict) -> bool:
+    """Whether the query half is selected from the mapping half's own sequence."""
+    return not entry["query"].get("path")
+
+
 class ScanPlanning:
     """Needs `self.config` and `self.data_path` (from `Plan`)."""
 
@@ -26,8 +39,6 @@ class ScanPlanning:
 
     def scan_source(self, name: str, half: str) -> Path:
         """The source folder of a scan's half: the query's own sequence when it names a path, else the entry's."""
-        from .scan.source import source_of
-
         _, path, _ = source_of(self.scan(name), half)
         p = self.data_path(path)
         if not p.is_dir():

@@ -119,34 +119,3 @@ def path_length(positions: np.ndarray, t: np.ndarray, gap_s: float) -> float:
     end = np.searchsorted(t, t + gap_s, side="right") - 1
     ok = t + gap_s <= t[-1]
     return float(np.median(cum[end[ok]] - cum[ok])) if ok.any() else float("nan")
-
-
-def gap_job(
-    keys: list[str], overlaps: list[str], seq_dirs: list[str], positive: float, fixed: float | None, out_json
-) -> dict:
-    """The workflow step: write the revisit gap file (`contracts.revisit_gap`) with the gap, how it was chosen and
-    on which sequences.
-
-    keys/overlaps/seq_dirs: the calibration and validation sequences (never evaluation ones). `fixed` is the
-    config's eval.revisit_gap_s (None: chosen from these sequences).
-    """
-    from .contracts import overlap as overlap_file
-    from .contracts import revisit_gap
-    from .io.tum_folder import read_sequence
-
-    data = {}
-    for key, o, d in zip(keys, overlaps, seq_dirs):
-        seq = read_sequence(d)
-        O = overlap_file.read_pairs(o)
-        if len(seq) != O.shape[0]:
-            raise SynthlocError(f"{o}: {O.shape[0]} frames but {d} has {len(seq)}")
-        data[key] = (O, check_timestamps(seq.timestamps, d))
-    if fixed is not None:
-        gap, source = float(fixed), "config eval.revisit_gap_s"
-        table = pd.DataFrame([{"sequence": k, **revisit_gap(*v, positive)} for k, v in data.items()])
-    else:
-        gap, table = choose_gap(data, positive)
-        source = "median over the calibration and validation sequences of the first lag below the overall positive rate"
-    return revisit_gap.write(
-        out_json, revisit_gap.RevisitGap(gap, source, positive, table.to_dict("records") if len(table) else [])
-    )

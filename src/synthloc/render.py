@@ -425,7 +425,7 @@ def render_sequence(
     nothing, when the depth is implausible (`checks`, the config's block: a user mesh in centimetres read as
     metres, poses outside the mesh); `mesh_scale` is the scene's `scale`, named in the message.
     """
-    from .checks import Checks, check_depth, frame_stats
+    from .io.checks import Checks, check_depth, frame_stats
     from .io.images import write_depth_png, write_rgb_png
     from .io.poses import read_tum_poses
     from .io.tum_folder import frame_name, write_gravity, write_sequence_lists

@@ -57,7 +57,8 @@ def _frames_digest(path: Path) -> str:
 
 def validation_distances(folder: Path, net: str = "depth", device: str = "cpu") -> list[ValTrajectory]:
     """Every validation trajectory of a finished run folder with the trained and the untrained net's distances."""
-    from .shards import frames_paths, read_split
+    from .contracts.frames import frames_paths
+    from .contracts.shards import read_split
 
     res = Path(folder) / "results"
     split = res / "shards" / "pairs" / "val"
@@ -72,7 +73,7 @@ def distances_of(split: Path, paths: dict, model: Path, init: Path, device: str 
     it) with the distances of the trained net `model` and its untrained initialisation `init`, in fp32."""
     import torch
 
-    from .shards import PairSet
+    from .contracts.shards import PairSet
     from .siamese.outputs import load_model
     from .siamese.validation import pair_distances
 

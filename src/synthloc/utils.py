@@ -178,26 +178,6 @@ def atomic_json(obj, path: str | os.PathLike) -> None:
         fh.write("\n")
 
 
-def source_hash(*modules: str) -> str:
-    """SHA-256 (first 16 hex digits) of the source files of the named synthloc modules.
-
-    Snakemake does not rerun a rule when a module its script imports changes; putting this hash into the rule's
-    params makes it do so. Names are relative to the package (`"render"`, `"io.tum_folder"`); a subpackage name hashes
-    every .py file inside it.
-    """
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for name in sorted(set(modules)):
-        p = root.joinpath(*name.split("."))
-        files = sorted(p.rglob("*.py")) if p.is_dir() else [p.with_suffix(".py")]
-        for f in files:
-            if not f.exists():
-                raise SynthlocError(f"source_hash: no module synthloc.{name} ({f})")
-            h.update(f.relative_to(root).as_posix().encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()[:16]
-
-
 def setup_logging(log_path: str | os.PathLike | None = None, level: int = logging.INFO) -> None:
     """Send synthloc's logging (and warnings) to `log_path` (appending) and to stderr."""
     root = logging.getLogger()

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from synthloc import shards
+from synthloc.contracts import frames as frames_file
 from synthloc.geometry import Intrinsics, write_camera_yaml
 from synthloc.io.images import write_depth_png, write_rgb_png
 from synthloc.io.tum_folder import write_gravity, write_sequence_lists
@@ -57,7 +58,7 @@ def panorama_shards(root: Path, n_train: int = 3, n: int = 40, size: int = 48) -
     shards.build_shards(
         {"train": train, "val": val}, dirs, root / "summary.csv", root / "hist.png", **PAPER_BUILD, seed=3
     )
-    frames = shards.frames_paths(root / "frames", list(train) + list(val), "hha")
+    frames = frames_file.frames_paths(root / "frames", list(train) + list(val), "hha")
     return {"train_dir": dirs["train"], "val_dir": dirs["val"], "frames": frames}
 
 

@@ -10,7 +10,8 @@ from synthloc.contracts import descriptors as descriptor_contract
 from synthloc.contracts import overlap as overlap_contract
 from synthloc.contracts import revisit_gap
 from synthloc.plan import Plan, SeqKey, rule_path
-from synthloc.utils import SynthlocError, source_hash
+from synthloc.imports import source_hash
+from synthloc.utils import SynthlocError
 
 try:
     PLAN = Plan(config, workflow.basedir)
@@ -41,7 +42,8 @@ def revisit_gap_file():
 
 
 def code(*modules):
-    """Hash of the synthloc modules named: goes into params, so that editing them reruns what uses them."""
+    """Hash of the synthloc modules named and all they import (`synthloc.imports.source_hash`): goes into params,
+    so that editing any module a job runs reruns it."""
     return source_hash(*modules)
 
 
@@ -62,7 +64,7 @@ def rule_paths(paths):
 
 def scan_format(scan, half):
     """The reader format of a scan's half (the query's own, when it names a sequence of its own)."""
-    from synthloc.scan.source import source_of
+    from synthloc.plan_scan import source_of
 
     return source_of(PLAN.scan(scan), half)[0]
 

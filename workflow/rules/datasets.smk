@@ -38,7 +38,7 @@ rule import_dataset:
         ),
         code=code(
             "io.datasets",
-            "checks",
+            "io.checks",
             "io.reader_common",
             "io.sevenscenes",
             "io.icl",

@@ -55,7 +55,7 @@ rule fuse_scene:
             "io.images",
             "io.poses",
             "io.mesh",
-            "checks",
+            "io.checks",
             "geometry",
             "scenes.free_space",
             "scenes.scene_file",

@@ -3,11 +3,11 @@
 # per model (all its bootstrap fits vectorised, a few seconds), then one job collects the tables, the mean
 # coefficients and where each model's prediction rises with a distance (joint.monotone).
 
-from synthloc import transfer as sl_transfer
+from synthloc.joint import per_sequence as sl_per_sequence
 
 try:
     JOINT_MODELS = PLAN.joint_models()
-    sl_transfer.check_monotone(config["joint"], JOINT_MODELS)
+    sl_per_sequence.check_monotone(config["joint"], JOINT_MODELS)
 except SynthlocError as e:
     fail(e)
 JOINT_CAL = PLAN.calibration()
@@ -46,7 +46,7 @@ rule fit_joint_model:
         breakdown_point=config["joint"]["breakdown_point"],
         block_s=config["eval"]["block_s"],
         seed=config["seed"],
-        code=code("joint", "pairs", "robust", "robust_starts", "blockboot"),
+        code=code("joint", "pairs", "blockboot"),
     script:
         "../scripts/fit_joint_model.py"
 
@@ -103,7 +103,7 @@ rule summarise_joint:
         block_s=config["eval"]["block_s"],
         monotone=config["joint"]["monotone"],
         monotone_tolerance=config["joint"]["monotone_tolerance"],
-        code=code("joint", "joint_summary", "pairs", "robust", "robust_starts", "blockboot", "transfer"),
+        code=code("joint", "pairs", "blockboot"),
     script:
         "../scripts/summarise_joint.py"
 
@@ -145,7 +145,7 @@ rule fit_joint_per_sequence:
         breakdown_point=config["joint"]["breakdown_point"],
         block_s=config["eval"]["block_s"],
         seed=config["seed"],
-        code=code("joint", "joint_summary", "pairs", "robust", "robust_starts", "blockboot", "transfer"),
+        code=code("joint", "pairs", "blockboot"),
     script:
         "../scripts/fit_joint_per_sequence.py"
 

@@ -33,7 +33,7 @@ rule compute_overlap:
         method=config["overlap"]["method"],
         voxel_fraction=config["overlap"]["voxel_fraction"],
         checks=config["checks"],
-        code=code("overlap", "checks", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
+        code=code("overlap", "io.checks", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
     script:
         "../scripts/compute_overlap.py"
 

@@ -8,7 +8,7 @@
 # frames; its inputs), plus every real dataset whose `datasets:` entries name both posenet_train and posenet_test
 # sequences (the room is then the dataset name).
 
-from synthloc.posenet.inputs import EXTRAPOLATION_TRAJ
+from synthloc.contracts.posenet import EXTRAPOLATION_TRAJ
 from synthloc.utils import stable_seed
 
 PN = config["posenet"]

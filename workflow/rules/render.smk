@@ -33,7 +33,7 @@ rule render_sequence:
             "render",
             "irradiance",
             "depth_noise",
-            "checks",
+            "io.checks",
             "schema",
             "geometry",
             "io.tum_folder",

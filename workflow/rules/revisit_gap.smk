@@ -27,7 +27,7 @@ rule choose_revisit_gap:
         sequences=[k.id for k in GAP_SEQS],
         positive_overlap=config["eval"]["positive_overlap"],
         fixed=config["eval"]["revisit_gap_s"],
-        code=code("protocols", "pairs", "io.tum_folder"),
+        code=code("revisit_gap", "protocols", "pairs", "io.tum_folder"),
     script:
         "../scripts/choose_revisit_gap.py"
 

@@ -36,9 +36,9 @@ rule import_scan:
             f"scans entry {wc.scan} ({wc.half})",
         ),
         code=code(
-            "scan.source", "fusion.stage", "io.datasets", "io.reader_common", "io.sevenscenes", "io.icl", "io.sun3d"
+            "scan.source", "plan_scan", "fusion.stage", "io.datasets", "io.reader_common", "io.sevenscenes", "io.icl", "io.sun3d"
         )
-        + code("io.tum_rgbd", "io.tum_folder", "io.sequence", "io.images", "io.poses", "checks", "geometry"),
+        + code("io.tum_rgbd", "io.tum_folder", "io.sequence", "io.images", "io.poses", "io.checks", "geometry"),
     script:
         "../scripts/import_scan.py"
 

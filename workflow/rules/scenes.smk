@@ -33,7 +33,7 @@ rule make_scene:
         scene_gen=config["scene_gen"],
         # a user mesh's size is checked before its free space is sampled
         checks=config["checks"],
-        code=code("scenes", "schema", "io.mesh", "checks"),
+        code=code("scenes", "schema", "io.mesh", "io.checks"),
     script:
         "../scripts/make_scene.py"
 

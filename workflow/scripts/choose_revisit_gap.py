@@ -1,10 +1,10 @@
-from synthloc import protocols
+from synthloc import revisit_gap
 from synthloc.smk import run
 
 
 def main(smk):
     p = smk.params
-    protocols.gap_job(
+    revisit_gap.main(
         list(p.sequences),
         list(smk.input.overlap),
         list(smk.input.seqs),

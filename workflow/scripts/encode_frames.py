@@ -1,9 +1,9 @@
-from synthloc import shards
+from synthloc import encode_frames
 from synthloc.smk import run
 
 
 def main(smk):
-    shards.encode_frames(
+    encode_frames.encode_frames(
         smk.input.seq,
         smk.output.frames,
         smk.wildcards.modality,

@@ -1,10 +1,11 @@
-from synthloc import joint, transfer
+from synthloc import joint
+from synthloc.joint import per_sequence
 from synthloc.smk import run
 
 
 def main(smk):
     p, i, w = smk.params, smk.input, smk.wildcards
-    transfer.per_sequence_job(
+    per_sequence.per_sequence_job(
         f"{w.dataset}/{w.sequence}",
         p.role,
         i.depth,

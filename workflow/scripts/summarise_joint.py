@@ -1,4 +1,5 @@
-from synthloc import joint, joint_summary
+from synthloc import joint
+from synthloc.joint import summary as joint_summary
 from synthloc.smk import run
 
 

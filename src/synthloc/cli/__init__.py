@@ -6,7 +6,7 @@ options (defaults from the schema), so that the same inputs give the same files:
 - `import`: any supported dataset format -> a TUM folder (`synthloc.io.datasets.import_dataset`);
 - `overlap`: a TUM folder -> overlap.npy, pairs.parquet, overlap.png (`synthloc.overlap.compute_overlap`);
 - `hha`: a TUM folder or a folder of depth PNGs -> HHA PNGs (`synthloc.encodings.hha`; with --size the workflow's
-  Siamese frames, `synthloc.shards.encode_sequence`);
+  Siamese frames, `synthloc.encode_frames.encode_sequence`);
 - `descriptors`: a TUM folder + trained Siamese models -> descriptors (`synthloc.descriptors.extract`);
 - `evaluate`: overlap + descriptor or score files -> F1/AP/Recall tables and figures (`synthloc.evaluate.run_job`);
 - `relocalise`: a TUM folder + a trained PoseNet -> TUM (evo-readable) predictions (`synthloc.posenet.evaluate`);

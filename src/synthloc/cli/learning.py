@@ -96,8 +96,8 @@ def _check_inputs(args, inten: dict) -> dict:
     Returns {flag: the Siamese model's meta} for the Siamese models given. No file runs code when read:
     Siamese models by `siamese.load_model`, Places weights by `places.check_file` (`weights_io`)."""
     from ..bow import Vocabulary
+    from ..contracts.frames import check_frames_modality
     from ..nets import places
-    from ..shards import check_frames_modality
     from ..siamese import load_model
 
     metas = {}
@@ -120,7 +120,7 @@ def _check_inputs(args, inten: dict) -> dict:
 def _frames(seq: str, meta: dict, modality: str, given: str | None, out: Path, threads: int) -> str:
     """The sequence's frames file for a Siamese model (`meta`): `given`, or encoded into out/frames/ at its
     input size."""
-    from ..shards import encode_frames
+    from ..encode_frames import encode_frames
 
     if given:
         return given

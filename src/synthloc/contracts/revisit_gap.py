@@ -1,5 +1,5 @@
 """`eval/revisit_gap.json`: the revisit gap the evaluation, the Siamese pair shards and the joint model's bootstrap
-blocks share, chosen on calibration and validation sequences only (`protocols.gap_job`) or fixed by the config.
+blocks share, chosen on calibration and validation sequences only (the `revisit_gap` stage) or fixed by the config.
 
 Layout: {"gap_s": seconds >= 0, "source": how it was chosen, "positive_overlap": the O threshold of a positive,
 "sequences": [{"sequence": key, "gap_s": that sequence's own gap or null, ...}]}.

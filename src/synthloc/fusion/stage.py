@@ -232,7 +232,7 @@ def fuse_scene(
     `checks` block (the TSDF's size, `fusion_max_voxels`).
     """
     from .. import schema as slschema
-    from ..checks import Checks
+    from ..io.checks import Checks
     from ..io.datasets import import_sequence, read_dataset
     from ..io.mesh import make_trimesh, save_mesh_ply
     from ..scenes.scene_file import write_scene_yaml

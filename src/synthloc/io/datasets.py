@@ -121,7 +121,7 @@ def import_sequence(
     is written; paths under `source_root` are recorded relative to it, prefixed by `source`, so that the same
     data imported in two clones gives the same files.
     """
-    from ..checks import Checks, check_depth, frame_stats
+    from .checks import Checks, check_depth, frame_stats
     from .tum_folder import write_gravity, write_sequence_lists
 
     sub = seq.subsample(stride)
@@ -306,7 +306,7 @@ def import_dataset(
     The import records the source as the entry's `path` (relative to `data_root` unless absolute), not the
     absolute folder, and stops on an implausible depth scale (`checks`: the config's `checks` block). `where`
     names the source in errors (default: the config entry, `datasets entry <dataset>/<name>`)."""
-    from ..checks import Checks
+    from .checks import Checks
 
     where = where or f"datasets entry {entry.get('dataset')}/{entry.get('name')}"
     source = Path(os.path.abspath(source))

@@ -20,7 +20,7 @@ first use. No submodule imports the package back.
 
 from __future__ import annotations
 
-from .inputs import INPUTS
+from ..contracts.posenet import INPUTS
 
 _LAZY = {
     "encode": "data",

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..contracts.posenet import INPUTS
 from ..geometry import poses_to_tum
 from ..utils import SynthlocError, atomic_path, atomic_write, progress
-from .inputs import INPUTS
 
 log = logging.getLogger("synthloc.posenet")
 

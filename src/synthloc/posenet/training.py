@@ -38,11 +38,11 @@ import torch
 from .. import interrupt
 from .. import precision as slprecision
 from .. import schema as slschema
+from ..contracts.posenet import NON_TRAINING_KEYS
 from ..nets.googlenet import PoseNet, load_googlenet_weights
 from ..nets.weights_io import load_torch_file
 from ..utils import SynthlocError, atomic_json, atomic_torch_save, atomic_write, progress, resolve_device, stable_seed
 from . import data
-from .inputs import NON_TRAINING_KEYS
 
 log = logging.getLogger("synthloc.posenet")
 

@@ -84,8 +84,8 @@ def net_descriptor(depth: np.ndarray, K: Intrinsics, net: str | None, layer: str
     import torch
 
     from ..descriptors import l2_normalise
+    from ..encode_frames import resize_square
     from ..encodings import hha
-    from ..shards import resize_square
     from ..siamese import normalise
 
     if not net:

@@ -115,7 +115,7 @@ def read_frames(folder: str | Path, what: str):
 
 def read_depths(seq, checks: dict | None, where: str) -> list[np.ndarray]:
     """Every frame's depth (m), with the import's plausibility check (median depth, share of valid pixels)."""
-    from ..checks import Checks, check_depth, frame_stats
+    from ..io.checks import Checks, check_depth, frame_stats
 
     depths = [seq.depth(i) for i in range(len(seq))]
     stats = np.array([frame_stats(d) for d in depths])

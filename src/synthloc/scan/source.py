@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plan_scan import shares_source, source_of
 from ..utils import SynthlocError
 
 HALVES = ("map", "query")
@@ -27,22 +28,10 @@ def select_frames(numbers: np.ndarray, sel: dict) -> np.ndarray:
     return np.flatnonzero((k >= first) & (k <= last) & (k % every == offset % every))
 
 
-def source_of(entry: dict, half: str) -> tuple[str, str, dict]:
-    """(format, path, reader options) of a half: the query's own sequence when it names a path, else the entry's."""
-    sel = entry[half]
-    if half == "query" and sel.get("path"):
-        return sel.get("format") or entry["format"], sel["path"], dict(sel.get("reader") or {})
-    return entry["format"], entry["path"], dict(entry.get("reader") or {})
-
-
-def shares_source(entry: dict) -> bool:
-    return not entry["query"].get("path")
-
-
 def import_half(entry: dict, half: str, source: str | Path, out_dir, threads: int = 1, checks=None) -> dict:
     """Read the half's sequence at `source`, keep its selection and write it as the TUM folder `out_dir`."""
-    from ..checks import Checks
     from ..fusion.stage import frame_numbers, select
+    from ..io.checks import Checks
     from ..io.datasets import import_sequence, read_dataset
 
     if half not in HALVES:

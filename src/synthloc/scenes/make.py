@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import schema as slschema
-from ..checks import Checks, check_mesh
+from ..io.checks import Checks, check_mesh
 from ..io.mesh import load_mesh, make_trimesh, mesh_to_world, save_mesh_ply
 from ..utils import SynthlocError
 from ..utils import rng as make_rng

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..shards import PairSet
+from ..contracts.shards import PairSet
 from ..utils import SynthlocError, atomic_write
 
 CKPT_MAGIC = b"SYNTHLOC-CKPT-1\n"

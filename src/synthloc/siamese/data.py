@@ -2,7 +2,7 @@
 
 `IterationBatches` makes the rows of iteration t a function of (seed, number of pairs, batch size, t) only: the
 epochs are permutations seeded by (seed, epoch). That is what lets a run resumed from the checkpoint of iteration
-k see exactly the batches an uninterrupted run would. `make_loader` hands those rows to `shards.PairBatches`
+k see exactly the batches an uninterrupted run would. `make_loader` hands those rows to `contracts.shards.PairBatches`
 (which gathers the uint8 frames of a batch from the memory-mapped frame files) in a torch DataLoader, optionally
 from worker processes. The pair tables and frame files themselves belong to `synthloc.shards`.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..shards import PairBatches, PairSet
+from ..contracts.shards import PairBatches, PairSet
 from ..utils import SynthlocError, rng, stable_seed
 
 

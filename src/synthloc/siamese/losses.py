@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..shards import PairSet
+from ..contracts.shards import PairSet
 
 UNKNOWN, NEGATIVE, POSITIVE = -1, 0, 1
 _FRAME_BITS = 21  # frame indices below 2 million

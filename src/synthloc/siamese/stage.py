@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .. import folder_lock
-from ..shards import PairSet
+from ..contracts.shards import PairSet
 from ..utils import resolve_device
 from .outputs import INIT_FILE, TIMING_FILE
 from .settings import Settings

@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import interrupt
 from .. import precision as slprecision
-from ..shards import PairSet
+from ..contracts.shards import PairSet
 from ..utils import SynthlocError, progress, resolve_device, stable_seed
 from .checkpoint import checkpoints, fingerprint, load_checkpoint, pairs_digest, plain, save_checkpoint
 from .data import IterationBatches, make_loader

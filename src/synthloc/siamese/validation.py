@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..shards import PairSet, balanced_indices
+from ..contracts.shards import PairSet
+from ..pair_sampling import balanced_indices
 from ..utils import SynthlocError, rng
 from .model import autocast, contrastive_loss_from_distances, normalise
 

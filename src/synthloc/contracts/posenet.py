@@ -1,7 +1,10 @@
-"""The PoseNet input kinds that `posenet.inputs` may name (`data.channels` checks against them).
+"""The names the PoseNet stage shares with the workflow plan and its rules: the input kinds `posenet.inputs` may
+name (`posenet.data.channels` checks against them), the test sources and the names a test set may not take, the
+extrapolation poses' trajectory, and the `posenet` config keys that do not change a trained model (so that the plan
+leaves them out of the training rule's params).
 
-Kept apart from `__init__` so that `data` imports it without importing the package back (an import cycle
-otherwise). Which rooms and sequences PoseNet trains on is the workflow plan's business (`Plan.posenet_rooms`).
+Which rooms and sequences PoseNet trains on is the workflow plan's business (`Plan.posenet_rooms`); the PoseNet
+files themselves are written and read by `synthloc.posenet`.
 """
 
 INPUTS = ("single", "triple", "normals", "jet", "rgb")

@@ -1,7 +1,7 @@
-"""Rule summarise_joint: the calibrated model from the per-model bootstrap fits (joint.py) and what transfer.py
+"""Rule summarise_joint: the calibrated model from the per-model bootstrap fits (`joint`) and what `per_sequence`
 measures of it on the calibration pairs (its own R^2, where it rises with a distance, the monotone choice).
 
-Kept apart from joint.py so that joint.py (the fits) never imports transfer.py (which scores them elsewhere)."""
+Kept apart from `joint` so that the fits never import `per_sequence` (which scores them elsewhere)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import transfer
-from .joint import (
+from ..utils import SynthlocError, atomic_write
+from . import (
     bootstrap_indices,
     calibration_pairs,
     compare_models,
@@ -22,10 +22,10 @@ from .joint import (
     intensity_method,
     mean_models,
     parse_formula,
+    per_sequence,
     summarise_coefficients,
 )
 from .robust import MMSettings
-from .utils import SynthlocError, atomic_write
 
 log = logging.getLogger("synthloc.joint")
 
@@ -64,8 +64,8 @@ def summarise_job(
     the fits had them): the calibrated (bootstrap-mean) coefficients' own R^2 on the calibration fit's bootstrap
     samples (model_comparison.csv cal_r2_w, cal_r2_plain: the in-sample value of the out-of-sample R^2 that
     the per-sequence job reports), slopes.csv, where each model's calibrated prediction rises with D or I over
-    the pooled calibration pairs (`transfer.slope_table`), and with `monotone` "drop_terms" the evaluation
-    models replaced by monotone nested ones (`transfer.monotone_choice`), recorded in models.json."""
+    the pooled calibration pairs (`per_sequence.slope_table`), and with `monotone` "drop_terms" the evaluation
+    models replaced by monotone nested ones (`per_sequence.monotone_choice`), recorded in models.json."""
     tables = []
     for p in fit_csvs:
         try:
@@ -91,16 +91,16 @@ def summarise_job(
         formulas = {f.slug: f for f in (parse_formula(m) for m in dict.fromkeys(fits["model"]))}
         fb = frame_blocks(pairs, frames, block_s) if frames is not None and block_s is not None else None
         idx = bootstrap_indices(pairs["O"].to_numpy(), n_bootstrap, bootstrap_pairs, positive_overlap, seed, fb)
-        cal = transfer.calibrated_r2_table(coefs, list(formulas.values()), pairs, idx, settings)
+        cal = per_sequence.calibrated_r2_table(coefs, list(formulas.values()), pairs, idx, settings)
         comparison = comparison.merge(cal[["model", "estimator", "cal_r2_w", "cal_r2_plain"]], how="left")
-        slope_tab = transfer.slope_table(coefs, list(formulas.values()), D, I)
+        slope_tab = per_sequence.slope_table(coefs, list(formulas.values()), D, I)
         slope_rows = slope_tab.to_dict("records")
         if slopes_csv:
             with atomic_write(slopes_csv, "w") as fh:
                 slope_tab.to_csv(fh, index=False, float_format="%.6g")
         if monotone == "drop_terms":
-            choice = transfer.monotone_choice(coefs, formulas, eval_models, D, I, monotone_tolerance)
-            models = transfer.apply_monotone(models, coefs, choice)
+            choice = per_sequence.monotone_choice(coefs, formulas, eval_models, D, I, monotone_tolerance)
+            models = per_sequence.apply_monotone(models, coefs, choice)
     elif monotone != "off":
         raise SynthlocError("joint.monotone: needs the calibration pairs (pair_files) to test the slopes")
     with atomic_write(coefficients_csv, "w") as fh:

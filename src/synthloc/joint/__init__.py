@@ -6,10 +6,13 @@ O ~ D + I + D:I (its eq. 2) and O ~ I + D:I are each fitted by ordinary least sq
 on balanced bootstrap samples (half the pairs overlapping, O >= 0.3, half not). The mean coefficients of the
 bootstrap fits are what evaluation scores pairs with (`predict`).
 
-This module is the model: formulas, calibration pairs, the balanced bootstrap, the fits' summaries and the
-rules' entry points. The pairs and the checked descriptor / overlap files come from `pairs` (shared with
-`evaluate`); the estimators (OLS, and the MM-estimator as R's lmrob computes it, with its robust R^2_w) from
-`robust`, which knows nothing of overlap.
+The joint stage is this package, one module a rule:
+- here (rule fit_joint_model): the model: formulas, calibration pairs, the balanced bootstrap, the fits' summaries;
+- `per_sequence` (rule fit_joint_per_sequence): how the calibrated model transfers to other sequences;
+- `summary` (rule summarise_joint): the calibrated model from the per-model fits;
+- `robust` (with `robust_starts`, and `robust_reference` for the tests): the estimators (OLS, and the MM-estimator
+  as R's lmrob computes it, with its robust R^2_w), which know nothing of overlap.
+The pairs and the checked descriptor / overlap files come from `pairs` and `contracts` (shared with `evaluate`).
 """
 
 from __future__ import annotations
@@ -24,11 +27,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .contracts import descriptors as descriptor_files
-from .contracts import overlap as overlap_file
-from .pairs import distance_matrix, pair_index
+from ..contracts import descriptors as descriptor_files
+from ..contracts import overlap as overlap_file
+from ..pairs import distance_matrix, pair_index
+from ..utils import SynthlocError, atomic_write, stable_seed
 from .robust import FitBatch, MMSettings, fit_mm_batch, fit_ols_batch
-from .utils import SynthlocError, atomic_write, stable_seed
 
 log = logging.getLogger("synthloc.joint")
 
@@ -188,7 +191,7 @@ class FrameBlocks:
 
     def weights(self, g: np.random.Generator) -> np.ndarray:
         """Pair weights m_i m_j of one replicate: each sequence's frames drawn by a moving-block bootstrap."""
-        from .blockboot import block_multiplicities
+        from ..blockboot import block_multiplicities
 
         w = np.empty(len(self.seq), dtype=np.float64)
         for s, (n, L) in enumerate(zip(self.n_frames, self.block)):
@@ -217,7 +220,7 @@ def frame_blocks(pairs: pd.DataFrame, frames_csvs: Sequence[str], block_s: float
 
 def block_seconds(gap_json: str | Path, block_s: float | None) -> float:
     """The bootstrap block length (s): eval.block_s, or the revisit gap chosen on calibration/validation data."""
-    from .contracts import revisit_gap
+    from ..contracts import revisit_gap
 
     return float(block_s) if block_s is not None else revisit_gap.gap_s(gap_json)
 

@@ -27,11 +27,11 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from . import joint
+from .. import joint
+from ..utils import SynthlocError, atomic_write
 from .robust import MMSettings, _tukey_weights, _tuning, lmrob_correction, mscale, robust_r2_batch
-from .utils import SynthlocError, atomic_write
 
-log = logging.getLogger("synthloc.transfer")
+log = logging.getLogger("synthloc.joint.per_sequence")
 
 MONOTONE = ("off", "drop_terms")
 
@@ -240,7 +240,7 @@ def per_sequence_job(
     A diagnostic, not used for scoring: the calibration fit summarises the calibration sequences, and how much
     depth and intensity explain of overlap varies from room to room. The same balanced bootstrap and estimators
     as the calibration fit, with `n_bootstrap` samples; on the same samples the calibrated coefficients'
-    out-of-sample R^2 (`transfer.transfer_r2`: cal_r2_w, cal_r2_plain; the refit's r2_mean and plain_r2_mean are
+    out-of-sample R^2 (`transfer_r2`: cal_r2_w, cal_r2_plain; the refit's r2_mean and plain_r2_mean are
     its in-sample counterparts), and over all the sequence's pairs the share where the calibrated prediction
     rises with D or I (cal_rising_D, cal_rising_I). A sequence without both overlapping and other pairs gets one
     row per model with n_fits 0 and the reason, so the table still names it.

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import schema as slschema
-from .utils import SynthlocError
+from .. import schema as slschema
+from ..utils import SynthlocError
 
 log = logging.getLogger(__name__)
 
