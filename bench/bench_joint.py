@@ -32,8 +32,8 @@ import pandas as pd
 
 from synthloc import joint
 from synthloc.contracts import descriptors as descriptor_files
+from synthloc.contracts import joint_models, revisit_gap
 from synthloc.contracts import overlap as overlap_file
-from synthloc.contracts import revisit_gap
 from synthloc.joint import robust
 from synthloc.schema import complete
 
@@ -148,7 +148,7 @@ def stage(args) -> None:
         "seed": DEFAULT["seed"],
         "calibration": [cal],
     }
-    names = [str(out / n) for n in ("coefficients.csv", "comparison.csv", "models.json")]
+    names = [str(out / n) for n in ("coefficients.csv", "comparison.csv", Path(joint_models.RELPATH).name)]
     if args.before:  # the code before calibration transfer: no slopes, no calibrated R^2
         jobs.append(("summarise_joint", "summarise_job", {"args": [fit_csvs, *names], "kw": kw}))
     else:

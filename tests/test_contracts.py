@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from synthloc.contracts import overlap, revisit_gap
+from synthloc.contracts import frames, joint_models, overlap, revisit_gap, shards
 from synthloc.utils import SynthlocError
 
 CODE = [p for d in ("src", "bench", "workflow") for p in (ROOT / d).rglob("*") if p.suffix in (".py", ".smk")]
@@ -130,6 +130,89 @@ def test_the_evaluation_and_the_joint_model_import_no_torch():
     import subprocess
     import sys
 
-    code = "import sys, synthloc.evaluate, synthloc.joint; print('torch' in sys.modules)"
+    code = (
+        "import sys, synthloc.evaluate, synthloc.joint, synthloc.contracts.descriptors, synthloc.contracts.shards; "
+        "print('torch' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_the_joint_models_file_is_named_only_by_its_contract():
+    pattern = re.compile(r"(?<!\")\"models\.json\"|/models\.json[\"']|'models\.json'")
+    found = [
+        f"{p.relative_to(ROOT)}:{n}"
+        for p in CODE
+        if "contracts" not in p.parts
+        for n, line in enumerate(p.read_text().splitlines(), 1)
+        if pattern.search(line)
+    ]
+    assert not found, f"the joint models file named outside synthloc/contracts: {found}"
+
+
+def planted_models() -> dict:
+    return {
+        "response": "O",
+        "intensity": {"file": "intensity_imagenet.npy", "method": "Intensity-ImageNet"},
+        "models": {
+            "D + I": {
+                "terms": ["Intercept", "D", "I"],
+                "intensity": "Intensity-ImageNet",
+                "OLS": {"Intercept": 0.9, "D": -0.4, "I": -0.1},
+                "MM": {"Intercept": 0.8, "D": -0.5, "I": -0.05},
+            }
+        },
+    }
+
+
+def test_joint_models_round_trip_and_bad_files(tmp_path):
+    p = tmp_path / "models.json"
+    joint_models.write(p, planted_models())
+    assert joint_models.read(p)["models"]["D + I"]["MM"]["D"] == -0.5
+    bad_docs = []
+    d = planted_models()
+    del d["models"]["D + I"]["intensity"]  # a file from before joint.intensity: refused, not guessed
+    bad_docs.append((d, "intensity method None"))
+    d = planted_models()
+    del d["models"]["D + I"]["MM"]["I"]
+    bad_docs.append((d, r"\(MM\) lacks coefficients"))
+    bad_docs.append(({"response": "O"}, "no 'models' mapping"))
+    for doc, why in bad_docs:
+        with pytest.raises(SynthlocError, match=why):
+            joint_models.write(tmp_path / "never.json", doc)
+        assert not (tmp_path / "never.json").exists()
+        p.write_text(json.dumps(doc))
+        with pytest.raises(SynthlocError, match=why) as e:
+            joint_models.read(p)
+        assert str(p) in str(e.value)
+    p.write_text("{")
+    with pytest.raises(SynthlocError, match="not a joint models file"):
+        joint_models.read(p)
+
+
+def test_frames_and_pair_shards_are_checked_where_they_are_read(tmp_path):
+    import pandas as pd
+
+    f = tmp_path / "hha.npy"
+    np.save(f, np.zeros((4, 8, 8, 3), np.uint8))
+    (tmp_path / "hha.json").write_text(json.dumps({"modality": "hha"}))
+    assert frames.open_frames(f, 8, "hha").shape == (4, 8, 8, 3)
+    with pytest.raises(SynthlocError, match="holds 'hha' frames"):
+        frames.open_frames(f, 8, "rgb")
+    with pytest.raises(SynthlocError, match="expects 16 px"):
+        frames.open_frames(f, 16)
+    np.save(f, np.zeros((4, 8, 8), np.uint8))
+    with pytest.raises(SynthlocError, match="uint8 N x S x S x 3"):
+        frames.open_frames(f)
+    rows = pd.DataFrame(
+        {"trajectory": ["a/t00"] * 2, "i": np.int32([0, 1]), "j": np.int32([2, 3]), "O": np.float32([0.9, 0.1])}
+    ).assign(label=np.int8([1, 0]), hard=np.int8([0, 1]))
+    shards.write_split([rows], tmp_path / "train", 1, "train")
+    back = shards.read_split(tmp_path / "train")
+    assert len(back) == 2 and list(back.columns) == [*shards.PAIR_COLUMNS, "hard"]
+    rows.drop(columns=["hard"]).to_parquet(tmp_path / "train" / "part-00000.parquet", index=False)
+    with pytest.raises(SynthlocError, match="lacks columns") as e:  # no silent hard = 0 for an old shard
+        shards.read_split(tmp_path / "train")
+    assert "part-00000.parquet" in str(e.value)
+    with pytest.raises(SynthlocError, match="no pair shards"):
+        shards.read_split(tmp_path / "nothing")

@@ -378,7 +378,7 @@ def test_the_joint_model_reads_the_intensity_joint_intensity_names(tmp_path):
     and a negative I coefficient (intensity.npy, noise, gives none: the control shows the data tell the files
     apart); models.json names it; the evaluation scores the joint model with Intensity-ImageNet's distances (AP
     near the oracle's, not chance), labels say so, and the paper's comparisons exist with intervals."""
-    from synthloc import joint
+    from synthloc.contracts import joint_models
 
     cal = imagenet_planted(tmp_path, "x/cal", 90, 1)
     good, noise = fit_planted(tmp_path, cal, "intensity_imagenet"), fit_planted(tmp_path, cal, "intensity")
@@ -391,9 +391,9 @@ def test_the_joint_model_reads_the_intensity_joint_intensity_names(tmp_path):
     assert c.loc["I", "ci_high"] < 0 and c.loc["I", "mean"] < -0.2
     doc = json.loads(open(good["models"]).read())
     assert doc["intensity"] == {"file": "intensity_imagenet.npy", "method": "Intensity-ImageNet"}
-    models = joint.load_models(good["models"])["models"]
+    models = joint_models.read(good["models"])["models"]
     assert models["D + I + D:I"]["intensity"] == "Intensity-ImageNet"
-    assert joint.load_models(noise["models"])["models"]["D + I + D:I"]["intensity"] == "Intensity"
+    assert joint_models.read(noise["models"])["models"]["D + I + D:I"]["intensity"] == "Intensity"
 
     e = imagenet_planted(tmp_path, "x/ev", 96, 2)
     descriptors = {"Depth": e["depth"], "Intensity": e["intensity"], "Intensity-ImageNet": e["intensity_imagenet"]}
@@ -430,12 +430,12 @@ def test_the_joint_model_reads_the_intensity_joint_intensity_names(tmp_path):
 def test_a_joint_model_without_its_intensity_descriptor_or_files_is_refused(tmp_path):
     """A sequence without the descriptor models.json's I term names, and a summary whose calibration files are
     not joint.intensity's, are errors naming what is missing (not a silent score with another file)."""
-    from synthloc import joint
+    from synthloc.contracts import joint_models
     from synthloc.joint import summary as joint_summary
 
     cal = imagenet_planted(tmp_path, "x/cal", 60, 1)
     good = fit_planted(tmp_path, cal, "intensity_imagenet")
-    models = joint.load_models(good["models"])["models"]
+    models = joint_models.read(good["models"])["models"]
     seq = ev.load_sequence(
         "x/cal",
         "evaluation",

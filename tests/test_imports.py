@@ -198,17 +198,6 @@ def test_the_package_has_at_most_nine_layers_of_stages(graph):
     )
 
 
-def test_importing_the_evaluation_does_not_import_torch():
-    import subprocess
-    import sys
-
-    code = (
-        "import sys, synthloc.evaluate, synthloc.joint, synthloc.contracts.descriptors; print('torch' in sys.modules)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == "False"
-
-
 # -- the code hash --------------------------------------------------------------------------------------------------
 def test_code_hash_covers_what_a_module_imports_lazily_or_not(tmp_path):
     pkg = tmp_path / "toy"

@@ -15,6 +15,7 @@ import torch
 from helpers import posenet as tiny_posenet
 from helpers.posenet import TINY, circle_poses, encoded
 
+from synthloc.contracts import posenet as posenet_files
 from synthloc.geometry import poses_to_tum, rotation_error_deg
 from synthloc.posenet import data, evaluation, training
 from synthloc.utils import SynthlocError
@@ -268,7 +269,7 @@ def test_predictions_load_in_evo_with_the_right_poses(tmp_path):
         [[1.0, 2.0, 3.0, *quat_z(30)], [0.5, -1.0, 1.2, 0.1, 0.2, 0.3, 0.927], [0.0, 0.0, 0.0, *quat_z(-170)]]
     )
     pred = evaluation.as_prediction(pred[:, :3], pred[:, 3:])
-    evaluation.write_poses(tmp_path / "predictions.txt", stamps, pred, "test")
+    posenet_files.write_poses(tmp_path / "predictions.txt", stamps, pred, "test")
     traj = file_interface.read_tum_trajectory_file(str(tmp_path / "predictions.txt"))
     np.testing.assert_allclose(traj.timestamps, stamps)
     np.testing.assert_allclose(traj.positions_xyz, pred[:, :3], atol=1e-9)

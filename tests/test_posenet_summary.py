@@ -14,6 +14,7 @@ from helpers import posenet as tiny_posenet
 from helpers.posenet import TINY, encoded
 
 from synthloc import posenet
+from synthloc.contracts import posenet as posenet_files
 from synthloc.geometry import rotation_error_deg
 from synthloc.posenet import data, evaluation, stats, summary
 from synthloc.utils import SynthlocError
@@ -213,7 +214,7 @@ def test_room_summary_concatenates_the_sets_and_draws_the_figures(room, scored):
 def test_score_set_refuses_predictions_of_other_frames_or_sets(room, scored, tmp_path):
     root = room[0]
     _, _, out = scored
-    evaluation.write_poses(tmp_path / "p.txt", np.arange(3.0), np.tile([0, 0, 0, 0, 0, 0, 1.0], (3, 1)), "x")
+    posenet_files.write_poses(tmp_path / "p.txt", np.arange(3.0), np.tile([0, 0, 0, 0, 0, 0, 1.0], (3, 1)), "x")
     (tmp_path / "m.json").write_text(json.dumps({"input": "single", "test_set": "interp"}))
     args = dict(
         test_set="interp", gt_out=tmp_path / "g.txt", baseline_dir=tmp_path / "b", table_out=tmp_path / "t.csv",

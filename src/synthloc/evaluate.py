@@ -29,6 +29,7 @@ import pandas as pd
 from . import joint, pairs
 from .blockboot import FrameBootstrap, causal_allowed, retrieval_hits, window_allowed
 from .contracts import descriptors as descriptor_files
+from .contracts import joint_models
 from .contracts import overlap as overlap_file
 from .contracts.descriptors import FILES
 from .metrics import best_f1, f1_at_threshold, pr_at, recall_at_full_precision, thresholds
@@ -142,7 +143,7 @@ CLAIM_BASELINE = "Intensity-ImageNet"
 
 
 def model_intensity(model: dict) -> str:
-    """The intensity method a models.json entry's I term was fitted on (`joint.load_models` fills it in)."""
+    """The intensity method a models.json entry's I term was fitted on (`contracts.joint_models` checks it is there)."""
     return str(model.get("intensity", "Intensity"))
 
 
@@ -162,7 +163,7 @@ def methods_for(seq: SequenceData, models: dict | None) -> list[Method]:
                 f"{seq.key}: joint model {text} scores with Depth and {inten} distances (models.json intensity), "
                 f"but the sequence has no {' or '.join(missing)} descriptor"
             )
-        for est in joint.ESTIMATORS:
+        for est in joint_models.ESTIMATORS:
             if est in m:
                 out.append(Method(f"Joint-{est} ({text})", "overlap", model=text, estimator=est, intensity=inten))
     return out
@@ -531,7 +532,7 @@ def run_job(
         )
     gap = float(gap_json) if isinstance(gap_json, (int, float)) else revisit_gap.gap_s(gap_json)
     st = EvalSettings.from_config(eval_config, gap, seed)
-    models = joint.load_models(models_json)["models"] if models_json else None
+    models = joint_models.read(models_json)["models"] if models_json else None
     seqs = [
         load_sequence(
             keys[k],

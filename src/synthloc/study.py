@@ -264,7 +264,7 @@ def sequences_of(folder: Path) -> pd.DataFrame:
 
 def load_run_sequence(folder: Path, key: str, role: str, kind: str):
     from . import evaluate
-    from .joint import INTENSITY_METHODS
+    from .contracts.joint_models import INTENSITY_METHODS
 
     d = folder / "results" / descriptor_files.folder(key)
     return evaluate.load_sequence(
@@ -280,10 +280,10 @@ def load_run_sequence(folder: Path, key: str, role: str, kind: str):
 
 
 def models_of(folder: Path) -> dict:
-    from . import joint
+    from .contracts import joint_models
 
-    p = folder / "results" / "joint" / "models.json"
-    return joint.load_models(p)["models"] if p.exists() else {}
+    p = folder / "results" / joint_models.RELPATH
+    return joint_models.read(p)["models"] if p.exists() else {}
 
 
 def compare_sequence(ref_seq, var_seq, ref_models, var_models, st) -> list[dict]:

@@ -8,7 +8,7 @@ from pathlib import Path
 from synthloc import config as slconfig
 from synthloc.contracts import descriptors as descriptor_contract
 from synthloc.contracts import overlap as overlap_contract
-from synthloc.contracts import revisit_gap
+from synthloc.contracts import joint_models, revisit_gap
 from synthloc.plan import Plan, SeqKey, rule_path
 from synthloc.imports import source_hash
 from synthloc.utils import SynthlocError
@@ -39,6 +39,11 @@ def res(path):
 def revisit_gap_file():
     """The revisit gap (rule choose_revisit_gap; read through synthloc.contracts.revisit_gap)."""
     return res(revisit_gap.RELPATH)
+
+
+def joint_models_file():
+    """The calibrated joint models (rule summarise_joint; read through synthloc.contracts.joint_models)."""
+    return res(joint_models.RELPATH)
 
 
 def code(*modules):

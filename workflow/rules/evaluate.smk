@@ -17,7 +17,7 @@ EVAL_INPUTS.update(
     gap=revisit_gap_file(),
 )
 if PLAN.joint_enabled():
-    EVAL_INPUTS["models"] = res("joint/models.json")
+    EVAL_INPUTS["models"] = joint_models_file()
 EVAL_FILES = {
     "fscores": "fscores.csv",
     "differences": "differences.csv",

@@ -73,7 +73,7 @@ rule summarise_joint:
             subcategory="calibration fit",
         ),
         models=report(
-            res("joint/models.json"), caption="../report/models.rst", category="Joint", subcategory="calibration fit"
+            joint_models_file(), caption="../report/models.rst", category="Joint", subcategory="calibration fit"
         ),
         slopes=report(
             res("joint/slopes.csv"), caption="../report/slopes.rst", category="Joint", subcategory="calibration fit"
@@ -152,9 +152,11 @@ rule fit_joint_per_sequence:
 
 # Without a calibration sequence there is nothing to fit: evaluation then scores the single modalities only.
 TARGETS["joint"] = [
-    res(f"joint/{f}")
-    for f in ("coefficients.csv", "model_comparison.csv", "models.json", "slopes.csv")
-    if PLAN.joint_enabled()
+    *(
+        [res(f"joint/{f}") for f in ("coefficients.csv", "model_comparison.csv", "slopes.csv")] + [joint_models_file()]
+        if PLAN.joint_enabled()
+        else []
+    )
 ] + [per_sequence_file(k) for k in PLAN.joint_per_sequence()]
 
 

@@ -52,7 +52,7 @@ if PLAN.joint_enabled():
     REPORT_INPUTS.update(
         coefficients=res("joint/coefficients.csv"),
         comparison=res("joint/model_comparison.csv"),
-        models=res("joint/models.json"),
+        models=joint_models_file(),
     )
 
 

@@ -36,7 +36,14 @@ rule import_scan:
             f"scans entry {wc.scan} ({wc.half})",
         ),
         code=code(
-            "scan.source", "plan_scan", "fusion.stage", "io.datasets", "io.reader_common", "io.sevenscenes", "io.icl", "io.sun3d"
+            "scan.source",
+            "plan_scan",
+            "fusion.stage",
+            "io.datasets",
+            "io.reader_common",
+            "io.sevenscenes",
+            "io.icl",
+            "io.sun3d",
         )
         + code("io.tum_rgbd", "io.tum_folder", "io.sequence", "io.images", "io.poses", "io.checks", "geometry"),
     script:

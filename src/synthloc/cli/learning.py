@@ -187,8 +187,8 @@ def run_relocalise(args) -> None:
     import torch
 
     from .. import posenet
+    from ..contracts.posenet import write_poses
     from ..posenet.data import read_table, targets
-    from ..posenet.evaluation import write_poses
     from ..posenet.training import load_model
 
     for s in args.seqs:

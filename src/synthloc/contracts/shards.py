@@ -67,7 +67,7 @@ def write_split(tables: list, out_dir: str | Path, pairs_per_shard: int, split: 
 
 def read_split(split_dir: str | Path):
     """All pair rows of a split folder (its Parquet shards in order), checked for the expected columns: PAIR_COLUMNS
-    and `hard` (1 for a pair drawn as a hard negative)."""
+    and `hard` (1 for a pair drawn as a hard negative) and for labels 0 or 1."""
     import pandas as pd
 
     split_dir = Path(split_dir)
@@ -80,11 +80,11 @@ def read_split(split_dir: str | Path):
             t = pd.read_parquet(f)
         except Exception as e:  # pyarrow raises several types for a damaged file
             raise SynthlocError(f"{f}: cannot read pair shard ({e})") from None
-        missing = [c for c in PAIR_COLUMNS if c not in t.columns]
+        missing = [c for c in (*PAIR_COLUMNS, "hard") if c not in t.columns]
         if missing:
-            raise SynthlocError(f"{f}: pair shard lacks columns {missing} (expected {list(PAIR_COLUMNS)})")
-        if "hard" not in t.columns:  # shards from before hard negatives: none of their pairs is one
-            t = t.assign(hard=np.zeros(len(t), np.int8))
+            raise SynthlocError(
+                f"{f}: pair shard lacks columns {missing} (expected {[*PAIR_COLUMNS, 'hard']}; rerun build_shards)"
+            )
         tables.append(t[[*PAIR_COLUMNS, "hard"]])
     df = pd.concat(tables, ignore_index=True)
     bad = ~df["label"].isin([0, 1])

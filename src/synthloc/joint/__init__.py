@@ -17,7 +17,6 @@ The pairs and the checked descriptor / overlap files come from `pairs` and `cont
 
 from __future__ import annotations
 
-import json
 import logging
 import re
 from collections.abc import Sequence
@@ -29,6 +28,7 @@ import pandas as pd
 
 from ..contracts import descriptors as descriptor_files
 from ..contracts import overlap as overlap_file
+from ..contracts.joint_models import ESTIMATORS, INTENSITY_METHODS
 from ..pairs import distance_matrix, pair_index
 from ..utils import SynthlocError, atomic_write, stable_seed
 from .robust import FitBatch, MMSettings, fit_mm_batch, fit_ols_batch
@@ -36,10 +36,7 @@ from .robust import FitBatch, MMSettings, fit_mm_batch, fit_ols_batch
 log = logging.getLogger("synthloc.joint")
 
 TERMS = ("D", "I", "D:I")
-# joint.intensity: the descriptor file stem of the I term -> the evaluation method of that file (contracts FILES)
-INTENSITY_METHODS = {"intensity": "Intensity", "intensity_imagenet": "Intensity-ImageNet"}
 PAPER_MODELS = ("D", "I", "D + I", "D + I + D:I", "I + D:I")
-ESTIMATORS = ("OLS", "MM")
 # The paper's mean adjusted R^2 (section 4): O ~ D, O ~ I (estimator not stated), O ~ I + D:I by OLS and by MM.
 PAPER_ADJ_R2 = {
     ("D", "OLS"): 0.30,
@@ -439,22 +436,3 @@ def intensity_method(stem: str, key: str = "joint.intensity") -> str:
         known = ", ".join(INTENSITY_METHODS)
         raise SynthlocError(f"config key {key}: {stem!r} is not an intensity descriptor ({known})")
     return INTENSITY_METHODS[stem]
-
-
-def load_models(path: str | Path) -> dict:
-    """models.json as written by `summarise_job`, checked. Every model entry names the intensity method its I term
-    was fitted on (`intensity`); an entry written before joint.intensity existed was fitted on intensity.npy, so it
-    reads "Intensity"."""
-    try:
-        doc = json.loads(Path(path).read_text())
-        models = doc["models"]
-    except (OSError, ValueError, KeyError) as e:
-        raise SynthlocError(f"{path}: not a joint models file ({e})") from None
-    for text, m in models.items():
-        m.setdefault("intensity", "Intensity")
-        if m["intensity"] not in INTENSITY_METHODS.values():
-            raise SynthlocError(f"{path}: model {text}: unknown intensity method {m['intensity']!r}")
-        for est in ESTIMATORS:
-            if est in m and set(m[est]) != set(m["terms"]):
-                raise SynthlocError(f"{path}: model {text} ({est}) lacks coefficients of {m['terms']}")
-    return doc

@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from .. import joint
+from ..contracts.joint_models import ESTIMATORS
 from ..utils import SynthlocError, atomic_write
 from .robust import MMSettings, _tukey_weights, _tuning, lmrob_correction, mscale, robust_r2_batch
 
@@ -264,7 +265,7 @@ def per_sequence_job(
             [
                 {**meta, "model": f.text, "estimator": est, "n_fits": 0, "note": str(e)}
                 for f in formulas
-                for est in joint.ESTIMATORS
+                for est in ESTIMATORS
             ]
         )
     else:

@@ -5,7 +5,6 @@ Kept apart from `joint` so that the fits never import `per_sequence` (which scor
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..contracts import joint_models
 from ..utils import SynthlocError, atomic_write
 from . import (
     bootstrap_indices,
@@ -123,8 +123,7 @@ def summarise_job(
         "slopes": slope_rows,
         "models": models,
     }
-    with atomic_write(models_json, "w") as fh:
-        fh.write(json.dumps(doc, indent=2) + "\n")
+    joint_models.write(models_json, doc)
     for _, r in comparison.iterrows():
         log.info(
             "O ~ %-12s %-3s adjusted R^2 %.3f (paper %s)",

@@ -24,7 +24,8 @@ import numpy as np
 import pandas as pd
 import torch
 
-from ..geometry import canonical_quat, poses_from_tum, poses_to_tum, rotation_error_deg
+from ..contracts.posenet import write_poses
+from ..geometry import canonical_quat, rotation_error_deg
 from ..utils import SynthlocError, atomic_json, atomic_write, progress, resolve_device
 from . import data
 from .training import TRAIN_TIMING, chordal_mean_quat, inference_policy, load_model, precision_record
@@ -73,20 +74,6 @@ def as_prediction(xyz: np.ndarray, q: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(q, axis=1, keepdims=True)
     q = np.where(n > 1e-12, q / np.maximum(n, 1e-12), np.array([0.0, 0.0, 0.0, 1.0]))
     return np.concatenate([np.asarray(xyz, dtype=np.float64), canonical_quat(q)], axis=1)
-
-
-def write_poses(path: str | Path, stamps: np.ndarray, poses7: np.ndarray, comment: str) -> None:
-    """A TUM trajectory file (`timestamp tx ty tz qx qy qz qw`), as `evo_ape tum` reads it."""
-    from ..io.poses import write_tum_poses
-
-    write_tum_poses(path, np.asarray(stamps, dtype=np.float64), poses_from_tum(poses7), comment=comment)
-
-
-def read_poses(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    from ..io.poses import read_tum_poses
-
-    t, T = read_tum_poses(path)
-    return t, poses_to_tum(T)
 
 
 # -- PoseNet inference --------------------------------------------------------------------------------------------

@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..contracts.posenet import read_poses, write_poses
 from ..utils import SynthlocError, atomic_write, stable_seed
 from . import data
-from .evaluation import TIMING, baselines, error_summary, pose_errors, read_poses, read_timing, write_poses
+from .evaluation import TIMING, baselines, error_summary, pose_errors, read_timing
 from .figures import method_label, plot_cdf, plot_top_view
 from .stats import MedianBootstrap
 

@@ -12,13 +12,13 @@ still carry, and where neither has them the report says "timing not recorded".
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from ..contracts import joint_models
 from ..contracts import overlap as overlap_file
 from .calibration import calibration_sentence, slopes_and_monotone, transfer_table
 from .common import Doc, Inputs, fmt, md_table, nth, read_csv, read_json, read_yaml
@@ -281,7 +281,9 @@ def _num(x) -> float:
 
 def intensity_sentence(meta: dict) -> str:
     """Which descriptor the I term reads, as models.json records it (joint.intensity)."""
-    i = meta.get("intensity") or {"file": "intensity.npy", "method": "Intensity"}  # files before joint.intensity
+    i = meta.get("intensity")
+    if not i:
+        return "I term's descriptor not recorded: no joint models file"
     return f"I from {i['file']}: the {i['method']} method, joint.intensity"
 
 
@@ -294,7 +296,7 @@ def section_joint(doc: Doc, inp: Inputs, config: dict) -> dict:
             "with role `calibration`), so evaluation scores the single modalities only."
         )
         return {"per_sequence": section_per_sequence(doc, inp, config)}
-    meta = json.loads(Path(inp.models).read_text()) if inp.models and Path(inp.models).exists() else {}
+    meta = joint_models.read(inp.models) if inp.models and Path(inp.models).exists() else {}
     j = config["joint"]
     n_boot, n_pairs = meta.get("n_bootstrap", j["n_bootstrap"]), meta.get("bootstrap_pairs", j["bootstrap_pairs"])
     split = meta.get("balance_overlap", config["eval"]["positive_overlap"])
