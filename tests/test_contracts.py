@@ -216,3 +216,24 @@ def test_frames_and_pair_shards_are_checked_where_they_are_read(tmp_path):
     assert "part-00000.parquet" in str(e.value)
     with pytest.raises(SynthlocError, match="no pair shards"):
         shards.read_split(tmp_path / "nothing")
+
+
+def test_the_report_restates_no_config_default():
+    """The report gets the validated config (defaults filled by the schema): a `.get("key", default)` on the config
+    or on a block taken from it (`pn = config["posenet"]`) is a second source of that default, which drifts (issue
+    22 part 5)."""
+    found = []
+    for p in sorted((ROOT / "src" / "synthloc" / "report").glob("*.py")):
+        text = p.read_text()
+        blocks = set(re.findall(r"\b(\w+) = config\[", text))
+        names = "|".join(["config", *sorted(blocks)])
+        pattern = re.compile(rf"\b({names})(\[[\"']\w+[\"']\])*\.get\(\s*[\"']\w+[\"']\s*,")
+        found += [f"{p.relative_to(ROOT)}:{n}" for n, line in enumerate(text.splitlines(), 1) if pattern.search(line)]
+    assert not found, f"config defaults restated in the report: {found}"
+
+
+def test_the_default_grep_catches_a_planted_get():
+    pattern = re.compile(r"\b(config|pn)(\[[\"']\w+[\"']\])*\.get\(\s*[\"']\w+[\"']\s*,")
+    assert pattern.search('x = pn.get("ci", 0.95)') and pattern.search('config["eval"].get("x", 1)')
+    assert not pattern.search('t.get("method", [])') and not pattern.search("pn['ci']")
+    assert not pattern.search('config["roles"].get("siamese_train")')  # an optional key without a default

@@ -43,7 +43,7 @@ def paper_set(config: dict, t: pd.DataFrame) -> str:
     """The test set that stands beside the paper's Table II: the first of source posenet_test in the table (the
     paper's test trajectories were recorded like its training ones), else the table's first."""
     present = list(dict.fromkeys(t["test_set"]))
-    for s in config.get("posenet", {}).get("test_sets", []):
+    for s in config["posenet"]["test_sets"]:
         if s.get("source") == "posenet_test" and s.get("name") in present:
             return s["name"]
     return present[0]
@@ -92,17 +92,17 @@ def section_posenet(doc: Doc, inp: Inputs, config: dict) -> dict:
             "`posenet.inputs` is empty): no Table II, CDF or Fig. 5."
         )
         return {}
-    pn = config.get("posenet", {})
+    pn = config["posenet"]
     doc.add(
         "Test sets: `interpolation` is the posenet_test trajectory, planned like the training ones inside the same "
         "volume (dense training coverage around it, where retrieval can do as well as regression); `extrapolation` "
-        f"holds poses at least {pn.get('extrapolation_min_m', 0.5)} m from every training position (camera heights "
-        f"{pn.get('extrapolation_height', [0.3, 0.8])} m, below the training heights), so it shows how PoseNet and "
+        f"holds poses at least {pn['extrapolation_min_m']} m from every training position (camera heights "
+        f"{pn['extrapolation_height']} m, below the training heights), so it shows how PoseNet and "
         "nearest neighbour degrade away from the training data; 'to training' is the test poses' median distance "
         "to the nearest training position. Test frames are taken at night by a camera with auto-exposure (brighter, "
         "noisier colour; depth unaffected by light, with Kinect-like noise by day and night when `posenet.noise`). "
-        f"Intervals: {100 * pn.get('ci', 0.95):.0f} % moving-block bootstrap ({pn.get('n_bootstrap', 1000)} "
-        f"replicates, blocks of {pn.get('block_s', 3.0)} s of consecutive frames, the same draws for every method "
+        f"Intervals: {100 * pn['ci']:.0f} % moving-block bootstrap ({pn['n_bootstrap']} "
+        f"replicates, blocks of {pn['block_s']} s of consecutive frames, the same draws for every method "
         "of a test set). 't - NN per frame' is the median over frames of the method's error minus nearest "
         "neighbour's on the same frame: below 0 with its interval, the method beats retrieval.",
         "",

@@ -158,10 +158,10 @@ def precision_used(inp: Inputs, config: dict) -> str | None:
         net: read_json(nth(inp.siamese_timings, k)).get("precision", "not recorded") for k, net in enumerate(inp.nets)
     }
     if nets:
-        sc = config.get("siamese", {})
+        sc = config["siamese"]
         parts.append(
-            f"Siamese training {_grouped(nets)} (`siamese.precision: {sc.get('precision', 'auto')}`, "
-            f"`channels_last: {sc.get('channels_last', 'auto')}`)"
+            f"Siamese training {_grouped(nets)} (`siamese.precision: {sc['precision']}`, "
+            f"`channels_last: {sc['channels_last']}`)"
         )
     desc = {}
     for path in inp.meta:
@@ -180,10 +180,10 @@ def precision_used(inp: Inputs, config: dict) -> str | None:
                 train.setdefault(kind, rec.get("training", "not recorded"))
                 infer.setdefault(kind, rec.get("inference", "not recorded"))
     if train:
-        pc = config.get("posenet", {})
+        pc = config["posenet"]
         parts.append(
             f"PoseNet training {_grouped(train, 'all inputs')}, inference {_grouped(infer, 'all inputs')} "
-            f"(`posenet.precision: {pc.get('precision', 'auto')}`, `channels_last: {pc.get('channels_last', 'auto')}`)"
+            f"(`posenet.precision: {pc['precision']}`, `channels_last: {pc['channels_last']}`)"
         )
     if not parts:
         return None

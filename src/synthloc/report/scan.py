@@ -139,7 +139,7 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         return
     from ..schema import complete
 
-    b = complete(config.get("scan", {}), "scan")
+    b = complete(config["scan"], "scan")
     v = b["views"]
     doc.h(2, "Bring your scan: real depth frames relocalised in a scanned room")
     doc.add(
@@ -164,7 +164,7 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
                 "on the mapping frames; do they earn their place on the queries?)"
             )
             + ", each paired per query. "
-            if b.get("baselines", True)
+            if b["baselines"]
             else ""
         )
         + tuned_sentence(b),

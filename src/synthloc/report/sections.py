@@ -210,7 +210,7 @@ def section_validation(doc: Doc, inp: Inputs) -> None:
 def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
     doc.h(2, "2. Siamese training")
     s = config["siamese"]
-    backbone, init, loss = s.get("backbone", "alexnet"), s.get("init", "random"), s.get("loss", "contrastive")
+    backbone, init, loss = s["backbone"], s["init"], s["loss"]
     branch = (
         f"AlexNet-style Siamese branches (width x{s['width']}"
         if backbone == "alexnet"
