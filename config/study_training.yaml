@@ -2,7 +2,7 @@
 # initialisation on the unseen validation room? Each variant changes one group of `siamese` keys from the default
 # (the reference, the default run) and is judged ONLY on data no evaluation sequence is: the validation room's
 # ROC-AUC with its moving-block interval and the paired trained - untrained difference (OUT_validation.csv,
-# synthloc.study_val), and the calibration sequence's Depth / joint AP and F1 (`roles: [calibration]`: the
+# synthloc.validate_siamese), and the calibration sequence's Depth / joint AP and F1 (`roles: [calibration]`: the
 # evaluation sequences are rendered and evaluated by the run but never compared here).
 #   python -m synthloc.study check config/study_training.yaml      # every variant's config validated, seconds
 #   python -m synthloc.study run config/study_training.yaml --cores 2

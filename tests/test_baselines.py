@@ -22,6 +22,7 @@ from synthloc.contracts.shards import PairSet
 from synthloc.geometry import Intrinsics, write_camera_yaml
 from synthloc.io.images import read_rgb, write_depth_png, write_rgb_png
 from synthloc.io.tum_folder import read_sequence, write_sequence_lists
+from synthloc.plan import descriptor_inputs
 from synthloc.utils import SynthlocError
 
 KITCHEN = "7scenes/redkitchen/seq-01/frame-{:06d}.color.jpg"
@@ -393,10 +394,10 @@ def test_extract_refuses_mismatched_baseline_inputs(seq_setup, pano, trained, tm
 
 
 def test_rule_inputs_name_the_baseline_files():
-    d = descriptors.rule_inputs("a/b", "s", "results", baselines=True)
+    d = descriptor_inputs("a/b", "s", "results", baselines=True)
     assert d["untrained_model"] == "results/models/siamese/depth/init.pt"
     assert d["bow_vocabulary"] == "results/models/bow/vocabulary.npz"
-    assert "untrained_model" not in descriptors.rule_inputs("a/b", "s", "results")
+    assert "untrained_model" not in descriptor_inputs("a/b", "s", "results")
 
 
 def test_atomic_npz_writes_fixed_bytes_and_refuses_pickles(tmp_path):

@@ -66,6 +66,7 @@ STAGES = {
     "relocalise": ["--model", "--max-test-frames", "--device", "--threads"],
     "scan": ["--out", "--icp-voxels", "--candidate-yaws", "--threshold-folds", "--inlier-distance", "--threads"],
     "scan-tune": ["--out", "--grid", "--tune-folds", "--candidate-yaws", "--refine-top", "--threads"],
+    "stage": ["--list", "--describe", "--input", "--output", "--set", "--config", "--threads"],
 }
 
 
@@ -191,6 +192,46 @@ def test_overlap_and_hha_are_byte_identical_to_the_rules(fr1_workflow, tmp_path)
     main_in(fr1_workflow, "overlap", seq, tmp_path / "ov2", "--eps", 0.02)
     O1, O2 = np.load(tmp_path / "ov" / "overlap.npy"), np.load(tmp_path / "ov2" / "overlap.npy")
     assert (O2[np.triu_indices(9, 1)] < O1[np.triu_indices(9, 1)]).all()
+
+
+def test_stage_runs_a_rules_own_entry_byte_for_byte(fr1_workflow, tmp_path, capsys):
+    """`synthloc stage RULE` calls the entry the rule's script calls: the same files, byte for byte; a different
+    conf value reaches the function; a missing output or an unknown name is one line naming it."""
+    seq = "results/datasets/tum/fr1_desk"
+    cfg = [ROOT / "config" / "config.yaml", fr1_workflow / "fr1.yaml"]
+    ov = slconfig.load(cfg[0], (cfg[1],))["overlap"]
+    outs = [f"--output={k}={tmp_path / 'ov' / f}" for k, f in (("overlap", "overlap.npy"), ("pairs", "pairs.parquet"))]
+    sets = [f"--set={k}={ov[k]}" for k in ("stride", "max_depth", "eps", "method", "voxel_fraction")]
+    args = ["stage", "compute_overlap", f"--input=seq={seq}", *outs, f"--output=plot={tmp_path / 'ov' / 'overlap.png'}"]
+    args += [*sets, "--set=dataset=tum", "--set=sequence=fr1_desk", "--config", *cfg]
+    main_in(fr1_workflow, *args)
+    for f in ("overlap.npy", "pairs.parquet", "overlap.png"):
+        assert same_file(tmp_path / "ov" / f, fr1_workflow / "results/overlap/tum/fr1_desk" / f), f
+    size = slconfig.load(cfg[0], (cfg[1],))["siamese"]["input_size"]
+    frames = [f"--output=frames={tmp_path / 'f' / 'hha.npy'}", f"--output=info={tmp_path / 'f' / 'hha.json'}"]
+    main_in(
+        fr1_workflow,
+        "stage",
+        "encode_frames",
+        f"--input=seq={seq}",
+        *frames,
+        "--set=modality=hha",
+        f"--set=size={size}",
+    )
+    for f in ("hha.npy", "hha.json"):
+        assert same_file(tmp_path / "f" / f, fr1_workflow / "results/shards/frames/tum/fr1_desk" / f), f
+    main_in(fr1_workflow, *[a.replace("eps=0.075", "eps=0.02").replace("/ov/", "/ov2/") for a in args])
+    O1, O2 = np.load(tmp_path / "ov" / "overlap.npy"), np.load(tmp_path / "ov2" / "overlap.npy")
+    assert (O2[np.triu_indices(9, 1)] < O1[np.triu_indices(9, 1)]).all()
+    code, err = exit_of(["stage", "compute_overlap", f"--input=seq={seq}", *sets])
+    assert code == 1 and "give dataset, overlap, pairs, plot, sequence" in err and len(err.strip().splitlines()) == 1
+    code, err = exit_of(["stage", "compute_overlap", "--set=nonsense=1"])
+    assert code == 1 and "['nonsense'] are not read by its entry" in err
+    code, err = exit_of(["stage", "no_such_rule"])
+    assert code == 1 and "no rule 'no_such_rule'" in err
+    assert cli.main(["stage", "compute_overlap", "--describe"]) == 0
+    text = capsys.readouterr().out
+    assert "synthloc.overlap.main" in text and "outputs: overlap, pairs, plot" in text
 
 
 def test_hha_of_a_plain_depth_folder_matches_the_reference(tmp_path):

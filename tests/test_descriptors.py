@@ -12,6 +12,7 @@ import yaml
 
 from synthloc import descriptors, siamese
 from synthloc.io.tum_folder import read_sequence
+from synthloc.plan import descriptor_inputs
 from synthloc.utils import SynthlocError
 
 
@@ -37,9 +38,9 @@ def _extract(s, out, **kw):
 
 
 def test_rule_inputs_follow_the_intensity_choice():
-    d = descriptors.rule_inputs("a/b", "results/render/a/b/on", "results")
+    d = descriptor_inputs("a/b", "results/render/a/b/on", "results")
     assert d["hha"] == "results/shards/frames/a/b/hha.npy" and d["rgb_model"] == "results/models/siamese/rgb/model.pt"
-    d = descriptors.rule_inputs("a/b", "s", "results", "/w/places.pth", "/w/mean.npy")
+    d = descriptor_inputs("a/b", "s", "results", "/w/places.pth", "/w/mean.npy")
     assert d["places"] == "/w/places.pth" and d["places_mean"] == "/w/mean.npy" and "rgb" not in d
 
 
@@ -162,6 +163,6 @@ def test_imagenet_descriptor_is_the_pooled_efficientnet_features(seq_setup, tmp_
     assert meta["intensity_network"] == "Siamese RGB (synthetic)"  # the intensity term is unchanged
     with pytest.raises(SynthlocError, match="an output path for intensity_imagenet but no imagenet_weights"):
         run()
-    d = descriptors.rule_inputs("a/b", "s", "results", imagenet=True)
+    d = descriptor_inputs("a/b", "s", "results", imagenet=True)
     assert d["imagenet_weights"] == str(weights)
-    assert "imagenet_weights" not in descriptors.rule_inputs("a/b", "s", "results")
+    assert "imagenet_weights" not in descriptor_inputs("a/b", "s", "results")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from helpers.render import K, box_room, render_scene, tree_bytes, write_scene
 
-from synthloc import overlap, render
+from synthloc import overlap, overlap_accuracy, render
 from synthloc.geometry import Intrinsics, backproject, look_at, transform
 from synthloc.io import tum_folder
 from synthloc.schema import complete
@@ -160,7 +160,7 @@ def test_the_run_measures_the_fast_overlap_against_the_exact_one(tmp_path, share
 
     seq = datasets.read_dataset("icl_nuim", shared_data / "icl_nuim" / "living_room_5frames")
     datasets.import_sequence(seq, tmp_path / "seq", source="icl")
-    row = overlap.accuracy_job(tmp_path / "seq", tmp_path / "acc.csv", n_frames=5, stride=8)
+    row = overlap_accuracy.accuracy_job(tmp_path / "seq", tmp_path / "acc.csv", n_frames=5, stride=8)
     t = pd.read_csv(tmp_path / "acc.csv")
     assert t.iloc[0]["frames"] == 5 and t.iloc[0]["pairs"] == 10
     assert 0 <= row["mean_abs_diff"] < 0.05 and row["agree_at_0.3"] >= 0.9

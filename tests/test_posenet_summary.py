@@ -16,7 +16,7 @@ from helpers.posenet import TINY, encoded
 from synthloc import posenet
 from synthloc.contracts import posenet as posenet_files
 from synthloc.geometry import rotation_error_deg
-from synthloc.posenet import data, evaluation, stats, summary
+from synthloc.posenet import data, evaluation, score, stats, summary
 from synthloc.utils import SynthlocError
 
 one_thread = tiny_posenet.one_thread  # autouse: torch on one thread for the tiny networks
@@ -66,7 +66,7 @@ def test_a_set_too_short_for_blocks_has_no_interval_and_says_why():
 def test_train_distances_are_exact():
     train = np.array([[0.0, 0, 0], [2, 0, 0]])
     test = np.array([[0.5, 0, 0], [2, 0, 3], [1, 0, 0]])
-    np.testing.assert_allclose(summary.train_distances(train, test, chunk=2), [0.5, 3.0, 1.0])
+    np.testing.assert_allclose(score.train_distances(train, test, chunk=2), [0.5, 3.0, 1.0])
 
 
 # -- test sets in the frame table ----------------------------------------------------------------------------------
@@ -116,7 +116,7 @@ def _score(room, tmp_path, kinds, sets):
             errors_out=sd / "errors.tsv",
             timing_out=sd / "timing.csv",
         )
-        summary.score_set(
+        score.score_set(
             kinds, metrics, preds, root / "frames/train_single.tsv", tsv, test_set=s, nn_size=(16, 12), scene="box",
             seed=2, block_s=0.1, n_boot=200, **paths,
         )  # fmt: skip
@@ -146,7 +146,7 @@ def scored(room, tmp_path_factory):
 def test_table_rows_intervals_and_the_planted_lookup(scored):
     tmp, kinds, out = scored
     t = pd.read_csv(out["interp"]["table_out"])
-    assert list(t.columns) == summary.TABLE_COLUMNS
+    assert list(t.columns) == score.TABLE_COLUMNS
     assert t["method"].tolist() == ["PoseNet", "PoseNet", "nearest_neighbour", "mean_pose"]
     assert t["input"].tolist() == ["single", "rgb", "depth", "none"] and (t["n_test"] == 12).all()
     assert (t["median_train_dist_m"] > 0.01).all()  # the test circle lies between the training circles
@@ -160,7 +160,7 @@ def test_table_rows_intervals_and_the_planted_lookup(scored):
     assert nn["median_train_dist_m"] == 0 and nn["median_t_m"] == pytest.approx(0, abs=1e-6)
     assert nn["median_r_deg"] == pytest.approx(0, abs=1e-2) and nn["median_t_m_ci_high"] == pytest.approx(0, abs=1e-6)
     e = pd.read_csv(out["interp"]["errors_out"], sep="\t")
-    assert list(e.columns) == summary.ERROR_COLUMNS and len(e) == 4 * 12
+    assert list(e.columns) == score.ERROR_COLUMNS and len(e) == 4 * 12
     for (m, k), g in e.groupby(["method", "input"], sort=False):
         row = t[(t["method"] == m) & (t["input"] == k)].iloc[0]
         assert np.median(g["t_err_m"]) == pytest.approx(row["median_t_m"], rel=1e-4)
@@ -206,7 +206,7 @@ def test_room_summary_concatenates_the_sets_and_draws_the_figures(room, scored):
     csv = pd.read_csv(tmp / "table2.csv")
     assert csv["test_set"].tolist() == ["interp"] * 4 + ["seen"] * 4 and len(table) == 8
     times = pd.read_csv(tmp / "timing.csv")
-    assert list(times.columns) == summary.TIMING_COLUMNS and len(times) == 8
+    assert list(times.columns) == score.TIMING_COLUMNS and len(times) == 8
     assert (times.loc[times["method"] == "PoseNet", "infer_ms"] > 0).all()
     assert (tmp / "cdf.png").stat().st_size > 10000 and (tmp / "fig5.png").stat().st_size > 10000
 
@@ -222,9 +222,9 @@ def test_score_set_refuses_predictions_of_other_frames_or_sets(room, scored, tmp
     )  # fmt: skip
     train, test = root / "frames/train_single.tsv", root / "frames/test_single.tsv"
     with pytest.raises(SynthlocError, match="do not match the test frames"):
-        summary.score_set(["single"], [str(tmp_path / "m.json")], [str(tmp_path / "p.txt")], train, test, **args)
+        score.score_set(["single"], [str(tmp_path / "m.json")], [str(tmp_path / "p.txt")], train, test, **args)
     with pytest.raises(SynthlocError, match="on test set 'seen'"):
-        summary.score_set(
+        score.score_set(
             ["single"],
             [str(tmp_path / "m.json")],
             out["interp"]["preds"][:1],

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import loop_sequence
 
-from synthloc import previews
+from synthloc import distance_figures, previews
 from synthloc.geometry import Intrinsics
 from synthloc.io.depth_folder import read_depth_folder
 from synthloc.io.images import write_depth_png
@@ -21,22 +21,22 @@ def test_distance_sheet_ranks_an_informative_descriptor_above_a_random_one(tmp_p
     np.save(tmp_path / "good.npy", loop["depth"])
     np.save(tmp_path / "noise.npy", np.random.default_rng(2).normal(size=(50, 8)).astype(np.float32))
     files = {"Good": tmp_path / "good.npy", "Noise": tmp_path / "noise.npy"}
-    rho = previews.distance_sheet(tmp_path / "O.npy", files, tmp_path / "d.png", "loop")
+    rho = distance_figures.distance_sheet(tmp_path / "O.npy", files, tmp_path / "d.png", "loop")
     assert rho["Good"] > 0.8 and abs(rho["Noise"]) < 0.2
     assert (tmp_path / "d.png").read_bytes()[:8] == PNG
     again = tmp_path / "again.png"
-    previews.distance_sheet(tmp_path / "O.npy", files, again, "loop")
+    distance_figures.distance_sheet(tmp_path / "O.npy", files, again, "loop")
     assert again.read_bytes() == (tmp_path / "d.png").read_bytes()  # the same inputs, the same bytes
     np.save(tmp_path / "short.npy", loop["depth"][:-1])
     with pytest.raises(SynthlocError, match="49 descriptor rows"):
-        previews.distance_sheet(tmp_path / "O.npy", {"Short": tmp_path / "short.npy"}, tmp_path / "x.png")
+        distance_figures.distance_sheet(tmp_path / "O.npy", {"Short": tmp_path / "short.npy"}, tmp_path / "x.png")
 
 
 def test_spearman_and_frame_picks():
     a = np.arange(10.0)
-    assert previews.spearman(a, a**3) == pytest.approx(1.0)
-    assert previews.spearman(a, -a) == pytest.approx(-1.0)
-    assert np.isnan(previews.spearman(a, np.ones(10)))
+    assert distance_figures.spearman(a, a**3) == pytest.approx(1.0)
+    assert distance_figures.spearman(a, -a) == pytest.approx(-1.0)
+    assert np.isnan(distance_figures.spearman(a, np.ones(10)))
     assert previews.frame_picks(30, 4).tolist() == [0, 10, 19, 29]
     assert previews.frame_picks(2, 4).tolist() == [0, 1]
 

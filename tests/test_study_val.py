@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from synthloc import study_val
+from synthloc import validate_siamese as study_val
 from synthloc.evaluate import EvalSettings
 from synthloc.pairs import pair_index
 

@@ -104,7 +104,7 @@ def test_siamese_nets_learn(smoke_run, smoke_results):
 def test_validation_table_has_intervals_and_reaches_the_report(smoke_run, smoke_results, plan):
     """validate_siamese's validation.csv: both nets' validation ROC-AUC with intervals, the paired gain, the same
     numbers the study instrument computes; the report's Siamese section prints them."""
-    from synthloc import study_val
+    from synthloc import validate_siamese as study_val
 
     val_ids = [k.id for k in plan.siamese_val()]
     report = (smoke_results / "report.md").read_text()

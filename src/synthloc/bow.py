@@ -56,6 +56,8 @@ import numpy as np
 
 from .utils import SynthlocError, atomic_npz, progress, stable_seed
 
+BOW_VOCABULARY = "models/bow/vocabulary.npz"  # under results: the train_bow rule's output
+
 log = logging.getLogger("synthloc.bow")
 
 FORMAT = "synthloc-orb-bow-1"
@@ -362,3 +364,15 @@ def train_bow_job(
     )
     vocab.save(out_npz)
     return vocab.meta
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule train_bow: the ORB vocabulary from the training sequences `seqs` into `vocabulary`."""
+    train_bow_job(
+        list(inputs.seqs),
+        outputs.vocabulary,
+        k=int(conf["words"]),
+        seed=int(conf["seed"]),
+        n_features=int(conf["features"]),
+        max_descriptors=int(conf["max_descriptors"]),
+    )

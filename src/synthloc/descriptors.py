@@ -62,47 +62,10 @@ BASELINES = ("depth_untrained", "hha_thumbnail", "orb_bow", "intensity_imagenet"
 ALL_METHODS = METHODS + BASELINES
 FILES = descriptor_files.FILES  # the evaluation's method names -> file stems (the contract's table)
 IMAGENET_KEY = "descriptors.imagenet"  # the config switch of Intensity-ImageNet
-BOW_VOCABULARY = "models/bow/vocabulary.npz"  # under results: the train_bow rule's output
 L2_DEPARTURE = (
     "depth and intensity descriptors are L2-normalised (descriptors.l2_normalise: true); the paper "
     "compares raw fc6 distances"
 )
-
-
-def rule_inputs(
-    key: str,
-    seq_dir: str,
-    results: str,
-    places_weights: str | None = None,
-    places_mean: str | None = None,
-    baselines: bool = False,
-    imagenet: bool = False,
-) -> dict:
-    """Named inputs of the extract_descriptors rule for sequence `key` ("dataset/sequence"): its TUM folder,
-    HHA frames and the depth model, plus the Places weights (and mean image) when given, else its RGB frames
-    and the RGB Siamese model; with `baselines`, also the depth net's init.pt (`untrained_model`) and the
-    ORB-BoW vocabulary (`bow_vocabulary`); with `imagenet`, the EfficientNet-Lite0 weights file of the installed
-    wheel (`imagenet_weights`: a one-line error here, at DAG time, when the wheel is not installed)."""
-    d = {
-        "seq": seq_dir,
-        "hha": f"{results}/shards/frames/{key}/hha.npy",
-        "depth_model": f"{results}/models/siamese/depth/model.pt",
-    }
-    if baselines:
-        d["untrained_model"] = f"{results}/models/siamese/depth/init.pt"
-        d["bow_vocabulary"] = f"{results}/{BOW_VOCABULARY}"
-    if imagenet:
-        from .nets.efficientnet import weights_path
-
-        d["imagenet_weights"] = str(weights_path())
-    if places_weights:
-        d["places"] = places_weights
-        if places_mean:
-            d["places_mean"] = places_mean
-    else:
-        d["rgb"] = f"{results}/shards/frames/{key}/rgb.npy"
-        d["rgb_model"] = f"{results}/models/siamese/rgb/model.pt"
-    return d
 
 
 def file_sha256(path: str | Path) -> str:
@@ -579,3 +542,32 @@ def _extract(
         ", ".join(f"{m} {desc[m].shape[1]}-D" + (f" ({int_info['network']})" if m == "intensity" else "") for m in out),
     )
     return meta
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule extract_descriptors: every method's descriptors of the sequence `conf["dataset"]/conf["sequence"]`
+    (one output a method, named by its file stem), frames.csv and meta.yaml."""
+    places = inputs.get("places")
+    extract(
+        f"{conf['dataset']}/{conf['sequence']}",
+        inputs.seq,
+        inputs.hha,
+        inputs.depth_model,
+        {m: outputs[m] for m in ALL_METHODS if m in outputs.keys()},
+        outputs.frames,
+        outputs.meta,
+        layer=conf["layer"],
+        l2=bool(conf["l2"]),
+        batch_size=int(conf["batch_size"]),
+        device=conf["device"],
+        intensity_weights=places,
+        rgb_frames=None if places else inputs.rgb,
+        rgb_model=None if places else inputs.rgb_model,
+        intensity_layout=conf["layout"],
+        intensity_mean=inputs.get("places_mean"),
+        intensity_allow_pickle=bool(conf["allow_pickle"]),
+        untrained_model=inputs.get("untrained_model"),
+        bow_vocabulary=inputs.get("bow_vocabulary"),
+        hha_thumbnail_size=conf["hha_thumbnail_size"],
+        imagenet_weights=inputs.get("imagenet_weights"),
+    )

@@ -125,3 +125,10 @@ def encode_frames(
     return encode_sequence(
         read_sequence(seq_dir), out_path, modality, size, threads=threads, info_path=info_path, source=str(seq_dir)
     )
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> dict:
+    """Rule encode_frames: the sequence `seq`'s frames of `conf["modality"]` at `conf["size"]` px (`frames`, `info`)."""
+    return encode_frames(
+        inputs.seq, outputs.frames, conf["modality"], int(conf["size"]), threads=threads, info_path=outputs.info
+    )

@@ -564,3 +564,24 @@ def run_job(
     plot_fig2(fscores, out["fig2_all"], title, "all_pairs", diffs=diffs)
     plot_gap_curve(gaps, gap, out["gap_png"])
     return fscores
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> dict:
+    """Rule evaluate_place_recognition: every method on every evaluated sequence (`sequences`, with their `roles`
+    and `kinds`; one input list a method, `overlap`, `frames`, `meta`, `seqs`, the joint `models` when fitted, the
+    revisit `gap`), into the tables and figures named by the outputs."""
+    return run_job(
+        list(conf["sequences"]),
+        list(conf["roles"]),
+        list(conf["kinds"]),
+        {m: list(inputs[m]) for m in conf["methods"]},
+        list(inputs.overlap),
+        list(inputs.frames),
+        list(inputs.meta),
+        list(inputs.seqs),
+        inputs.get("models"),
+        inputs.gap,
+        dict(conf["eval"]),
+        int(conf["seed"]),
+        {k: outputs[k] for k in outputs.keys()},
+    )

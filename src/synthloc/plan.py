@@ -20,6 +20,46 @@ from .utils import SynthlocError, stable_seed
 ROLES = ("siamese_train", "siamese_val", "calibration", "evaluation", "posenet_train", "posenet_test")
 
 
+def descriptor_inputs(
+    key: str,
+    seq_dir: str,
+    results: str,
+    places_weights: str | None = None,
+    places_mean: str | None = None,
+    baselines: bool = False,
+    imagenet: bool = False,
+) -> dict:
+    """Named inputs of the extract_descriptors rule for sequence `key` ("dataset/sequence"): its TUM folder,
+    HHA frames and the depth model, plus the Places weights (and mean image) when given, else its RGB frames
+    and the RGB Siamese model; with `baselines`, also the depth net's init.pt (`untrained_model`) and the
+    ORB-BoW vocabulary (`bow_vocabulary`); with `imagenet`, the EfficientNet-Lite0 weights file of the installed
+    wheel (`imagenet_weights`: a one-line error here, at DAG time, when the wheel is not installed)."""
+    from .bow import BOW_VOCABULARY
+    from .contracts.frames import frames_paths
+
+    frames = {m: str(frames_paths(f"{results}/shards/frames", [key], m)[key]) for m in ("hha", "rgb")}
+    d = {
+        "seq": seq_dir,
+        "hha": frames["hha"],
+        "depth_model": f"{results}/models/siamese/depth/model.pt",
+    }
+    if baselines:
+        d["untrained_model"] = f"{results}/models/siamese/depth/init.pt"
+        d["bow_vocabulary"] = f"{results}/{BOW_VOCABULARY}"
+    if imagenet:
+        from .nets.efficientnet import weights_path
+
+        d["imagenet_weights"] = str(weights_path())
+    if places_weights:
+        d["places"] = places_weights
+        if places_mean:
+            d["places_mean"] = places_mean
+    else:
+        d["rgb"] = frames["rgb"]
+        d["rgb_model"] = f"{results}/models/siamese/rgb/model.pt"
+    return d
+
+
 @dataclass(frozen=True)
 class SeqKey:
     """A sequence from overlap onward: synthetic (dataset = scene, sequence = trajectory) or real."""

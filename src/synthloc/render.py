@@ -492,3 +492,23 @@ def render_sequence(
         write_camera_yaml(tmp / "camera.yaml", K, DEPTH_SCALE)
         write_gravity(tmp / "gravity.txt", (0.0, 0.0, -1.0))
     return out_dir
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule render_sequence: the trajectory `poses` rendered in the scene `mesh` under `conf["lighting"]` into the
+    TUM folder `folder`."""
+    render_sequence(
+        inputs.mesh,
+        inputs.poses,
+        outputs.folder,
+        scene_yaml=inputs.scene,
+        lighting=conf["lighting"],
+        camera=dict(conf["camera"]),
+        config=dict(conf["render"]),
+        seed=int(conf["seed"]),
+        scene=conf["scene"],
+        traj=conf["traj"],
+        threads=threads,
+        checks=dict(conf["checks"]),
+        mesh_scale=float(conf["mesh_scale"]),
+    )

@@ -17,7 +17,21 @@ from .protocols import revisit_gap as gap_of
 from .utils import SynthlocError
 
 
-def main(
+def main(conf, inputs, outputs, threads: int = 1) -> dict:
+    """Rule choose_revisit_gap: the gap from the calibration and validation sequences (`sequences`; their
+    `overlap` matrices and TUM folders `seqs`), or `fixed` (eval.revisit_gap_s), into `gap`."""
+    fixed = conf["fixed"]
+    return choose(
+        list(conf["sequences"]),
+        list(inputs.overlap),
+        list(inputs.seqs),
+        float(conf["positive_overlap"]),
+        None if fixed is None else float(fixed),
+        outputs.gap,
+    )
+
+
+def choose(
     keys: list[str], overlaps: list[str], seq_dirs: list[str], positive: float, fixed: float | None, out_json
 ) -> dict:
     """Write the revisit gap file (`contracts.revisit_gap`) with the gap, how it was chosen and on which

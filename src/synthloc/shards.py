@@ -192,3 +192,28 @@ def build_shards(
                 100 * r["pos_lag_1_3"],
             )
     return summary
+
+
+def main(conf, inputs, outputs, threads: int = 1):
+    """Rule build_shards: the training and validation pair shards from the trajectories' overlap matrices
+    (`train`, `val`, in the order of `train_ids`, `val_ids`), their TUM folders and the revisit gap (`gap`, when
+    the config leaves shards.positive_min_gap_s to it)."""
+    from .contracts import revisit_gap
+
+    overlaps = {"train": dict(zip(conf["train_ids"], inputs.train)), "val": dict(zip(conf["val_ids"], inputs.val))}
+    cameras = {
+        "train": dict(zip(conf["train_ids"], inputs.train_seqs)),
+        "val": dict(zip(conf["val_ids"], inputs.val_seqs)),
+    }
+    gap = revisit_gap.gap_s(inputs.gap[0]) if inputs.gap else None
+    sampling = Sampling.from_blocks(dict(conf["shards"]), conf["threshold"], conf["eval_positive"], gap)
+    return build_shards(
+        overlaps,
+        {"train": outputs.train, "val": outputs.val},
+        outputs.summary,
+        outputs.hist,
+        seed=int(conf["seed"]),
+        pairs_per_shard=int(conf["shards"]["pairs_per_shard"]),
+        sampling=sampling,
+        cameras=cameras,
+    )

@@ -1,4 +1,5 @@
-"""The one helper every `workflow/scripts/*.py` entry point uses.
+"""The one helper every `workflow/scripts/*.py` entry point uses: `stage(snakemake)` runs the rule's entry
+(`synthloc.stage`), inside `run`.
 
 It sends logging and stderr to the rule's log, sets threads from Snakemake, and turns a `SynthlocError` into
 one clear line (and exit status 1) instead of a traceback. SIGINT and SIGTERM stop the job through
@@ -51,3 +52,14 @@ def run(snakemake, main: Callable[[object], None]) -> None:
         print(f"synthloc: rule {rule} interrupted: {e}", file=sys.__stderr__)
         interrupt.exit_now(e.exit_status)
     log.info("rule %s done in %.1f s", rule, time.perf_counter() - t0)
+
+
+def stage(snakemake) -> None:
+    """The whole of a rule's script: run the rule's entry `main(conf, inputs, outputs, threads)` (`synthloc.stage`:
+    conf = the rule's wildcards and params without `code`) under `run`'s logging and error handling."""
+    from . import stage as stages
+
+    def main(smk) -> None:
+        stages.run(smk.rule, stages.conf_of(smk.wildcards, smk.params), smk.input, smk.output, smk.threads)
+
+    run(snakemake, main)

@@ -498,3 +498,20 @@ def _import_user_file(path: Path, meta: dict, fs: FreeSpace, name: str, out_gt, 
     write_tum_poses(out_full, ts, T2, head)
     write_tum_poses(out_gt, ts, T2, head)
     return {"n_poses": int(len(ts)), "n_kept": int(len(ts)), "source": str(path), "inside_free_space": frac}
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule plan_trajectory: the trajectory `conf["traj"]` of scene `conf["scene"]`, planned in its free space, or
+    the user's pose file given as the input `poses`: groundtruth.txt (kept poses) and the full curve."""
+    poses = inputs.get("poses") or []  # a path, or an empty list when the trajectory is planned
+    poses = [poses] if isinstance(poses, str) else list(poses)
+    plan_trajectory(
+        inputs.scene,
+        outputs.groundtruth,
+        outputs.full,
+        name=f"{conf['scene']}/{conf['traj']}",
+        seed=int(conf["seed"]),
+        settings=dict(conf["settings"]),
+        volume=conf["volume"],
+        user_file=poses[0] if poses else None,
+    )

@@ -10,7 +10,7 @@ rule import_dataset:
     input:
         source=lambda wc: rule_path(sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence)),
     output:
-        report(
+        folder=report(
             directory(res("datasets/{dataset}/{sequence}")),
             patterns=["{name,import}.yaml"],
             caption="../report/dataset_import.rst",

@@ -4,8 +4,8 @@
 # Intensity-ImageNet when descriptors.imagenet) of every evaluated sequence.
 
 from synthloc.descriptors import ALL_METHODS as DESCRIPTOR_METHODS
-from synthloc.descriptors import BOW_VOCABULARY
-from synthloc.descriptors import rule_inputs as descriptor_inputs
+from synthloc.bow import BOW_VOCABULARY
+from synthloc.plan import descriptor_inputs
 
 # Intensity-ImageNet (descriptors.imagenet): an output, and the wheel's weights an input, only when asked for
 IMAGENET_OUTPUT = (

@@ -69,7 +69,7 @@ rule check_overlap_accuracy:
         max_depth=config["overlap"]["max_depth"],
         eps=config["overlap"]["eps"],
         voxel_fraction=config["overlap"]["voxel_fraction"],
-        code=code("overlap", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
+        code=code("overlap_accuracy", "geometry", "io.tum_folder", "io.sequence", "io.images", "io.poses"),
     script:
         "../scripts/check_overlap_accuracy.py"
 

@@ -61,7 +61,7 @@ rule plot_descriptor_distances:
     params:
         sequences=[k.id for k in DISTANCE_SEQS],
         methods=list(DISTANCE_METHODS),
-        code=code("previews", "pairs"),
+        code=code("distance_figures", "pairs"),
     script:
         "../scripts/plot_descriptor_distances.py"
 

@@ -8,7 +8,7 @@ rule render_sequence:
         scene=res("scenes/{scene}/scene.yaml"),
         poses=res("trajectories/{scene}/{traj}/groundtruth.txt"),
     output:
-        directory(res("render/{scene}/{traj}/{lighting}")),
+        folder=directory(res("render/{scene}/{traj}/{lighting}")),
     log:
         log_of("render_sequence", "{scene}/{traj}/{lighting}"),
     benchmark:

@@ -29,7 +29,7 @@ rule make_scene:
         runtime=10,
     params:
         # the scene's config entry with its seed filled in; its trajectory count does not change the scene
-        scene=lambda wc: {k: v for k, v in PLAN.scene(wc.scene).items() if k != "trajectories"},
+        spec=lambda wc: {k: v for k, v in PLAN.scene(wc.scene).items() if k != "trajectories"},
         scene_gen=config["scene_gen"],
         # a user mesh's size is checked before its free space is sampled
         checks=config["checks"],

@@ -23,7 +23,7 @@ rule encode_frames:
         runtime=15,
     params:
         size=config["siamese"]["input_size"],
-        code=code("shards", "encodings", "io"),
+        code=code("encode_frames", "encodings", "io"),
     script:
         "../scripts/encode_frames.py"
 

@@ -47,7 +47,7 @@ rule train_siamese:
 
 
 # the validation ROC-AUC of the trained and the untrained net with moving-block intervals and their paired
-# difference (synthloc.study_val, as the studies measure it): what the report's Siamese section shows
+# difference (synthloc.validate_siamese, as the studies measure it): what the report's Siamese section shows
 rule validate_siamese:
     input:
         model=siamese_file("model.pt"),
@@ -79,7 +79,7 @@ rule validate_siamese:
         ids=[k.id for k in PLAN.siamese_val()],
         eval=config["eval"],
         seed=config["seed"],
-        code=code("study_val", "blockboot", "siamese", "shards", "nets.alexnet", "nets.efficientnet"),
+        code=code("validate_siamese", "siamese", "blockboot", "nets.alexnet", "nets.efficientnet"),
     script:
         "../scripts/validate_siamese.py"
 

@@ -1,19 +1,3 @@
-from synthloc import overlap
-from synthloc.smk import run
+from synthloc.smk import stage
 
-
-def main(smk):
-    p = smk.params
-    overlap.accuracy_job(
-        smk.input.seq,
-        smk.output.table,
-        n_frames=int(p.n_frames),
-        stride=int(p.stride),
-        max_depth=float(p.max_depth),
-        eps=float(p.eps),
-        voxel_fraction=float(p.voxel_fraction),
-        threads=smk.threads,
-    )
-
-
-run(snakemake, main)
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES

@@ -1,21 +1,3 @@
-from synthloc.fusion import stage
-from synthloc.smk import run
+from synthloc.smk import stage
 
-
-def main(smk):
-    stage.fuse_scene(
-        smk.wildcards.scene,
-        dict(smk.params.entry),
-        smk.input.source,
-        smk.output.mesh,
-        smk.output.yaml,
-        smk.output.free,
-        smk.output.observed,
-        smk.output.test,
-        z_range=tuple(smk.params.z_range),
-        seed=int(smk.params.seed),
-        checks=dict(smk.params.checks),
-    )
-
-
-run(snakemake, main)
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES

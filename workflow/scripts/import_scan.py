@@ -1,16 +1,3 @@
-from synthloc.scan.source import import_half
-from synthloc.smk import run
+from synthloc.smk import stage
 
-
-def main(smk):
-    import_half(
-        dict(smk.params.entry),
-        smk.wildcards.half,
-        smk.input.source,
-        smk.output.folder,
-        threads=smk.threads,
-        checks=dict(smk.params.checks),
-    )
-
-
-run(snakemake, main)
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES

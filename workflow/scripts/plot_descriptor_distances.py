@@ -1,15 +1,3 @@
-from synthloc import previews
-from synthloc.smk import run
+from synthloc.smk import stage
 
-
-def main(smk):
-    previews.distance_sheets(
-        list(smk.params.sequences),
-        list(smk.params.methods),
-        list(smk.input.overlap),
-        list(smk.input.descriptors),
-        list(smk.output.pngs),
-    )
-
-
-run(snakemake, main)
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES

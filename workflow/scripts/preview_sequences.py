@@ -1,9 +1,3 @@
-from synthloc import previews
-from synthloc.smk import run
+from synthloc.smk import stage
 
-
-def main(smk):
-    previews.render_sheets(list(smk.input.seqs), list(smk.output.pngs), list(smk.params.titles))
-
-
-run(snakemake, main)
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES

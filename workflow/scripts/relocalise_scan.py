@@ -1,12 +1,3 @@
-from synthloc.scan.run import run_scan
-from synthloc.smk import run
+from synthloc.smk import stage
 
-
-def main(smk):
-    block = dict(smk.params.block)
-    if smk.input.get("net"):  # the depth_net descriptor's model: the configured file or the run's depth net
-        block["net"] = str(smk.input.net)
-    run_scan(smk.input.map, smk.input.query, smk.output.run, block, smk.threads, dict(smk.params.checks))
-
-
-run(snakemake, main)
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES

@@ -12,7 +12,9 @@ options (defaults from the schema), so that the same inputs give the same files:
 - `relocalise`: a TUM folder + a trained PoseNet -> TUM (evo-readable) predictions (`synthloc.posenet.evaluate`);
 - `scan`: a mapping TUM folder + a query TUM folder -> relocalised depth frames (`synthloc.scan.run.run_scan`);
 - `scan-tune`: a mapping TUM folder -> the scan's retrieval and ranking settings compared and chosen on its frames
-  alone, leave-block-out (`synthloc.scan.tune.tune`).
+  alone, leave-block-out (`synthloc.scan.tune.tune`);
+- `stage RULE`: any rule of the workflow (`--list`), through the very entry its script runs
+  (`synthloc.stage`: `main(conf, inputs, outputs, threads)`), its files and conf named as in the rule.
 
 Errors in the input (a missing file, a value out of range) end the command with one line on stderr and exit
 status 1 (a malformed command line: status 2), never a traceback. OUT is checked writable before any work
@@ -41,7 +43,7 @@ class Parser(argparse.ArgumentParser):
 def build_parser() -> Parser:
     """The `synthloc` parser with every stage's subcommand (registered by the geometry, learning, evaluate, scan
     modules)."""
-    from . import evaluate, geometry, learning, scan
+    from . import evaluate, geometry, learning, scan, stage
 
     ap = Parser(
         prog=PROG,
@@ -49,7 +51,7 @@ def build_parser() -> Parser:
         epilog="Run `synthloc <stage> --help` for a stage's inputs, outputs, formats and options.",
     )
     sub = ap.add_subparsers(dest="stage", metavar="<stage>", parser_class=Parser, required=True)
-    for module in (geometry, learning, evaluate, scan):
+    for module in (geometry, learning, evaluate, scan, stage):
         module.register(sub)
     return ap
 
@@ -63,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.exit(2, f"{PROG} {args.stage}: error: --threads must be >= 1, got {args.threads}\n")
     set_threads(getattr(args, "threads", 1))
     try:
-        check_writable(args.out, replaced=args.stage == "import")  # before any work (import replaces OUT)
+        if args.out is not None:  # `stage` checks each of its outputs' folders itself
+            check_writable(args.out, replaced=args.stage == "import")  # before any work (import replaces OUT)
         args.run(args)
     except SynthlocError as e:
         print(f"{PROG} {args.stage}: error: {e}", file=sys.stderr)

@@ -381,3 +381,21 @@ def _scene_meta(name, e, seed, A, mesh, fs, heights, vol, frames, outs) -> dict:
         "bounds": _r(bounds.tolist()),
         "free_space": fs.meta(Path(outs["free"]).name),
     }
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule fuse_scene: the `fusion:` entry `entry` fused from its sequence `source` into the scene `conf["scene"]`
+    (the scene files, observed.npy and the held-out TUM folder `test`)."""
+    fuse_scene(
+        conf["scene"],
+        dict(conf["entry"]),
+        inputs.source,
+        outputs.mesh,
+        outputs.yaml,
+        outputs.free,
+        outputs.observed,
+        outputs.test,
+        z_range=tuple(conf["z_range"]),
+        seed=int(conf["seed"]),
+        checks=dict(conf["checks"]),
+    )

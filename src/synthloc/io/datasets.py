@@ -332,3 +332,8 @@ def import_dataset(
         source_root=str(source),
         where=f"{where} ({entry.get('path') or source})",
     )
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule import_dataset: the `datasets:` entry `entry` read from `source` into the TUM folder `folder`."""
+    import_dataset(dict(conf["entry"]), inputs.source, outputs.folder, threads=threads, checks=dict(conf["checks"]))

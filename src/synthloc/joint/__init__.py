@@ -436,3 +436,24 @@ def intensity_method(stem: str, key: str = "joint.intensity") -> str:
         known = ", ".join(INTENSITY_METHODS)
         raise SynthlocError(f"config key {key}: {stem!r} is not an intensity descriptor ({known})")
     return INTENSITY_METHODS[stem]
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule fit_joint_model: one model `formula` fitted on the calibration sequences' pairs (`depth`,
+    `intensity`, `overlap`, `frames` in the order of `sequences`) by balanced block-bootstrap, into `fits`."""
+    fit_model_job(
+        conf["formula"],
+        inputs.depth,
+        inputs.intensity,
+        inputs.overlap,
+        conf["sequences"],
+        outputs.fits,
+        n_bootstrap=int(conf["n_bootstrap"]),
+        bootstrap_pairs=int(conf["bootstrap_pairs"]),
+        positive_overlap=float(conf["positive_overlap"]),
+        seed=int(conf["seed"]),
+        efficiency=float(conf["efficiency"]),
+        breakdown_point=float(conf["breakdown_point"]),
+        frames=list(inputs.frames),
+        block_s=block_seconds(inputs.gap, conf["block_s"]),
+    )

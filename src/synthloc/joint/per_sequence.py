@@ -291,3 +291,26 @@ def read_coefficients(path: str) -> pd.DataFrame:
         return pd.read_csv(path)
     except (OSError, pd.errors.ParserError) as e:
         raise SynthlocError(f"{path}: cannot read the calibrated coefficients ({e})") from None
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule fit_joint_per_sequence: the joint models refitted on the sequence `conf["dataset"]/conf["sequence"]`
+    beside the calibrated coefficients (`coefficients`, when there are some), into `table`."""
+    per_sequence_job(
+        f"{conf['dataset']}/{conf['sequence']}",
+        conf["role"],
+        inputs.depth,
+        inputs.intensity,
+        inputs.overlap,
+        outputs.table,
+        models=list(conf["models"]),
+        n_bootstrap=int(conf["n_bootstrap"]),
+        bootstrap_pairs=int(conf["bootstrap_pairs"]),
+        positive_overlap=float(conf["positive_overlap"]),
+        seed=int(conf["seed"]),
+        efficiency=float(conf["efficiency"]),
+        breakdown_point=float(conf["breakdown_point"]),
+        frames=inputs.frames,
+        block_s=joint.block_seconds(inputs.gap, conf["block_s"]),
+        coefficients=inputs.coefficients[0] if inputs.coefficients else None,
+    )

@@ -132,3 +132,33 @@ def summarise_job(
             r["adj_r2_mean"],
             "-" if np.isnan(r["paper_adj_r2"]) else f"{r['paper_adj_r2']:.2f}",
         )
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule summarise_joint: the calibrated models from the per-model fits `fits` (coefficients, comparison,
+    models.json through `contracts.joint_models`, slopes)."""
+    from . import block_seconds
+
+    summarise_job(
+        inputs.fits,
+        outputs.coefficients,
+        outputs.comparison,
+        outputs.models,
+        eval_models=list(conf["eval_models"]),
+        intensity=str(conf["intensity"]),
+        alpha=float(conf["alpha"]),
+        ci=float(conf["ci"]),
+        efficiency=float(conf["efficiency"]),
+        breakdown_point=float(conf["breakdown_point"]),
+        n_bootstrap=int(conf["n_bootstrap"]),
+        bootstrap_pairs=int(conf["bootstrap_pairs"]),
+        positive_overlap=float(conf["positive_overlap"]),
+        seed=int(conf["seed"]),
+        calibration=list(conf["sequences"]),
+        pair_files=(list(inputs.depth), list(inputs.intensity), list(inputs.overlap)),
+        frames=list(inputs.frames),
+        block_s=block_seconds(inputs.gap, conf["block_s"]),
+        slopes_csv=outputs.slopes,
+        monotone=str(conf["monotone"]),
+        monotone_tolerance=float(conf["monotone_tolerance"]),
+    )

@@ -5,7 +5,7 @@ sets (`posenet.test_sets`): the `posenet_test` trajectories rendered dim (the in
 training coverage), poses at least `posenet.extrapolation_min_m` from every training pose rendered dim
 (`extrapolation`), or a TUM folder of real frames. Per input (single, triple, normals, jet depth images and the
 dim-colour RGB baseline) the stage encodes each split once (`encode`), trains a GoogLeNet PoseNet
-(`training.train`), predicts each test set (`evaluation.evaluate`); per test set `summary.score_set` scores it
+(`training.train`), predicts each test set (`evaluation.evaluate`); per test set `score.score_set` scores it
 with the nearest-neighbour and mean-pose baselines (block-bootstrap intervals, `stats`), and one summary job per
 room writes Table II, the error CDFs and the paper's Fig. 5 (`summary.summarise`, `figures`).
 
@@ -26,7 +26,7 @@ _LAZY = {
     "encode": "data",
     "train": "training",
     "evaluate": "evaluation",
-    "score_set": "summary",
+    "score_set": "score",
     "summarise": "summary",
 }
 

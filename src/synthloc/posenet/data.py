@@ -360,3 +360,18 @@ class Batches:
             stop.set()
             while not q.empty():
                 q.get_nowait()
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule encode_posenet: one split's frames (`seqs`) as PoseNet input `conf["input"]` (`frames`, `table`)."""
+    world = [inputs.world] if isinstance(inputs.world, str) else list(inputs.world)
+    encode(
+        list(inputs.seqs),
+        conf["input"],
+        conf["size"],
+        conf["cap"],
+        outputs.frames,
+        outputs.table,
+        threads=threads,
+        world_yaml=world[0] if world else None,
+    )

@@ -277,3 +277,21 @@ def baselines(train: pd.DataFrame, test: pd.DataFrame, nn_size: tuple[int, int],
         "nearest_neighbour": (y_train[idx], nn_train_s, nn_ms),
         "mean_pose": (np.tile(m, (len(test), 1)), mean_s, 0.0),
     }
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule evaluate_posenet: the trained `model`'s predictions of the test set `conf["testset"]` (`frames`,
+    `table`): TUM predictions, metrics.json and timing.json."""
+    evaluate(
+        conf["input"],
+        inputs.model,
+        inputs.frames,
+        inputs.table,
+        outputs.predictions,
+        outputs.metrics,
+        device=conf["device"],
+        threads=threads,
+        train_timing=inputs.train_timing,
+        timing_out=outputs.timing,
+        test_set=conf["testset"],
+    )

@@ -179,3 +179,20 @@ def plan_extrapolation_file(
         np.median(d),
     )
     return info
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule plan_posenet_extrapolation: poses at least `min_m` from every training pose (`train`) in the free
+    space of `scene`, into `groundtruth` and `info`."""
+    plan_extrapolation_file(
+        inputs.scene,
+        list(inputs.train),
+        outputs.groundtruth,
+        outputs.info,
+        settings=dict(conf["settings"]),
+        min_m=float(conf["min_m"]),
+        n_frames=int(conf["frames"]),
+        height=list(conf["height"]),
+        seed=int(conf["seed"]),
+        name=f"{conf['scene']}/extrapolation",
+    )

@@ -327,3 +327,24 @@ def load_model(path: str | Path, device: torch.device) -> tuple[PoseNet, dict]:
         raise SynthlocError(f"{path}: not a synthloc PoseNet model ({type(e).__name__}: {first})") from None
     model = model.to(device, memory_format=inference_policy(meta, device).memory_format).eval()
     return model, meta
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule train_posenet: PoseNet on input `conf["input"]` of room `conf["scene"]` from the encoded training
+    `frames` and `table` (optional initial `weights`): model.pt, its log and timing."""
+    weights = inputs.weights[0] if len(inputs.weights) else None
+    train(
+        conf["input"],
+        inputs.frames,
+        inputs.table,
+        outputs.model,
+        outputs.log,
+        dict(conf["posenet"]),
+        seed=int(conf["seed"]),
+        scene=conf["scene"],
+        device=conf["device"],
+        init_weights=weights,
+        threads=threads,
+        allow_pickle=bool(conf["allow_pickle"]),
+        timing_out=outputs.timing,
+    )

@@ -95,3 +95,33 @@ def write_report(
         fh.write(text)
     log.info("report: %s (%d lines)", out_md, text.count("\n"))
     write_manifest(results_dir, out_manifest)
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> str:
+    """Rule write_report: report.md and manifest.tsv from every stage's outputs (each an input of the rule, named
+    as `Inputs` names it) and the run's validated `config`."""
+    from dataclasses import fields
+
+    given = {f.name: inputs.get(f.name) for f in fields(Inputs) if f.name in inputs.keys() and f.name != "imports"}
+    lists = {k: list(v) for k, v in given.items() if not isinstance(v, str)}
+    inp = Inputs(
+        **{**given, **lists},
+        imports=[f"{d}/import.yaml" for d in inputs.imports],
+        overlap_keys=list(conf["overlap_keys"]),
+        overlap_roles=list(conf["overlap_roles"]),
+        nets=list(conf["nets"]),
+        import_keys=list(conf["import_keys"]),
+        posenet_rooms=list(conf["posenet_rooms"]),
+        other_roles=dict(conf["other_roles"]),
+        scans=list(conf["scans"]),
+    )
+    return write_report(
+        inp,
+        dict(conf["config"]),
+        outputs.report,
+        outputs.manifest,
+        results_dir=str(Path(outputs.report).parent),
+        digest=conf["digest"],
+        root=conf["root"],
+        bench_dir=conf["bench_dir"],
+    )

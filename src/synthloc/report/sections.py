@@ -201,7 +201,7 @@ def section_validation(doc: Doc, inp: Inputs) -> None:
         "ranking losses) with the evaluation's moving-block bootstrap interval over the trajectory's frames; "
         "trained - untrained: the paired difference on the same replicates, init.pt being the net before training "
         "(its seeded initialisation, or the ImageNet weights with siamese.init: imagenet). training helps: the "
-        "interval lies above 0. From models/siamese/<net>/validation.csv (synthloc.study_val, as the studies "
+        "interval lies above 0. From models/siamese/<net>/validation.csv (synthloc.validate_siamese, as the studies "
         "measure it); the log's val_auc above is a point on a seeded subset of these pairs.",
         "",
     )

@@ -103,3 +103,8 @@ def _save(fig, path) -> None:
     with atomic_write(path, "wb") as fh:
         fig.savefig(fh, format="png", dpi=110, metadata={"Software": None})
     plt.close(fig)
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule plot_scan: the top-down view and error CDF of scan `conf["scan"]` from its `run` and `map` folders."""
+    plot_from_folders(inputs.run, inputs.map, outputs.top, outputs.cdf, conf["scan"])

@@ -253,3 +253,12 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     write_outputs(out, qseq.timestamps, results, th, evaluation, extra)
     timing["write_s"] = time.perf_counter() - t0
     return {"threshold": th, "evaluation": evaluation, "timing": timing, "results": results, "baselines": baselines}
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> dict:
+    """Rule relocalise_scan: the scan's `query` frames relocalised in its `map` with the `scan` block `block` (and
+    the depth net `net` when the descriptor is depth_net), into the folder `run`."""
+    block = dict(conf["block"])
+    if inputs.get("net"):  # the depth_net descriptor's model: the configured file or the run's depth net
+        block["net"] = str(inputs.net)
+    return run_scan(inputs.map, inputs.query, outputs.run, block, threads, dict(conf["checks"]))

@@ -75,3 +75,11 @@ def import_half(entry: dict, half: str, source: str | Path, out_dir, threads: in
         source_root=str(source),
         where=f"{where} ({path})",
     )
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> dict:
+    """Rule import_scan: the half `conf["half"]` of the `scans:` entry `entry`, read from `source`, as the TUM
+    folder `folder`."""
+    return import_half(
+        dict(conf["entry"]), conf["half"], inputs.source, outputs.folder, threads=threads, checks=dict(conf["checks"])
+    )

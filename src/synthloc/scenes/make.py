@@ -163,3 +163,18 @@ def _user_scene(name: str, scene: dict, mesh_path, res: float, z_range, checks: 
         "lights": [],
     }
     return mesh, meta, fs
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule make_scene: the scene `conf["scene"]` from its config entry `spec` (procedural, or the user mesh given
+    as the input `mesh`): mesh.ply, scene.yaml and free_space.png."""
+    make_scene(
+        conf["scene"],
+        dict(conf["spec"]),
+        dict(conf["scene_gen"]),
+        outputs.mesh,
+        outputs.yaml,
+        outputs.free,
+        mesh_path=inputs.get("mesh"),
+        checks=dict(conf["checks"]),
+    )

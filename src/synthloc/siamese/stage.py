@@ -95,3 +95,24 @@ def _restoring_determinism():
         yield
     finally:
         torch.use_deterministic_algorithms(previous)
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule train_siamese: the `conf["net"]` Siamese net trained on the pair shards `train` / `val` over the
+    frames files `frames` (in the order of `ids`): model.pt, init.pt, the log, its plot and timing.json."""
+    train(
+        conf["net"],
+        dict(conf["siamese"]),
+        inputs.train,
+        inputs.val,
+        dict(zip(conf["ids"], inputs.frames)),
+        outputs.model,
+        outputs.log,
+        outputs.png,
+        conf["ckpt"],
+        seed=int(conf["seed"]),
+        device=conf["device"],
+        config_for_meta={"seed": conf["seed"], "device": conf["device"]},
+        timing_json=outputs.timing,
+        init_path=outputs.get("init"),  # None: init.pt beside model.pt
+    )

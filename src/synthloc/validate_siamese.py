@@ -1,5 +1,5 @@
-"""Validation ROC-AUC of a study run's Siamese nets with a block-bootstrap interval, and paired differences
-between runs: the instrument that chooses a default on validation data.
+"""The validate_siamese stage: the validation ROC-AUC of a run's Siamese nets with a block-bootstrap interval, and
+paired differences between runs: the instrument that chooses a default on validation data.
 
 The training log's `val_auc` is a point estimate on a few hundred pairs of one trajectory whose frames are
 correlated in time, so a difference of 0.02 between two runs can be noise. Here both nets of a run (model.pt
@@ -210,3 +210,23 @@ def write_validation(split, paths: dict, model, init, out_csv, eval_block: dict,
         w.writeheader()
         w.writerows(rows)
     return rows
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> None:
+    """Rule validate_siamese: the validation ROC-AUC of `model` and `init` on the validation shards `val` over the
+    frames files `frames` (in the order of `ids`), with block-bootstrap intervals, into `csv`."""
+    from .contracts import revisit_gap
+
+    # the evaluation's block length defaults to the revisit gap; without a gap file (no stage reads one),
+    # eval.revisit_gap_s, else 0 (one-frame blocks), stands in for it
+    gap_s = revisit_gap.gap_s(inputs.gap) if inputs.get("gap") else float(conf["eval"]["revisit_gap_s"] or 0)
+    write_validation(
+        inputs.val,
+        dict(zip(conf["ids"], inputs.frames)),
+        inputs.model,
+        inputs.init,
+        outputs.csv,
+        dict(conf["eval"]),
+        gap_s,
+        int(conf["seed"]),
+    )
