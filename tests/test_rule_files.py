@@ -109,3 +109,18 @@ def test_any_include_order_gives_the_same_dag(tmp_path, config_name):
     reordered = dag(tmp_path / "Snakefile", tmp_path / "b", config)
     assert len(original) > 50
     assert reordered == original
+
+
+def test_every_path_between_stages_is_spelled_in_common_smk():
+    """A rule file names its files through common.smk's helpers (scene_file, shard_file, eval_file, ...), never by
+    spelling a results/ path itself: the path of a file two stages share is then written in one place (issue 22)."""
+    found = [
+        f"{p.name}:{n}: {line.strip()}"
+        for p in STAGES
+        for n, line in enumerate(p.read_text().splitlines(), 1)
+        if re.search(r"\bres\(f?[\"']", line)
+    ]
+    assert not found, "results/ paths spelled in rule files: " + "; ".join(found)
+    assert re.search(r"\bres\(f?[\"']", 'x = res("eval/fscores.csv")') and not re.search(
+        r"\bres\(f?[\"']", "x = res(BOW_VOCABULARY)"
+    )

@@ -46,6 +46,63 @@ def joint_models_file():
     return res(joint_models.RELPATH)
 
 
+# -- the files between stages: each spelled here once, the rule files name them through these ----------------------
+def scene_file(name, scene="{scene}"):
+    """scenes/<scene>/<name>: mesh.ply, scene.yaml, free_space.png (make_scene, or fuse_scene for `fusion:`)."""
+    return res(f"scenes/{scene}/{name}")
+
+
+def fusion_file(name, scene="{scene}"):
+    """fusion/<scene>/<name>: observed.npy, test (the held-out TUM folder) of a fused scene (fuse_scene)."""
+    return res(f"fusion/{scene}/{name}")
+
+
+def trajectory_file(name, scene="{scene}", traj="{traj}"):
+    """trajectories/<scene>/<traj>/<name>: groundtruth.txt, trajectory_full.txt (plan_trajectory)."""
+    return res(f"trajectories/{scene}/{traj}/{name}")
+
+
+def render_dir(scene="{scene}", traj="{traj}", lighting="{lighting}"):
+    """render/<scene>/<traj>/<lighting>: a rendered TUM folder (render_sequence)."""
+    return res(f"render/{scene}/{traj}/{lighting}")
+
+
+def dataset_dir(key="{dataset}/{sequence}"):
+    """datasets/<dataset>/<sequence>: an imported TUM folder (import_dataset)."""
+    return res(f"datasets/{key}")
+
+
+def shard_file(name):
+    """shards/<name>: pairs/train, pairs/val (synthloc.contracts.shards), summary.csv, overlap_hist.png."""
+    return res(f"shards/{name}")
+
+
+def joint_file(name):
+    """joint/<name>: fits/<model>.csv, coefficients.csv, model_comparison.csv, slopes.csv (models.json:
+    joint_models_file)."""
+    return res(f"joint/{name}")
+
+
+def eval_file(name):
+    """eval/<name>: the place-recognition tables and figures (evaluate_place_recognition)."""
+    return res(f"eval/{name}")
+
+
+def scan_file(name, scan="{scan}"):
+    """scans/<scan>/<name>: map, query (import_scan), reloc (relocalise_scan), top.png, cdf.png (plot_scan)."""
+    return res(f"scans/{scan}/{name}")
+
+
+def overlap_accuracy_file():
+    """overlap/accuracy.csv (check_overlap_accuracy)."""
+    return res("overlap/accuracy.csv")
+
+
+def report_file(name):
+    """report.md, manifest.tsv (write_report)."""
+    return res(name)
+
+
 def code(*modules):
     """Hash of the synthloc modules named and all they import (`synthloc.imports.source_hash`): goes into params,
     so that editing any module a job runs reruns it."""

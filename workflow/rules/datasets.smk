@@ -11,7 +11,7 @@ rule import_dataset:
         source=lambda wc: rule_path(sl_datasets.source_folder(PLAN, wc.dataset, wc.sequence)),
     output:
         folder=report(
-            directory(res("datasets/{dataset}/{sequence}")),
+            directory(dataset_dir()),
             patterns=["{name,import}.yaml"],
             caption="../report/dataset_import.rst",
             category="Datasets",
@@ -54,7 +54,7 @@ rule import_dataset:
         "../scripts/import_dataset.py"
 
 
-TARGETS["datasets"] = [res(f"datasets/{d}/{n}") for d, n in PLAN.datasets]
+TARGETS["datasets"] = [dataset_dir(f"{d}/{n}") for d, n in PLAN.datasets]
 
 
 rule datasets:

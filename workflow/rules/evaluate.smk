@@ -36,42 +36,42 @@ rule evaluate_place_recognition:
         **EVAL_INPUTS,
     output:
         fscores=report(
-            res("eval/fscores.csv"),
+            eval_file("fscores.csv"),
             caption="../report/fscores.rst",
             category="Place recognition",
             subcategory="tables",
         ),
         differences=report(
-            res("eval/differences.csv"),
+            eval_file("differences.csv"),
             caption="../report/differences.rst",
             category="Place recognition",
             subcategory="tables",
         ),
         summary=report(
-            res("eval/summary.csv"),
+            eval_file("summary.csv"),
             caption="../report/eval_summary.rst",
             category="Place recognition",
             subcategory="tables",
         ),
-        gap_curve=res("eval/gap_curve.csv"),
-        pr=res("eval/pr_curves.csv"),
+        gap_curve=eval_file("gap_curve.csv"),
+        pr=eval_file("pr_curves.csv"),
         pr_png=report(
-            res("eval/pr_curves.png"),
+            eval_file("pr_curves.png"),
             caption="../report/pr_curves.rst",
             category="Place recognition",
             subcategory="figures",
         ),
         fig2=report(
-            res("eval/fig2.png"), caption="../report/fig2.rst", category="Place recognition", subcategory="figures"
+            eval_file("fig2.png"), caption="../report/fig2.rst", category="Place recognition", subcategory="figures"
         ),
         fig2_all=report(
-            res("eval/fig2_all_pairs.png"),
+            eval_file("fig2_all_pairs.png"),
             caption="../report/fig2_all_pairs.rst",
             category="Place recognition",
             subcategory="figures",
         ),
         gap_png=report(
-            res("eval/gap_curve.png"),
+            eval_file("gap_curve.png"),
             caption="../report/gap_curve.rst",
             category="Place recognition",
             subcategory="figures",
@@ -98,7 +98,7 @@ rule evaluate_place_recognition:
         "../scripts/evaluate_place_recognition.py"
 
 
-TARGETS["evaluate"] = [res(f"eval/{f}") for f in EVAL_FILES.values()] if EVAL_SEQS else []
+TARGETS["evaluate"] = [eval_file(f) for f in EVAL_FILES.values()] if EVAL_SEQS else []
 
 
 rule evaluate:

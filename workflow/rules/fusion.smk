@@ -15,11 +15,11 @@ rule fuse_scene:
     input:
         source=lambda wc: rule_path(PLAN.fusion_source(wc.scene)),
     output:
-        mesh=res("scenes/{scene}/mesh.ply"),
-        yaml=res("scenes/{scene}/scene.yaml"),
-        free=res("scenes/{scene}/free_space.png"),
-        observed=res("fusion/{scene}/observed.npy"),
-        test=directory(res("fusion/{scene}/test")),
+        mesh=scene_file("mesh.ply"),
+        yaml=scene_file("scene.yaml"),
+        free=scene_file("free_space.png"),
+        observed=fusion_file("observed.npy"),
+        test=directory(fusion_file("test")),
     log:
         log_of("fuse_scene", "{scene}"),
     benchmark:
@@ -65,7 +65,7 @@ rule fuse_scene:
         "../scripts/fuse_scene.py"
 
 
-TARGETS["fusion"] = [res(f"fusion/{s}/{f}") for s in PLAN.fused_scenes() for f in FUSION_FILES]
+TARGETS["fusion"] = [fusion_file(f, s) for s in PLAN.fused_scenes() for f in FUSION_FILES]
 
 
 rule fusion:

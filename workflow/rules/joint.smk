@@ -23,7 +23,7 @@ rule fit_joint_model:
         frames=[descriptor_file(DESCRIPTOR_FRAMES, k) for k in JOINT_CAL],
         gap=revisit_gap_file(),
     output:
-        fits=res("joint/fits/{model}.csv"),
+        fits=joint_file("fits/{model}.csv"),
     log:
         log_of("fit_joint_model", "{model}"),
     benchmark:
@@ -53,7 +53,7 @@ rule fit_joint_model:
 
 rule summarise_joint:
     input:
-        fits=[res(f"joint/fits/{slug}.csv") for slug in JOINT_MODELS],
+        fits=[joint_file(f"fits/{slug}.csv") for slug in JOINT_MODELS],
         depth=[descriptor_file("depth.npy", k) for k in JOINT_CAL],
         intensity=[descriptor_file(JOINT_I, k) for k in JOINT_CAL],
         overlap=[overlap_file(k=k) for k in JOINT_CAL],
@@ -61,13 +61,13 @@ rule summarise_joint:
         gap=revisit_gap_file(),
     output:
         coefficients=report(
-            res("joint/coefficients.csv"),
+            joint_file("coefficients.csv"),
             caption="../report/coefficients.rst",
             category="Joint",
             subcategory="calibration fit",
         ),
         comparison=report(
-            res("joint/model_comparison.csv"),
+            joint_file("model_comparison.csv"),
             caption="../report/model_comparison.rst",
             category="Joint",
             subcategory="calibration fit",
@@ -76,7 +76,7 @@ rule summarise_joint:
             joint_models_file(), caption="../report/models.rst", category="Joint", subcategory="calibration fit"
         ),
         slopes=report(
-            res("joint/slopes.csv"), caption="../report/slopes.rst", category="Joint", subcategory="calibration fit"
+            joint_file("slopes.csv"), caption="../report/slopes.rst", category="Joint", subcategory="calibration fit"
         ),
     log:
         log_of("summarise_joint", "all"),
@@ -120,7 +120,7 @@ rule fit_joint_per_sequence:
         overlap=overlap_file(),
         frames=descriptor_file(DESCRIPTOR_FRAMES),
         gap=revisit_gap_file(),
-        coefficients=[res("joint/coefficients.csv")] if PLAN.joint_enabled() else [],
+        coefficients=[joint_file("coefficients.csv")] if PLAN.joint_enabled() else [],
     output:
         table=report(
             per_sequence_file(), caption="../report/per_sequence.rst", category="Joint", subcategory="per sequence"
@@ -153,7 +153,7 @@ rule fit_joint_per_sequence:
 # Without a calibration sequence there is nothing to fit: evaluation then scores the single modalities only.
 TARGETS["joint"] = [
     *(
-        [res(f"joint/{f}") for f in ("coefficients.csv", "model_comparison.csv", "slopes.csv")] + [joint_models_file()]
+        [joint_file(f) for f in ("coefficients.csv", "model_comparison.csv", "slopes.csv")] + [joint_models_file()]
         if PLAN.joint_enabled()
         else []
     )

@@ -48,7 +48,7 @@ rule check_overlap_accuracy:
         seq=seq_dir(ACCURACY_SEQ.dataset, ACCURACY_SEQ.sequence) if ACCURACY_SEQ else [],
     output:
         table=report(
-            res("overlap/accuracy.csv"),
+            overlap_accuracy_file(),
             caption="../report/overlap_accuracy.rst",
             category="Overlap",
             subcategory="fast vs exact",
@@ -75,7 +75,7 @@ rule check_overlap_accuracy:
 
 
 TARGETS["overlap"] = [overlap_file(f, k) for k in PLAN.overlap_sequences() for f in OVERLAP_FILES] + (
-    [res("overlap/accuracy.csv")] if ACCURACY_SEQ else []
+    [overlap_accuracy_file()] if ACCURACY_SEQ else []
 )
 
 

@@ -24,12 +24,12 @@ PN_SET_RE = "|".join(PN_SETS)
 
 rule plan_posenet_extrapolation:
     input:
-        scene=res("scenes/{scene}/scene.yaml"),
-        free=res("scenes/{scene}/free_space.png"),
+        scene=scene_file("scene.yaml"),
+        free=scene_file("free_space.png"),
         train=lambda wc: PLAN.posenet_training_poses(R, wc.scene),
     output:
-        groundtruth=res(f"trajectories/{{scene}}/{EXTRAPOLATION_TRAJ}/groundtruth.txt"),
-        info=res(f"trajectories/{{scene}}/{EXTRAPOLATION_TRAJ}/extrapolation.json"),
+        groundtruth=trajectory_file("groundtruth.txt", traj=EXTRAPOLATION_TRAJ),
+        info=trajectory_file("extrapolation.json", traj=EXTRAPOLATION_TRAJ),
     log:
         log_of("plan_posenet_extrapolation", "{scene}"),
     benchmark:

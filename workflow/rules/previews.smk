@@ -2,8 +2,8 @@
 # arrays: a contact sheet (colour, depth, HHA of four frames) of every rendered and imported sequence, and every
 # evaluated sequence's descriptor distance matrices beside its overlap. `all` builds them; no rule reads them.
 
-PREVIEW_SEQS = [(res(f"render/{s}/{t}/{l}"), f"{s}/{t} ({l})", "Render", f"{s}/{t}") for s, t, l in PLAN.renders()]
-PREVIEW_SEQS += [(res(f"datasets/{d}/{n}"), f"{d}/{n}", "Datasets", f"{d}/{n}") for d, n in PLAN.datasets]
+PREVIEW_SEQS = [(render_dir(s, t, l), f"{s}/{t} ({l})", "Render", f"{s}/{t}") for s, t, l in PLAN.renders()]
+PREVIEW_SEQS += [(dataset_dir(f"{d}/{n}"), f"{d}/{n}", "Datasets", f"{d}/{n}") for d, n in PLAN.datasets]
 PREVIEW_CAPTIONS = {"Render": "../report/render_preview.rst", "Datasets": "../report/dataset_preview.rst"}
 DISTANCE_SEQS = PLAN.descriptor_sequences()
 DISTANCE_METHODS = PLAN.descriptor_files()  # method -> descriptor file stem

@@ -4,11 +4,11 @@
 
 rule render_sequence:
     input:
-        mesh=res("scenes/{scene}/mesh.ply"),
-        scene=res("scenes/{scene}/scene.yaml"),
-        poses=res("trajectories/{scene}/{traj}/groundtruth.txt"),
+        mesh=scene_file("mesh.ply"),
+        scene=scene_file("scene.yaml"),
+        poses=trajectory_file("groundtruth.txt"),
     output:
-        folder=directory(res("render/{scene}/{traj}/{lighting}")),
+        folder=directory(render_dir()),
     log:
         log_of("render_sequence", "{scene}/{traj}/{lighting}"),
     benchmark:
@@ -45,7 +45,7 @@ rule render_sequence:
         "../scripts/render_sequence.py"
 
 
-TARGETS["render"] = [res(f"render/{s}/{t}/{l}") for s, t, l in PLAN.renders()]
+TARGETS["render"] = [render_dir(s, t, l) for s, t, l in PLAN.renders()]
 
 
 rule render:

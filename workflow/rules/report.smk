@@ -19,39 +19,39 @@ REPORT_INPUTS = {
     "loss_pngs": [siamese_file("loss.png", n) for n in REPORT_NETS],
     "siamese_timings": [siamese_file("timing.json", n) for n in REPORT_NETS],
     "siamese_validation": [siamese_file("validation.csv", n) for n in REPORT_NETS],
-    "imports": [res(f"datasets/{k}") for k in REPORT_REAL],  # directory outputs of import_dataset
+    "imports": [dataset_dir(k) for k in REPORT_REAL],  # directory outputs of import_dataset
     "meta": [descriptor_file(DESCRIPTOR_META, k) for k in PLAN.descriptor_sequences()],
     "per_sequence": [per_sequence_file(k) for k in PLAN.joint_per_sequence()],
     "posenet_tables": [f"{r}/table2.csv" for r in REPORT_POSENET],
     "posenet_cdfs": [f"{r}/cdf.png" for r in REPORT_POSENET],
     "posenet_fig5s": [f"{r}/fig5.png" for r in REPORT_POSENET],
     "posenet_timings": [f"{r}/timing.csv" for r in REPORT_POSENET],
-    "scan_runs": [res(f"scans/{s}/reloc") for s in PLAN.scans()],
-    "scan_tops": [res(f"scans/{s}/top.png") for s in PLAN.scans()],
-    "scan_cdfs": [res(f"scans/{s}/cdf.png") for s in PLAN.scans()],
+    "scan_runs": [scan_file("reloc", s) for s in PLAN.scans()],
+    "scan_tops": [scan_file("top.png", s) for s in PLAN.scans()],
+    "scan_cdfs": [scan_file("cdf.png", s) for s in PLAN.scans()],
     # every other stage's final files (read when the DAG is built, after every rule file is included): the report
     # is the last job of `all`
     "everything": targets_except("report"),
 }
 if PLAN.accuracy_sequence():
-    REPORT_INPUTS["overlap_accuracy"] = res("overlap/accuracy.csv")
+    REPORT_INPUTS["overlap_accuracy"] = overlap_accuracy_file()
 if PLAN.siamese_enabled():
-    REPORT_INPUTS.update(shards_summary=res("shards/summary.csv"), overlap_hist=res("shards/overlap_hist.png"))
+    REPORT_INPUTS.update(shards_summary=shard_file("summary.csv"), overlap_hist=shard_file("overlap_hist.png"))
 if PLAN.descriptor_sequences():
     REPORT_INPUTS.update(
-        fscores=res("eval/fscores.csv"),
-        fig2=res("eval/fig2.png"),
-        pr_png=res("eval/pr_curves.png"),
-        differences=res("eval/differences.csv"),
-        eval_summary=res("eval/summary.csv"),
+        fscores=eval_file("fscores.csv"),
+        fig2=eval_file("fig2.png"),
+        pr_png=eval_file("pr_curves.png"),
+        differences=eval_file("differences.csv"),
+        eval_summary=eval_file("summary.csv"),
         revisit_gap=revisit_gap_file(),
-        fig2_all=res("eval/fig2_all_pairs.png"),
-        gap_png=res("eval/gap_curve.png"),
+        fig2_all=eval_file("fig2_all_pairs.png"),
+        gap_png=eval_file("gap_curve.png"),
     )
 if PLAN.joint_enabled():
     REPORT_INPUTS.update(
-        coefficients=res("joint/coefficients.csv"),
-        comparison=res("joint/model_comparison.csv"),
+        coefficients=joint_file("coefficients.csv"),
+        comparison=joint_file("model_comparison.csv"),
         models=joint_models_file(),
     )
 
@@ -60,9 +60,11 @@ rule write_report:
     input:
         **REPORT_INPUTS,
     output:
-        report=report(res("report.md"), caption="../report/report.rst", category="Report", subcategory="this run"),
+        report=report(
+            report_file("report.md"), caption="../report/report.rst", category="Report", subcategory="this run"
+        ),
         manifest=report(
-            res("manifest.tsv"), caption="../report/manifest.rst", category="Report", subcategory="this run"
+            report_file("manifest.tsv"), caption="../report/manifest.rst", category="Report", subcategory="this run"
         ),
     log:
         log_of("write_report", "all"),
@@ -91,7 +93,7 @@ rule write_report:
         "../scripts/write_report.py"
 
 
-TARGETS["report"] = [res("report.md"), res("manifest.tsv")]
+TARGETS["report"] = [report_file("report.md"), report_file("manifest.tsv")]
 
 
 rule report:

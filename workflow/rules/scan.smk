@@ -13,7 +13,7 @@ rule import_scan:
     input:
         source=lambda wc: rule_path(PLAN.scan_source(wc.scan, wc.half)),
     output:
-        folder=directory(res("scans/{scan}/{half}")),
+        folder=directory(scan_file("{half}")),
     log:
         log_of("import_scan", "{scan}_{half}"),
     benchmark:
@@ -52,11 +52,11 @@ rule import_scan:
 
 rule relocalise_scan:
     input:
-        map=res("scans/{scan}/map"),
-        query=res("scans/{scan}/query"),
+        map=scan_file("map"),
+        query=scan_file("query"),
         net=scan_net(),
     output:
-        run=directory(res("scans/{scan}/reloc")),
+        run=directory(scan_file("reloc")),
     log:
         log_of("relocalise_scan", "{scan}"),
     benchmark:
@@ -81,17 +81,17 @@ rule relocalise_scan:
 
 rule plot_scan:
     input:
-        run=res("scans/{scan}/reloc"),
-        map=res("scans/{scan}/map"),
+        run=scan_file("reloc"),
+        map=scan_file("map"),
     output:
         top=report(
-            res("scans/{scan}/top.png"),
+            scan_file("top.png"),
             caption="../report/scan_top.rst",
             category="Scan",
             labels={"scan": "{scan}", "figure": "top-down view"},
         ),
         cdf=report(
-            res("scans/{scan}/cdf.png"),
+            scan_file("cdf.png"),
             caption="../report/scan_cdf.rst",
             category="Scan",
             labels={"scan": "{scan}", "figure": "error CDF"},
@@ -114,7 +114,7 @@ rule plot_scan:
         "../scripts/plot_scan.py"
 
 
-TARGETS["scan"] = [res(f"scans/{s}/{f}") for s in PLAN.scans() for f in ("reloc", *SCAN_RUN_FILES)]
+TARGETS["scan"] = [scan_file(f, s) for s in PLAN.scans() for f in ("reloc", *SCAN_RUN_FILES)]
 
 
 rule scan:

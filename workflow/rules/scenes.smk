@@ -9,10 +9,10 @@ rule make_scene:
         # user-mesh scenes depend on their mesh file (resolved against the project root); procedural ones on nothing
         unpack(lambda wc: {"mesh": rule_path(PLAN.scene_meshes()[wc.scene])} if wc.scene in PLAN.scene_meshes() else {}),
     output:
-        mesh=res("scenes/{scene}/mesh.ply"),
-        yaml=res("scenes/{scene}/scene.yaml"),
+        mesh=scene_file("mesh.ply"),
+        yaml=scene_file("scene.yaml"),
         free=report(
-            res("scenes/{scene}/free_space.png"),
+            scene_file("free_space.png"),
             caption="../report/free_space.rst",
             category="Scenes",
             subcategory="{scene}",
@@ -38,7 +38,7 @@ rule make_scene:
         "../scripts/make_scene.py"
 
 
-TARGETS["scenes"] = [res(f"scenes/{s}/{f}") for s in PLAN.scenes for f in SCENE_FILES]
+TARGETS["scenes"] = [scene_file(f, s) for s in PLAN.scenes for f in SCENE_FILES]
 
 
 rule scenes:

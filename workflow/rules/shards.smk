@@ -38,13 +38,13 @@ rule build_shards:
         # the evaluation's revisit gap (calibration and validation sequences) when positive_min_gap_s is null
         gap=[revisit_gap_file()] if PLAN.shards_use_revisit_gap() else [],
     output:
-        train=directory(res("shards/pairs/train")),
-        val=directory(res("shards/pairs/val")),
+        train=directory(shard_file("pairs/train")),
+        val=directory(shard_file("pairs/val")),
         summary=report(
-            res("shards/summary.csv"), caption="../report/shards.rst", category="Siamese", subcategory="training pairs"
+            shard_file("summary.csv"), caption="../report/shards.rst", category="Siamese", subcategory="training pairs"
         ),
         hist=report(
-            res("shards/overlap_hist.png"),
+            shard_file("overlap_hist.png"),
             caption="../report/shards.rst",
             category="Siamese",
             subcategory="training pairs",
@@ -74,7 +74,7 @@ rule build_shards:
 # RGB frames are needed only when the intensity descriptor is the RGB-trained Siamese net (no Places weights)
 TARGETS["shards"] = (
     [frames_file(m, k=k) for k in PLAN.frame_keys() for m in PLAN.frame_modalities()]
-    + [res("shards/pairs/train"), res("shards/pairs/val"), res("shards/summary.csv"), res("shards/overlap_hist.png")]
+    + [shard_file("pairs/train"), shard_file("pairs/val"), shard_file("summary.csv"), shard_file("overlap_hist.png")]
     if PLAN.siamese_enabled()
     else []
 )

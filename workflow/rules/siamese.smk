@@ -6,8 +6,8 @@ from synthloc.siamese import MODALITY_OF_NET, net_config, siamese_seed
 
 rule train_siamese:
     input:
-        train=res("shards/pairs/train"),
-        val=res("shards/pairs/val"),
+        train=shard_file("pairs/train"),
+        val=shard_file("pairs/val"),
         frames=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], k=k) for k in PLAN.siamese_train() + PLAN.siamese_val()],
     output:
         model=siamese_file("model.pt"),
@@ -52,7 +52,7 @@ rule validate_siamese:
     input:
         model=siamese_file("model.pt"),
         init=siamese_file("init.pt"),
-        val=res("shards/pairs/val"),
+        val=shard_file("pairs/val"),
         frames=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], k=k) for k in PLAN.siamese_val()],
         info=lambda wc: [frames_file(MODALITY_OF_NET[wc.net], "json", k=k) for k in PLAN.siamese_val()],
         gap=revisit_gap_file() if PLAN.needs_revisit_gap() else [],

@@ -8,13 +8,13 @@ TRAJECTORY_FILES = ("groundtruth.txt", "trajectory_full.txt")
 
 rule plan_trajectory:
     input:
-        scene=res("scenes/{scene}/scene.yaml"),
-        free=res("scenes/{scene}/free_space.png"),
+        scene=scene_file("scene.yaml"),
+        free=scene_file("free_space.png"),
         # a user's TUM pose file used instead of planning (resolved against the project root)
         poses=lambda wc: rule_paths(PLAN.user_poses().get(f"{wc.scene}/{wc.traj}", [])),
     output:
-        groundtruth=res("trajectories/{scene}/{traj}/groundtruth.txt"),
-        full=res("trajectories/{scene}/{traj}/trajectory_full.txt"),
+        groundtruth=trajectory_file("groundtruth.txt"),
+        full=trajectory_file("trajectory_full.txt"),
     log:
         log_of("plan_trajectory", "{scene}/{traj}"),
     benchmark:
@@ -47,7 +47,7 @@ rule plan_trajectory:
         "../scripts/plan_trajectory.py"
 
 
-TARGETS["trajectories"] = [res(f"trajectories/{s}/{t}/{f}") for s, t in PLAN.trajectories for f in TRAJECTORY_FILES]
+TARGETS["trajectories"] = [trajectory_file(f, s, t) for s, t in PLAN.trajectories for f in TRAJECTORY_FILES]
 
 
 rule trajectories:
