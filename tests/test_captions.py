@@ -30,7 +30,7 @@ def render(text: str, config: dict, **wildcards) -> str:
 def test_every_caption_renders_with_the_config_values(name):
     cfg = CONFIGS[name]()
     templated = [p for p in CAPTIONS if "{{" in p.read_text()]
-    assert len(templated) >= 8, "captions should show the config values of the run"
+    assert len(templated) >= 18, "captions should show the config values of the run"
     for p in templated:
         for net in ("depth", "rgb"):
             out = render(p.read_text(), cfg, net=net, scan="kitchen")
