@@ -22,7 +22,7 @@ from synthloc import pairs, precision, study  # noqa: E402
 from synthloc.config import load  # noqa: E402
 from synthloc.contracts import revisit_gap  # noqa: E402
 from synthloc.descriptors import l2_normalise, siamese_features  # noqa: E402
-from synthloc.evaluate import EvalSettings  # noqa: E402
+from synthloc.protocols import EvalSettings  # noqa: E402
 from synthloc.siamese import load_model  # noqa: E402
 
 

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from synthloc import validate_siamese as study_val
-from synthloc.evaluate import EvalSettings
 from synthloc.pairs import pair_index
+from synthloc.protocols import EvalSettings
 
 ST = EvalSettings.from_config({"positive_overlap": 0.3, "n_bootstrap": 200, "block_s": 2.0, "min_blocks": 8}, 2.0, 5)
 

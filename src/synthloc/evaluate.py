@@ -33,7 +33,7 @@ from .contracts import joint_models
 from .contracts import overlap as overlap_file
 from .contracts.descriptors import FILES
 from .metrics import best_f1, f1_at_threshold, pr_at, recall_at_full_precision, thresholds
-from .protocols import PROTOCOLS, TIME_EPS, check_timestamps, pair_index, pair_mask, path_length
+from .protocols import PROTOCOLS, TIME_EPS, EvalSettings, check_timestamps, pair_index, pair_mask, path_length
 from .utils import SynthlocError, atomic_write, stable_seed
 
 log = logging.getLogger("synthloc.evaluate")
@@ -220,41 +220,6 @@ def is_claim(method: str, baseline: str) -> bool:
 
 
 # -- evaluation --------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class EvalSettings:
-    """The `eval` config block as the evaluation uses it (gap and block length resolved to seconds)."""
-
-    positive_overlap: float
-    thresholds: int
-    exclude_window: int
-    gap_s: float
-    block_s: float
-    min_blocks: int
-    n_bootstrap: int
-    ci: float
-    recall_at: tuple
-    max_floor: float
-    seed: int
-
-    @classmethod
-    def from_config(cls, block: dict, gap_s: float, seed: int) -> EvalSettings:
-        from .schema import complete
-
-        e = complete(block, "eval")
-        block_s = float(e["block_s"]) if e["block_s"] is not None else float(gap_s)
-        return cls(
-            float(e["positive_overlap"]),
-            int(e["thresholds"]),
-            int(e["exclude_window"]),
-            float(gap_s),
-            block_s,
-            int(e["min_blocks"]),
-            int(e["n_bootstrap"]),
-            float(e["ci"]),
-            tuple(int(k) for k in e["recall_at"]),
-            float(e["max_floor"]),
-            int(seed),
-        )
 
 
 def calibration_thresholds(seqs, methods_of, models, st: EvalSettings) -> dict:

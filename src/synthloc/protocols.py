@@ -9,11 +9,15 @@
 The default gap is chosen on calibration and validation sequences, never on evaluation ones: per sequence, the
 smallest lag at which the per-lag positive rate drops below the sequence's overall positive rate (the time it
 takes the camera to leave the place it is in; `revisit_gap`), then the median over those sequences.
+`EvalSettings` is the `eval` config block as every stage that scores pairs reads it (the evaluation, the Siamese
+validation, the studies), so none of them imports the evaluation stage for it.
 On looping trajectories the positive rate comes back at every loop, so a frame-index score (`Time`) never falls
 to the all-positive floor in the revisit protocol: it stays the bar every method must clear.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -119,3 +123,40 @@ def path_length(positions: np.ndarray, t: np.ndarray, gap_s: float) -> float:
     end = np.searchsorted(t, t + gap_s, side="right") - 1
     ok = t + gap_s <= t[-1]
     return float(np.median(cum[end[ok]] - cum[ok])) if ok.any() else float("nan")
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """The `eval` config block as the evaluation uses it (gap and block length resolved to seconds)."""
+
+    positive_overlap: float
+    thresholds: int
+    exclude_window: int
+    gap_s: float
+    block_s: float
+    min_blocks: int
+    n_bootstrap: int
+    ci: float
+    recall_at: tuple
+    max_floor: float
+    seed: int
+
+    @classmethod
+    def from_config(cls, block: dict, gap_s: float, seed: int) -> EvalSettings:
+        from .schema import complete
+
+        e = complete(block, "eval")
+        block_s = float(e["block_s"]) if e["block_s"] is not None else float(gap_s)
+        return cls(
+            float(e["positive_overlap"]),
+            int(e["thresholds"]),
+            int(e["exclude_window"]),
+            float(gap_s),
+            block_s,
+            int(e["min_blocks"]),
+            int(e["n_bootstrap"]),
+            float(e["ci"]),
+            tuple(int(k) for k in e["recall_at"]),
+            float(e["max_floor"]),
+            int(seed),
+        )

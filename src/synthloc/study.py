@@ -342,7 +342,7 @@ def compare_sequence(ref_seq, var_seq, ref_models, var_models, st) -> list[dict]
 def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(per-sequence paired differences, per-variant validation AUCs and wall times) of every finished variant,
     each against the variant it is compared with (the reference unless `compare_to` names another)."""
-    from .evaluate import EvalSettings
+    from .protocols import EvalSettings
 
     ref = study.folder(study.reference)
     gap = revisit_gap.gap_s(revisit_gap.under(ref / "results"))
@@ -395,7 +395,7 @@ def compare(study: Study, eval_block: dict, seed: int) -> tuple[pd.DataFrame, pd
 def validation(study: Study, eval_block: dict, seed: int, net: str = "depth") -> pd.DataFrame:
     """Validation ROC-AUC of every finished run's trained and untrained `net` with block-bootstrap intervals,
     and paired differences against the run each variant is compared with (`validate_siamese`)."""
-    from .evaluate import EvalSettings
+    from .protocols import EvalSettings
     from .validate_siamese import compare_validation, validation_distances
 
     ref = study.folder(study.reference)

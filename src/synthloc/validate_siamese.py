@@ -200,7 +200,7 @@ def write_validation(split, paths: dict, model, init, out_csv, eval_block: dict,
     (`eval` block, its revisit gap as the default block length, the run's seed), written atomically."""
     import csv
 
-    from .evaluate import EvalSettings
+    from .protocols import EvalSettings
     from .utils import atomic_write
 
     st = EvalSettings.from_config(eval_block, gap_s, seed)
