@@ -220,7 +220,7 @@ def test_stage_runs_a_rules_own_entry_byte_for_byte(fr1_workflow, tmp_path, caps
     )
     for f in ("hha.npy", "hha.json"):
         assert same_file(tmp_path / "f" / f, fr1_workflow / "results/shards/frames/tum/fr1_desk" / f), f
-    main_in(fr1_workflow, *[a.replace("eps=0.075", "eps=0.02").replace("/ov/", "/ov2/") for a in args])
+    main_in(fr1_workflow, *[str(a).replace("eps=0.075", "eps=0.02").replace("/ov/", "/ov2/") for a in args])
     O1, O2 = np.load(tmp_path / "ov" / "overlap.npy"), np.load(tmp_path / "ov2" / "overlap.npy")
     assert (O2[np.triu_indices(9, 1)] < O1[np.triu_indices(9, 1)]).all()
     code, err = exit_of(["stage", "compute_overlap", f"--input=seq={seq}", *sets])

@@ -69,10 +69,11 @@ def test_validation_rows_give_each_net_its_interval_and_the_paired_gain():
     t, u = by["trained"], by["untrained"]
     assert t["low"] <= t["auc"] <= t["high"] and t["auc"] > 0.95 and 0.35 < u["auc"] < 0.65
     assert t["tmu_low"] > 0.3 and t["tmu_excludes_zero"] and not u["tmu_excludes_zero"]
+    assert t["tmu_decided"] and 0 < t["tmu_low_mc"] < 0.05 and not u["tmu_decided"]
     same = planted()
     same.distance = {"trained": same.distance["untrained"], "untrained": same.distance["untrained"]}
     (t0,) = [r for r in study_val.validation_rows([same], ST) if r["state"] == "trained"]
-    assert t0["trained_minus_untrained"] == 0 and not t0["tmu_excludes_zero"]
+    assert t0["trained_minus_untrained"] == 0 and not t0["tmu_excludes_zero"] and not t0["tmu_decided"]
 
 
 def test_report_shows_the_validation_intervals(tmp_path):
@@ -87,7 +88,7 @@ def test_report_shows_the_validation_intervals(tmp_path):
     t = pd.read_csv(path).set_index("state").loc["trained"]
     assert f"{t['auc']:.3f} [{t['low']:.3f}, {t['high']:.3f}]" in text
     assert f"{t['trained_minus_untrained']:+.3f} [{t['tmu_low']:+.3f}, {t['tmu_high']:+.3f}]" in text
-    assert "| yes |" in text  # training helps: the planted oracle's gain interval lies above 0
+    assert "| decided |" in text  # training helps: the planted oracle's gain lies above 0 beyond Monte Carlo error
     rows = study_val.validation_rows([planted(n=36)], ST)  # 12 s of frames: 6 blocks, fewer than min_blocks
     pd.DataFrame(rows).to_csv(path, index=False)
     short = Doc(tmp_path / "r1.md")
@@ -96,3 +97,14 @@ def test_report_shows_the_validation_intervals(tmp_path):
     empty = Doc(tmp_path / "r2.md")
     section_validation(empty, Inputs(nets=["depth"], siamese_validation=[str(tmp_path / "missing.csv")]))
     assert empty.text().strip() == ""
+
+
+def test_a_lower_bound_within_monte_carlo_error_of_zero_is_too_close_to_call():
+    """The default run's triplet net: +0.029 [+0.0002, +0.058] with 200 replicates, the bound's Monte Carlo error
+    0.0017; with 10,000 replicates the interval reached -0.0015. Such a bound is not a win."""
+    from synthloc.report.sections import _helps
+
+    assert _helps({"tmu_low": 0.0002, "tmu_decided": False, "tmu_low_mc": 0.0017}).startswith("too close to call")
+    assert _helps({"tmu_low": 0.02, "tmu_decided": True, "tmu_low_mc": 0.002}) == "decided"
+    assert _helps({"tmu_low": -0.01, "tmu_decided": False, "tmu_low_mc": 0.002}) == "no"
+    assert _helps({"tmu_low": float("nan"), "tmu_decided": False, "tmu_low_mc": float("nan")}) == "no"

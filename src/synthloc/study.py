@@ -333,6 +333,7 @@ def compare_sequence(ref_seq, var_seq, ref_models, var_models, st) -> list[dict]
                     "low": d["low"],
                     "high": d["high"],
                     "excludes_zero": bool(d["excludes_zero"] and np.isfinite(d["low"])),
+                    "decided": bool(d["decided"]),
                     "interval_note": est["ref"][metric].reason,
                 }
             )
@@ -432,6 +433,13 @@ def main(argv: list[str] | None = None) -> int:
     t = sub.add_parser("table", help="compare every finished variant with the reference")
     t.add_argument("study")
     t.add_argument("--out", default="docs/study", help="writes OUT.csv, OUT_runs.csv and OUT.md")
+    t.add_argument(
+        "--n-bootstrap",
+        type=int,
+        default=None,
+        help="moving-block replicates of every interval (default: the reference config's eval.n_bootstrap); more "
+        "shrinks the Monte Carlo error of the bounds the decisions rest on",
+    )
     a = p.parse_args(argv)
     try:
         study = load_study(a.study)
@@ -454,8 +462,9 @@ def main(argv: list[str] | None = None) -> int:
 
         ref_overlay = study.folder(study.reference) / "overlay.yaml"
         cfg = load(study.base[0], (*study.base[1:], *([ref_overlay] if ref_overlay.exists() else [])))
-        diffs, runs = compare(study, cfg["eval"], int(cfg["seed"]))
-        vals = validation(study, cfg["eval"], int(cfg["seed"]))
+        eval_block = {**cfg["eval"], **({"n_bootstrap": a.n_bootstrap} if a.n_bootstrap else {})}
+        diffs, runs = compare(study, eval_block, int(cfg["seed"]))
+        vals = validation(study, eval_block, int(cfg["seed"]))
         out = ROOT / a.out if not Path(a.out).is_absolute() else Path(a.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         diffs.to_csv(f"{out}.csv", index=False)
@@ -467,6 +476,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"{out}_{j['effect']}_vs_{j['noise']}.csv", index=False
                 )
         command = f"python -m synthloc.study run {a.study} && python -m synthloc.study table {a.study} --out {a.out}"
+        command += f" --n-bootstrap {a.n_bootstrap}" if a.n_bootstrap else ""
         Path(f"{out}.md").write_text(markdown(study, diffs, runs, command, vals))
         print(f"wrote {out}.md ({len(runs)} runs, {len(diffs)} comparisons)")
         return 0

@@ -6,6 +6,16 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+MARKS = (
+    "`*`: the interval excludes 0 by more than two Monte Carlo errors of its bound (decided, the evaluation's rule); "
+    "`(*)`: it excludes 0 by less (too close to call)."
+)
+
+
+def mark(excludes_zero: bool, decided: bool) -> str:
+    """` *` for a decided difference, ` (*)` for one whose interval excludes 0 within Monte Carlo error."""
+    return " *" if decided else (" (*)" if excludes_zero else "")
+
 
 def judged(diffs: pd.DataFrame, runs: pd.DataFrame, effect: str, noise: str) -> tuple[pd.DataFrame, dict]:
     """An effect's differences beside a spread's, comparison by comparison: e.g. |bf16 - fp32| (the `fp32`
@@ -66,7 +76,7 @@ def markdown(study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str, vals:
             "Both nets of each run (trained: model.pt; untrained: init.pt, its seeded initialisation) on the run's "
             "own validation pairs, embedded in fp32; 95 % moving-block bootstrap over the trajectory's frames "
             "(the evaluation's seed and blocks). A difference is paired (same replicates) where both runs drew the "
-            "same validation pairs from the same frames; otherwise it is left out.",
+            "same validation pairs from the same frames; otherwise it is left out. " + MARKS,
             "",
             "| variant | minus | trajectory | net | pairs | AUC [interval] | trained - untrained | that run "
             "| diff [interval] |",
@@ -76,12 +86,15 @@ def markdown(study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str, vals:
             auc = f"{r.variant_auc:.3f} [{r.variant_low:.3f}, {r.variant_high:.3f}]"
             base = f"{r.base_auc:.3f}" if np.isfinite(r.base_auc) else "-"
             if r.paired:
-                diff = f"{r.diff:+.3f} [{r.low:+.3f}, {r.high:+.3f}]" + (" *" if r.excludes_zero else "")
+                diff = f"{r.diff:+.3f} [{r.low:+.3f}, {r.high:+.3f}]" + mark(r.excludes_zero, r.decided)
             else:
                 diff = "(other validation pairs or frames)" if r.compared_with else "-"
             gain = "-"
             if np.isfinite(r.trained_minus_untrained):
-                gain = f"{r.trained_minus_untrained:+.3f} [{r.tmu_low:+.3f}, {r.tmu_high:+.3f}]"
+                tmu_out = bool(r.tmu_low > 0 or r.tmu_high < 0)
+                gain = f"{r.trained_minus_untrained:+.3f} [{r.tmu_low:+.4f}, {r.tmu_high:+.4f}]" + mark(
+                    tmu_out, r.tmu_decided
+                )
             lines.append(
                 f"| {r.variant} | {r.compared_with or '-'} | {r.trajectory} | {r.state} | {r.pairs} | {auc} | "
                 f"{gain} | {base} | {diff} |"
@@ -94,12 +107,11 @@ def markdown(study, diffs: pd.DataFrame, runs: pd.DataFrame, command: str, vals:
         ]
         for r in diffs.itertuples():
             ci = f"[{r.low:+.3f}, {r.high:+.3f}]" if np.isfinite(r.low) else f"(no interval: {r.interval_note})"
-            mark = " *" if r.excludes_zero else ""
             lines.append(
                 f"| {r.variant} | {r.compared_with} | {r.key} ({r.role}) | {r.method} | {r.metric} | "
-                f"{r.reference:.3f} | {r.variant_value:.3f} | {r.diff:+.3f} {ci}{mark} |"
+                f"{r.reference:.3f} | {r.variant_value:.3f} | {r.diff:+.3f} {ci}{mark(r.excludes_zero, r.decided)} |"
             )
-        lines += ["", "`*`: the interval excludes 0."]
+        lines += ["", MARKS]
         for j in study.judge:
             if not {j["effect"], j["noise"]} <= set(diffs["variant"]):
                 continue

@@ -145,14 +145,19 @@ def compare_validation(base: list[ValTrajectory], var: list[ValTrajectory], st) 
                 "low": np.nan,
                 "high": np.nan,
                 "excludes_zero": False,
+                "decided": False,
                 "trained_minus_untrained": gain["diff"] if state == "trained" else np.nan,
                 "tmu_low": gain["low"] if state == "trained" else np.nan,
                 "tmu_high": gain["high"] if state == "trained" else np.nan,
+                "tmu_low_mc": gain["low_mc"] if state == "trained" else np.nan,
+                "tmu_high_mc": gain["high_mc"] if state == "trained" else np.nan,
+                "tmu_decided": bool(gain["decided"]) if state == "trained" else False,
             }
             if paired:
                 d = boot.difference(e, eb[state])
                 row.update(diff=d["diff"], low=d["low"], high=d["high"])
                 row["excludes_zero"] = bool(d["excludes_zero"] and np.isfinite(d["low"]))
+                row["decided"] = bool(d["decided"])
             rows.append(row)
     return rows
 
@@ -168,13 +173,19 @@ VALIDATION_COLUMNS = (
     "tmu_low",
     "tmu_high",
     "tmu_excludes_zero",
+    "tmu_low_mc",
+    "tmu_high_mc",
+    "tmu_decided",
 )
 
 
 def validation_rows(vals: list[ValTrajectory], st) -> list[dict]:
     """One run's validation table (models/siamese/<net>/validation.csv): per validation trajectory the trained
     and the untrained net's ROC-AUC with their moving-block intervals, and on the trained row the paired
-    difference trained minus untrained (the same replicates): `compare_validation` without a base run."""
+    difference trained minus untrained (the same replicates) with the Monte Carlo errors of its bounds and whether
+    it is decided (the interval excludes 0 by more than two of them, the evaluation's rule): `compare_validation`
+    without a base run. Why the errors: with the evaluation's 200 replicates a lower bound of +0.0002 carries a
+    Monte Carlo error near 0.002, and with 10,000 replicates the same difference's interval reached below 0."""
     out = []
     for r in compare_validation([], vals, st):
         lo, hi = r["tmu_low"], r["tmu_high"]
@@ -190,6 +201,9 @@ def validation_rows(vals: list[ValTrajectory], st) -> list[dict]:
                 "tmu_low": lo,
                 "tmu_high": hi,
                 "tmu_excludes_zero": bool(np.isfinite(lo) and (lo > 0 or hi < 0)),
+                "tmu_low_mc": r["tmu_low_mc"],
+                "tmu_high_mc": r["tmu_high_mc"],
+                "tmu_decided": r["tmu_decided"],
             }
         )
     return out

@@ -165,6 +165,19 @@ def _interval(point, low, high, fmt: str = ".3f") -> str:
     return f"{point:{fmt}} [{low:{fmt}}, {high:{fmt}}]"
 
 
+def _helps(tr) -> str:
+    """Whether the trained net beats its initialisation: "decided" (the interval excludes 0 by more than two Monte
+    Carlo errors of its bound), "too close to call" (it excludes 0 by less), else "no"."""
+    lo = tr["tmu_low"]
+    if not (np.isfinite(lo) and lo > 0):
+        return "no"
+    return (
+        "decided"
+        if bool(tr["tmu_decided"])
+        else f"too close to call (lower bound {lo:+.4f}, MC error {tr['tmu_low_mc']:.4f})"
+    )
+
+
 def section_validation(doc: Doc, inp: Inputs) -> None:
     """The validation ROC-AUC of each net, trained and untrained, with moving-block intervals and the paired
     difference trained minus untrained (models/siamese/<net>/validation.csv, rule validate_siamese)."""
@@ -188,7 +201,7 @@ def section_validation(doc: Doc, inp: Inputs) -> None:
                     "trained - untrained": _interval(
                         tr["trained_minus_untrained"], tr["tmu_low"], tr["tmu_high"], "+.3f"
                     ),
-                    "training helps": bool(tr["tmu_low"] > 0) if np.isfinite(tr["tmu_low"]) else False,
+                    "training helps": _helps(tr),
                     "table": doc.link(path),
                 }
             )
@@ -200,9 +213,11 @@ def section_validation(doc: Doc, inp: Inputs) -> None:
         "ROC-AUC of minus the embedding distance (Euclidean for the contrastive loss, of the unit vectors for the "
         "ranking losses) with the evaluation's moving-block bootstrap interval over the trajectory's frames; "
         "trained - untrained: the paired difference on the same replicates, init.pt being the net before training "
-        "(its seeded initialisation, or the ImageNet weights with siamese.init: imagenet). training helps: the "
-        "interval lies above 0. From models/siamese/<net>/validation.csv (synthloc.validate_siamese, as the studies "
-        "measure it); the log's val_auc above is a point on a seeded subset of these pairs.",
+        "(its seeded initialisation, or the ImageNet weights with siamese.init: imagenet). training helps: decided "
+        "when the interval lies above 0 by more than two Monte Carlo errors of its lower bound (the evaluation's "
+        "rule), too close to call when by less, else no. From models/siamese/<net>/validation.csv "
+        "(synthloc.validate_siamese, as the studies measure it); the log's val_auc above is a point on a seeded "
+        "subset of these pairs.",
         "",
     )
 
@@ -223,7 +238,8 @@ def section_training(doc: Doc, inp: Inputs, config: dict) -> None:
         + (
             " The loss was chosen by the training study on the validation room and the calibration sequence only "
             "(config/study_training.yaml, docs/study_training.md: the triplet loss beat the contrastive reference "
-            "and its own initialisation there), never on evaluation sequences."
+            "there, decidedly; no variant, this one included, beat its own initialisation decidedly), never on "
+            "evaluation sequences."
             if loss == "triplet"
             else ""
         ),
