@@ -82,7 +82,7 @@ def fits_per_second(args) -> None:
         per = (time.process_time() - c0) / len(y)
         line = f"{text:12s} {per:9.4f} {1 / per:7.1f} {LMROB_S[0] / per:5.1f}-{LMROB_S[1] / per:4.1f}"
         if args.reference:
-            from synthloc.robust_reference import reference_fit_mm
+            from synthloc.joint.robust_reference import reference_fit_mm
 
             c0 = time.process_time()
             for b in range(args.reference):
@@ -97,10 +97,13 @@ def fits_per_second(args) -> None:
 JOB = """
 import sys, json
 from synthloc import joint
-try:
-    from synthloc.joint import summary as joint_summary, per_sequence
-except ImportError:  # the code before the per-sequence and summary jobs moved out of joint
-    transfer = joint_summary = None
+try:  # the joint/ package; before it, top-level modules; before those, everything in joint
+    from synthloc.joint import per_sequence as transfer, summary as joint_summary
+except ImportError:
+    try:
+        from synthloc import joint_summary, transfer
+    except ImportError:
+        transfer = joint_summary = None
 kind, a = sys.argv[1], json.loads(sys.argv[2])
 job = getattr(transfer, kind, None) or getattr(joint_summary, kind, None) or getattr(joint, kind)
 job(*a["args"], **a["kw"])

@@ -157,6 +157,7 @@ MODELS = {
         "I + D:I": {
             "slug": "I_DxI",
             "terms": ["Intercept", "I", "D:I"],
+            "intensity": "Intensity",  # the method its I term was fitted on (contracts.joint_models requires it)
             "OLS": {"Intercept": 1.0, "I": -0.6, "D:I": -0.1},
             "MM": {"Intercept": 1.1, "I": -0.7, "D:I": -0.05},
         }

@@ -27,6 +27,7 @@ from precision_reference import (
 )
 
 from synthloc import precision
+from synthloc.schema import complete
 from synthloc.utils import SynthlocError, stable_seed
 
 # recorded with tests/precision_reference.py, one thread, on code before the policy: Siamese on main d17443d,
@@ -325,7 +326,7 @@ def test_the_report_names_the_precision_of_every_network(tmp_path):
     for kind, where in (("jet", "jet/posenet_test"), ("jet", "jet/extrapolation"), ("single", "single/posenet_test")):
         write(tmp_path / f"pn/room/{where}/metrics.json", json.dumps({**rec, "input": kind}))
     inp = Inputs(nets=["depth", "rgb"], siamese_timings=t, meta=[meta], posenet_tables=[table])
-    config = {"siamese": {"precision": "auto", "channels_last": "auto"}, "posenet": {"inputs": ["jet", "single"]}}
+    config = {"siamese": complete({}, "siamese"), "posenet": complete({"inputs": ["jet", "single"]}, "posenet")}
     line = precision_used(inp, config)
     assert line.startswith("Siamese training depth, rgb: bf16 + channels-last (`siamese.precision: auto`")
     assert "descriptors depth: bf16 + channels-last" in line and "thumbnail" not in line
@@ -336,7 +337,7 @@ def test_the_report_names_the_precision_of_every_network(tmp_path):
     )
     assert "PoseNet training jet: bf16; single: not recorded, inference" in precision_used(inp, config)
     old = Inputs(nets=["depth"], siamese_timings=[write(tmp_path / "old.json", "{}")])
-    assert precision_used(old, {}).startswith("Siamese training depth: not recorded")  # a record without it
+    assert precision_used(old, config).startswith("Siamese training depth: not recorded")  # a record without it
     assert precision_used(Inputs(), {}) is None
     doc = Doc(tmp_path / "report.md")
     section_provenance(doc, {"device": "cpu", "seed": 1}, "d", str(tmp_path), str(tmp_path / "b"), {}, line)

@@ -138,7 +138,7 @@ def test_start_subsets_are_statsmodels_ones():
 
 def test_batched_mm_equals_the_per_sample_reference():
     """Same samples, same coefficients: fit_mm_batch against the statsmodels-based implementation it replaced."""
-    from synthloc.robust_reference import reference_fit_mm, reference_fit_ols
+    from synthloc.joint.robust_reference import reference_fit_mm, reference_fit_ols
 
     d = committed_sample("joint_calibration_sample.csv")
     y, X = design(d, "I + D:I")
@@ -168,7 +168,7 @@ def test_mscale_solves_the_scale_equation():
     assert s[2] < 1e-20  # one non-zero residual: no positive root (sum rho < b (n - p) for every s)
     assert robust.mscale(np.zeros((1, 10)), c, b, 2)[0] == 0.0
     # the same root as the fixed-point iteration it replaced
-    from synthloc.robust_reference import _ref_mscale
+    from synthloc.joint.robust_reference import _ref_mscale
 
     assert s[0] == pytest.approx(_ref_mscale(r[0], c, b, 4), rel=1e-9)
 

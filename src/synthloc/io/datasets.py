@@ -117,7 +117,7 @@ def import_sequence(
 
     Depth is written as uint16 PNG at 5000 = 1 m (values beyond 13.1 m become 0, i.e. missing); colour files are
     copied unchanged when the reader does not re-decode them (keeping JPEG as JPEG), else written as PNG.
-    `checks` (a `synthloc.checks.Checks`, default the schema's) stops an implausible depth scale before anything
+    `checks` (a `synthloc.io.checks.Checks`, default the schema's) stops an implausible depth scale before anything
     is written; paths under `source_root` are recorded relative to it, prefixed by `source`, so that the same
     data imported in two clones gives the same files.
     """
