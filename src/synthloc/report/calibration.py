@@ -1,9 +1,9 @@
 """Report: how the calibrated joint model transfers (section 3's calibration paragraphs and tables).
 
 Reads what `joint.summary.summarise_job` and `joint.per_sequence.per_sequence_job` wrote: the calibrated
-coefficients' in-sample R^2 (model_comparison.csv cal_r2_w / cal_r2_plain), where their prediction rises with a distance (models.json
-"slopes", joint/slopes.csv), the joint.monotone replacements (models.json), and per evaluated sequence the
-calibrated coefficients' out-of-sample R^2 beside the sequence's own refit (joint/per_sequence/*.csv).
+coefficients' in-sample R^2 (model_comparison.csv cal_r2_w / cal_r2_plain), where their prediction rises with a
+distance (models.json "slopes", joint/slopes.csv), the joint.monotone replacements (models.json), and per evaluated
+sequence the calibrated coefficients' out-of-sample R^2 beside the sequence's own refit (joint/per_sequence/*.csv).
 """
 
 from __future__ import annotations
