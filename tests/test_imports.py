@@ -227,3 +227,43 @@ def test_the_workflow_code_hash_names_real_modules():
     assert source_hash("geometry") != source_hash("render")
     with pytest.raises(SynthlocError):
         source_hash("no_such_module")
+
+
+# -- stages in pipeline order ---------------------------------------------------------------------------------------
+# Each stage unit in the order the workflow runs them (a companion module, e.g. a stage's figures, just before its
+# stage); every other unit is the foundation the stages stand on (readers, contracts, settings, plan, CLI).
+STAGE_ORDER = [
+    "scenes", "fusion", "trajectories", "render", "overlap", "overlap_accuracy", "revisit_gap", "encode_frames",
+    "pair_sampling", "shards", "siamese", "validate_siamese", "bow", "descriptors", "joint", "eval_figures",
+    "evaluate", "previews", "distance_figures", "posenet", "scan", "report", "study_tables", "study",
+]  # fmt: skip
+FOUNDATION = [
+    "__main__", "blockboot", "cli", "config", "contracts", "contracts.descriptors", "contracts.frames",
+    "contracts.joint_models", "contracts.overlap", "contracts.posenet", "contracts.revisit_gap", "contracts.shards",
+    "depth_noise", "encodings", "folder_lock", "geometry", "hha_files", "imports", "interrupt", "io", "irradiance",
+    "manifest", "metrics", "nets", "pairs", "plan", "plan_posenet", "plan_scan", "precision", "protocols", "roles",
+    "schema", "smk", "stage", "utils",
+]  # fmt: skip
+
+
+def later_imports(units: dict[str, set[str]], order: list[str]) -> list[str]:
+    """Edges from a stage to a stage that runs after it ("a -> b")."""
+    pos = {u: k for k, u in enumerate(order)}
+    return sorted(f"{a} -> {b}" for a, deps in units.items() for b in deps if a in pos and b in pos and pos[b] > pos[a])
+
+
+def test_the_order_check_finds_a_planted_import_of_a_later_stage():
+    units = {"p.overlap": {"p.utils"}, "p.shards": {"p.overlap"}, "p.evaluate": {"p.shards"}}
+    assert later_imports(units, ["p.overlap", "p.shards", "p.evaluate"]) == []
+    units["p.overlap"].add("p.evaluate")
+    assert later_imports(units, ["p.overlap", "p.shards", "p.evaluate"]) == ["p.overlap -> p.evaluate"]
+
+
+def test_no_stage_imports_a_later_stage(graph):
+    units = {u.removeprefix("synthloc."): {d.removeprefix("synthloc.") for d in ds} for u, ds in
+             unit_graph(graph, split=SPLIT).items()}  # fmt: skip
+    unplaced = sorted(set(units) - set(STAGE_ORDER) - set(FOUNDATION))
+    assert not unplaced, f"place these modules in STAGE_ORDER or FOUNDATION: {unplaced}"
+    assert not later_imports(units, STAGE_ORDER), "a stage imports a later one: " + ", ".join(
+        later_imports(units, STAGE_ORDER)
+    )
