@@ -167,6 +167,17 @@ def test_entry_names_finds_every_way_an_entry_reads_a_name(monkeypatch, tmp_path
         "outputs": {"table"},
         "conf": {"seed", "k"},
     }
+    # a package helper the entry hands `conf` to is read too, under its own parameter name
+    helper = (
+        "def main(conf, inputs, outputs, threads=1):\n    return settings(conf, inputs.gap)\n"
+        "def settings(c, gap):\n    return c['n_bootstrap'], c.get('seed')\n"
+    )
+    (tmp_path / "toy_stage.py").write_text(helper)
+    mod.__dict__.clear()
+    mod.__dict__["__name__"] = "synthloc_toy"
+    exec(compile(helper, str(tmp_path / "toy_stage.py"), "exec"), mod.__dict__)
+    mod.settings.__module__ = "synthloc.toy"
+    assert stage.entry_names("toy") == {"inputs": {"gap"}, "outputs": set(), "conf": {"n_bootstrap", "seed"}}
     with pytest.raises(SynthlocError, match="no rule 'nope'"):
         stage.entry("nope")
 

@@ -95,13 +95,36 @@ def run(rule: str, conf: Mapping, inputs, outputs, threads: int = 1):
 
 def entry_names(rule: str) -> dict[str, set[str]]:
     """The names the rule's entry reads, found in its source: {"inputs": ..., "outputs": ..., "conf": ...} from
-    `inputs.x`, `inputs["x"]`, `inputs.get("x")`, `"x" in inputs.keys()` (and the same for outputs and conf)."""
-    fn = entry(rule)
-    tree = ast.parse(inspect.getsource(fn).lstrip())
+    `inputs.x`, `inputs["x"]`, `inputs.get("x")`, `"x" in inputs.keys()` (and the same for outputs and conf), also
+    inside a package function the entry hands `conf`, `inputs` or `outputs` to (a helper shared by several entries,
+    e.g. `joint.bootstrap_settings`), under that function's own parameter names."""
     roles = {"inputs": set(), "outputs": set(), "conf": set()}
+    _read_names(entry(rule), {r: r for r in roles}, roles, set())
+    return roles
+
+
+def _callee(fn, node):
+    """The package function a call node names (`f(...)` or `module.f(...)` as `fn`'s module sees them), or None."""
+    g = fn.__globals__
+    target = None
+    if isinstance(node.func, ast.Name):
+        target = g.get(node.func.id)
+    elif isinstance(node.func, ast.Attribute) and isinstance(node.func.value, ast.Name):
+        target = getattr(g.get(node.func.value.id), node.func.attr, None)
+    if inspect.isfunction(target) and (target.__module__ or "").startswith("synthloc"):
+        return target
+    return None
+
+
+def _read_names(fn, names: dict[str, str], roles: dict[str, set[str]], seen: set) -> None:
+    """Add to `roles` what `fn` reads through its parameters `names` (parameter -> role), following helpers."""
+    if fn in seen:
+        return
+    seen.add(fn)
+    tree = ast.parse(inspect.getsource(fn).lstrip())
 
     def role(node) -> str | None:
-        return node.id if isinstance(node, ast.Name) and node.id in roles else None
+        return names.get(node.id) if isinstance(node, ast.Name) else None
 
     for node in ast.walk(tree):
         if isinstance(node, ast.Attribute) and role(node.value) and node.attr not in ("get", "keys", "items"):
@@ -116,4 +139,9 @@ def entry_names(rule: str) -> dict[str, set[str]]:
             for comp in node.comparators:
                 if isinstance(comp, ast.Call) and isinstance(comp.func, ast.Attribute) and role(comp.func.value):
                     roles[role(comp.func.value)].add(node.left.value)
-    return roles
+        if isinstance(node, ast.Call) and any(role(a) for a in node.args):
+            callee = _callee(fn, node)
+            if callee is not None:
+                params = list(inspect.signature(callee).parameters)
+                passed = {params[k]: role(a) for k, a in enumerate(node.args) if role(a) and k < len(params)}
+                _read_names(callee, passed, roles, seen)

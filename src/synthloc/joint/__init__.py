@@ -448,12 +448,20 @@ def main(conf, inputs, outputs, threads: int = 1) -> None:
         inputs.overlap,
         conf["sequences"],
         outputs.fits,
-        n_bootstrap=int(conf["n_bootstrap"]),
-        bootstrap_pairs=int(conf["bootstrap_pairs"]),
-        positive_overlap=float(conf["positive_overlap"]),
-        seed=int(conf["seed"]),
-        efficiency=float(conf["efficiency"]),
-        breakdown_point=float(conf["breakdown_point"]),
         frames=list(inputs.frames),
-        block_s=block_seconds(inputs.gap, conf["block_s"]),
+        **bootstrap_settings(conf, inputs.gap),
     )
+
+
+def bootstrap_settings(conf, gap_json) -> dict:
+    """The bootstrap and MM keyword arguments the three joint rules share, from a rule's conf (the `joint` keys
+    its params pass) and the revisit gap file (the block length when joint.block_s is null)."""
+    return {
+        "n_bootstrap": int(conf["n_bootstrap"]),
+        "bootstrap_pairs": int(conf["bootstrap_pairs"]),
+        "positive_overlap": float(conf["positive_overlap"]),
+        "seed": int(conf["seed"]),
+        "efficiency": float(conf["efficiency"]),
+        "breakdown_point": float(conf["breakdown_point"]),
+        "block_s": block_seconds(gap_json, conf["block_s"]),
+    }

@@ -16,6 +16,7 @@ from ..contracts import joint_models
 from ..utils import SynthlocError, atomic_write
 from . import (
     bootstrap_indices,
+    bootstrap_settings,
     calibration_pairs,
     compare_models,
     frame_blocks,
@@ -137,8 +138,6 @@ def summarise_job(
 def main(conf, inputs, outputs, threads: int = 1) -> None:
     """Rule summarise_joint: the calibrated models from the per-model fits `fits` (coefficients, comparison,
     models.json through `contracts.joint_models`, slopes)."""
-    from . import block_seconds
-
     summarise_job(
         inputs.fits,
         outputs.coefficients,
@@ -148,16 +147,10 @@ def main(conf, inputs, outputs, threads: int = 1) -> None:
         intensity=str(conf["intensity"]),
         alpha=float(conf["alpha"]),
         ci=float(conf["ci"]),
-        efficiency=float(conf["efficiency"]),
-        breakdown_point=float(conf["breakdown_point"]),
-        n_bootstrap=int(conf["n_bootstrap"]),
-        bootstrap_pairs=int(conf["bootstrap_pairs"]),
-        positive_overlap=float(conf["positive_overlap"]),
-        seed=int(conf["seed"]),
         calibration=list(conf["sequences"]),
         pair_files=(list(inputs.depth), list(inputs.intensity), list(inputs.overlap)),
         frames=list(inputs.frames),
-        block_s=block_seconds(inputs.gap, conf["block_s"]),
+        **bootstrap_settings(conf, inputs.gap),
         slopes_csv=outputs.slopes,
         monotone=str(conf["monotone"]),
         monotone_tolerance=float(conf["monotone_tolerance"]),
