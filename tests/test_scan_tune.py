@@ -10,7 +10,8 @@ import pytest
 from helpers.scan import BLOCK, ROOM_A, Frames, write_folder
 
 from synthloc.geometry import look_at
-from synthloc.scan.tune import GRID, TUNED, choose, fold_blocks, read_grid, setting_blocks
+from synthloc.scan.retrieval import Database
+from synthloc.scan.tune import GRID, TUNED, choose, fold_blocks, read_grid, setting_blocks, withheld, withhold_angles
 from synthloc.schema import complete
 from synthloc.utils import SynthlocError
 
@@ -79,6 +80,47 @@ def test_the_files_say_what_was_chosen_on_what(tuned):
     assert choice["command"].startswith(f"synthloc scan-tune {map_dir} --out ")
     frames = pd.read_csv(out / "frames.csv")
     assert len(frames) == 36 and sorted(frames["fold"].unique()) == [0, 1, 2]
+    # the later-pass proxy: one angle a frame from the default range, the same for both settings (paired)
+    assert choice["withhold"]["range_deg"] == [3.0, 65.0]
+    a = frames.pivot(index="timestamp", columns="setting", values="withhold_deg")
+    assert (a["wrong"] == a["right"]).all() and a["wrong"].between(3, 65).all()
+    assert (frames["n_withheld"] >= 0).all() and frames["n_withheld"].max() > 0
+
+
+def yawed(yaws_deg, ts=None) -> np.ndarray:
+    """Cameras at the origin turned by each yaw (deg) about the vertical, level."""
+    a = np.radians(np.asarray(yaws_deg, np.float64))
+    pos = np.zeros((len(a), 3))
+    return look_at(pos, np.stack([np.cos(a), np.sin(a), np.zeros(len(a))], axis=1))
+
+
+def test_the_later_pass_proxy_withholds_frames_turned_less_than_its_angle_and_their_views():
+    """Four mapping frames turned 0, 10, 30 and 90 deg, and a view rendered from each of the first two (a view
+    carries its frame's timestamp): a held-out frame at 0 deg with angle 20 loses frames 0 and 10 and both views,
+    keeps 30 and 90; angle 0 withholds nothing; an angle that would withhold everything withholds nothing."""
+    rest = yawed([0, 10, 30, 90])
+    ts = np.array([1.0, 2.0, 3.0, 4.0])
+    db = Database(
+        np.zeros((6, 2), np.float32),
+        np.concatenate([rest, yawed([45, -45])]),
+        np.concatenate([ts, [1.0, 2.0]]),
+        np.array(["real"] * 4 + ["render"] * 2),
+    )
+    held = yawed([0])[0]
+    mask, n = withheld(db, rest, ts, held, 20.0)
+    assert n == 2 and mask.tolist() == [True, True, False, False, True, True]
+    assert withheld(db, rest, ts, held, 0.0) == (None, 0)
+    assert withheld(db, rest, ts, held, 179.0) == (None, 0)
+
+
+def test_the_withholding_angles_are_seeded_and_in_range():
+    base = complete({}, "scan")
+    a = withhold_angles(200, base)
+    assert np.array_equal(a, withhold_angles(200, base)) and a.min() >= 3 and a.max() <= 65
+    assert not np.array_equal(a, withhold_angles(200, {**base, "seed": 1}))
+    assert not withhold_angles(5, {**base, "tune_withhold_deg": [0, 0]}).any()
+    with pytest.raises(SynthlocError, match=r"config key scan\.tune_withhold_deg: \[10, 5\] is no range"):
+        withhold_angles(5, {**base, "tune_withhold_deg": [10, 5]})
 
 
 def row(share, diff_high, cost, median_t=0.02):

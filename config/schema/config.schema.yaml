@@ -692,7 +692,7 @@ properties:
       inlier_distance: {type: number, exclusiveMinimum: 0, default: 0.03, description: "A query point within this distance (m) of the map after refinement is an inlier (inlier fraction, residual, confidence)."}
       query_stride: {type: integer, minimum: 1, default: 8, description: "Pixel stride of the query's back-projected points (chosen with candidates, candidate_yaws, refine_top, agreement_tau and render_stride on the default scan's mapping frames by `synthloc scan-tune`, config/README.md \"Bring your scan\")."}
       min_points: {type: integer, minimum: 3, default: 200, description: "A query with fewer points at the finest ICP voxel is not refined (confidence 0)."}
-      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked, depth_net], default: depth_masked, description: "(chosen by synthloc scan-tune on the default scan's mapping frames) Descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look), or depth_net (the L2-normalised net_layer activations of the Siamese depth net in `net` on the frame's HHA, gravity estimated from the frame's own depth)."}
+      descriptor: {enum: [depth_thumbnail, hha_thumbnail, depth_masked, depth_net], default: depth_thumbnail, description: "(chosen by synthloc scan-tune on the default scan's mapping frames, with its later-pass proxy) Descriptor of the coarse retrieval over the database: a depth or HHA thumbnail (missing depth averaged in as 0), depth_masked (missing depth unknown; compared over the cells valid in both, which a view rendered from the fused map needs: it is blank where the mapping frames did not look), or depth_net (the L2-normalised net_layer activations of the Siamese depth net in `net` on the frame's HHA, gravity estimated from the frame's own depth)."}
       net: {type: ["string", "null"], default: null, description: "The Siamese depth model file (a train_siamese model.pt, or its init.pt for the untrained baseline) the depth_net descriptor runs; required with it."}
       net_layer: {enum: [conv5, pool5, fc6, fc7], default: fc6, description: "The layer of `net` the depth_net descriptor takes (the paper's fc6)."}
       thumbnail_size:
@@ -715,6 +715,13 @@ properties:
       baselines: {type: boolean, default: true, description: "Also run the baseline a sceptic asks for first, ICP from the top-1 retrieved mapping frame's pose alone (no turns, no ranking; same ICP, same map), and report the full chain against it paired per query (baseline_nearest_icp.txt, summary.json `baselines`); one more ICP a query."}
       threshold_folds: {type: integer, minimum: 2, default: 5, description: "The threshold's leave-block-out: the mapping frames in this many blocks of consecutive frames, each relocalised against the map fused from the other blocks."}
       tune_folds: {type: integer, minimum: 2, default: 3, description: "`synthloc scan-tune`'s leave-block-out over the mapping frames (choosing the retrieval and ranking settings): this many blocks of consecutive frames, each relocalised against the map fused from the others; fewer, larger blocks than the threshold's, so that a held-out block resembles a later pass."}
+      tune_withhold_deg:
+        type: array
+        items: {type: number, minimum: 0, maximum: 180}
+        minItems: 2
+        maxItems: 2
+        default: [3, 65]
+        description: "`synthloc scan-tune`'s later-pass proxy: each held-out mapping frame is relocalised with every database frame (and every synthetic view rendered from one) whose camera is turned less than an angle drawn for it from U(low, high) deg from its own withheld, so that, as for a later pass, the nearest database view looks that far away; [0, 0] withholds nothing (plain leave-block-out). Default a priori: issue 23's 3-65 deg, the turn from a later-pass frame of the shared kitchen to its nearest mapping frame."
       threshold_translation: {type: number, exclusiveMinimum: 0, default: 0.10, description: "A relocalised mapping frame is right within this translation error (m) ..."}
       threshold_rotation: {type: number, exclusiveMinimum: 0, default: 10.0, description: "... and this rotation error (deg)."}
       threshold_precision: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "The threshold is the lowest confidence at which this share of the accepted mapping frames is right."}
@@ -735,7 +742,7 @@ properties:
           to the retrieval database (the threshold's folds render their own). Defaults a priori (config/README.md
           "Bring your scan"); the report pairs the chain against the same chain over the real frames only.
         properties:
-          enabled: {type: boolean, default: false, description: "Render synthetic views into the database (off: synthloc scan-tune did not choose them on the default scan's mapping frames; with baselines on, the chain with views is still run beside it for the comparison)."}
+          enabled: {type: boolean, default: true, description: "Render synthetic views into the database (on: chosen by synthloc scan-tune on the default scan's mapping frames with its later-pass proxy; with baselines on, the same chain over the real mapping frames only runs beside it for the comparison, and with views off the chain with views does)."}
           per_frame: {type: integer, minimum: 1, maximum: 100, default: 4, description: "Views a mapping frame."}
           translation_sigma: {type: number, minimum: 0, maximum: 2.0, default: 0.25, description: "Std (m) of the camera centre's move along the camera's x and z axes (a quarter of it along y)."}
           yaw_range: {type: number, minimum: 0, maximum: 180, default: 45, description: "The view turns about the camera's y axis by an angle drawn uniformly in [-yaw_range, yaw_range] (deg)."}

@@ -125,9 +125,10 @@ def tuned_sentence(block: dict) -> str:
     own = [k for k in TUNED if k in block and block[k] != defaults[k]]
     text = (
         f"The retrieval and ranking defaults ({', '.join(TUNED)}) were chosen on the default scan's mapping frames "
-        "alone (redkitchen frames 0-490), by leave-block-out over three blocks of consecutive mapping frames and a "
-        "rule fixed beforehand, never on query frames: `synthloc scan-tune results/scans/<scan>/map --out DIR` "
-        "shows it (config/README.md, 'Bring your scan', has the table)."
+        "alone (redkitchen frames 0-490), by leave-block-out over three blocks of consecutive mapping frames, each "
+        "held-out frame with the mapping frames turned less than a drawn 3-65 deg from it withheld from retrieval (a "
+        "later pass's turn, the proxy), and a rule fixed beforehand, never on query frames: `synthloc scan-tune "
+        "results/scans/<scan>/map --out DIR` shows it (config/README.md, 'Bring your scan', has the table)."
     )
     if own:
         text += f" This run sets {', '.join(own)} itself (not chosen by that study)."
@@ -152,8 +153,8 @@ def section_scans(doc: Doc, inp: Inputs, config: dict) -> None:
         f"{b.get('inlier_distance')} m of the mesh after ICP; the refusal threshold is chosen on the mapping "
         "frames alone (leave-block-out), never on the queries. Intervals: 95 % moving-block bootstrap over "
         f"blocks of {b.get('block_s')} s of consecutive queries. The learned depth net's retrieval (`scan.descriptor: "
-        "depth_net`) is an option that synthloc scan-tune compares on the mapping frames; not yet built: PoseNet's "
-        "pose as a candidate. "
+        "depth_net`) is an option that synthloc scan-tune compares on the mapping frames; PoseNet's pose as one more "
+        "candidate is compared beside the chain (no mapping-frame study chose it into the chain). "
         + (
             "The baselines beside it are the ones a sceptic asks for: ICP from the single top-1 retrieved mapping "
             "frame's pose (no turns, no ranking by rendered depth)"

@@ -19,6 +19,18 @@ sit next to a mapped neighbour); 2 folds would leave a map of half the frames, m
 the queries meet. The map of a fold (mesh, ICP target, database) is built once and shared by every setting; only
 the per-frame relocalisation, the part the settings change, is timed (CPU and wall seconds a frame, one thread).
 
+The later-pass proxy (`scan.tune_withhold_deg`, default [3, 65]): a held-out third of one pass still looks where
+the rest of that pass looked (on the shared kitchen a held-out frame's nearest mapping camera is turned 17 deg from
+it at the median, and some mapping camera lies within 8 deg), while a later pass comes back 3-65 deg turned from
+the nearest mapping frame (issue 23's description of the default scan), the gap that synthetic views and turned
+candidates are there to close and that plain leave-block-out cannot see. So each held-out frame also has every
+mapping frame of its fold's database whose camera is turned less than an angle drawn for it from U(3, 65) deg
+withheld from retrieval, with the synthetic views rendered from those frames (`withheld`); the fused mesh keeps
+them (a later pass meets the mapped surfaces, seen from elsewhere). The angles are drawn once from the scan's seed,
+so every setting meets the same withholding and the differences stay paired. [0, 0] is plain leave-block-out. The
+proxy was added after the queries had shown synthetic views helping a later pass where the plain folds did not;
+its range is the issue's a-priori description of a later pass, not a value fitted to anything.
+
 Scores of a setting, over every mapping frame held out once: the share within 5 cm / 5 deg of its own pose (and
 within 10 cm / 10 deg), the median translation and rotation errors, and moving-block bootstrap intervals over
 blocks of `scan.block_s` seconds of consecutive frames (`blockboot.FrameBootstrap`, one set of draws for every
@@ -169,7 +181,8 @@ def fold_blocks(n: int, folds: int) -> list[np.ndarray]:
 # -- the study -----------------------------------------------------------------------------------------------------
 @dataclass
 class Trial:
-    """One setting's relocalisations of every held-out mapping frame: poses, confidences, CPU and wall s a frame."""
+    """One setting's relocalisations of every held-out mapping frame: poses, confidences, CPU and wall s a frame;
+    per frame the later-pass proxy's angle (deg) and how many mapping frames it withheld (`withheld`)."""
 
     name: str
     block: dict
@@ -177,6 +190,8 @@ class Trial:
     confidence: np.ndarray
     cpu_s: np.ndarray
     wall_s: np.ndarray
+    withhold_deg: np.ndarray | None = None
+    n_withheld: np.ndarray | None = None
 
 
 def fold_map(seq, idx, base: dict, depths, threads: int = 1):
@@ -206,6 +221,37 @@ def fold_database(seq, idx, depths, V, F, free, block: dict, cache: dict):
             db = db.extend(view_database(V, F, K, P, ts, free, block)[0])
         cache[key] = db
     return cache[key]
+
+
+def withhold_angles(n: int, base: dict) -> np.ndarray:
+    """The later-pass proxy's angle (deg) of each of n held-out mapping frames: U(low, high) of
+    `scan.tune_withhold_deg`, drawn once from the scan's seed, so every setting meets the same withholding (paired);
+    zeros for [0, 0]."""
+    from ..utils import stable_seed
+
+    lo, hi = (float(x) for x in base["tune_withhold_deg"])
+    if lo > hi:
+        raise SynthlocError(f"config key scan.tune_withhold_deg: [{lo:g}, {hi:g}] is no range (low above high)")
+    if hi <= 0:
+        return np.zeros(n)
+    return np.random.default_rng(stable_seed(base["seed"], "scan", "tune", "withhold")).uniform(lo, hi, n)
+
+
+def withheld(db, rest_poses: np.ndarray, rest_ts: np.ndarray, pose: np.ndarray, angle: float):
+    """(bool mask over the database `db`, mapping frames withheld): the fold's mapping frames whose camera is turned
+    less than `angle` deg from `pose`, and every synthetic view rendered from one of them (a view carries its
+    frame's timestamp), withheld; (None, 0) when nothing is, or when everything would be (then the frame is
+    relocalised with nothing withheld and the count says 0)."""
+    from .evaluate import pose_errors
+
+    if angle <= 0 or not len(rest_poses):
+        return None, 0
+    _, r = pose_errors(np.repeat(np.asarray(pose)[None], len(rest_poses), axis=0), rest_poses)
+    ts = np.asarray(rest_ts)[r < angle]
+    mask = np.isin(db.timestamps, ts)
+    if not mask.any() or mask.all():
+        return None, 0
+    return mask, int(len(ts))
 
 
 def map_for(V, F, target, db, K, block: dict, renderers: dict):
@@ -238,7 +284,11 @@ def study(seq, idx, base: dict, grid=None, threads: int = 1, depths=None) -> tup
     folds = fold_blocks(len(idx), base["tune_folds"])
     depths = [seq.depth(int(i)) for i in idx] if depths is None else list(depths)
     n = len(idx)
-    trials = [Trial(nm, b, np.zeros((n, 4, 4)), np.zeros(n), np.zeros(n), np.zeros(n)) for nm, b in blocks]
+    angles = withhold_angles(n, base)
+    trials = [
+        Trial(nm, b, np.zeros((n, 4, 4)), np.zeros(n), np.zeros(n), np.zeros(n), angles, np.zeros(n, np.int64))
+        for nm, b in blocks
+    ]
     for f, held in enumerate(folds):
         rest = np.setdiff1d(np.arange(n), held)
         t0 = time.perf_counter()
@@ -250,9 +300,11 @@ def study(seq, idx, base: dict, grid=None, threads: int = 1, depths=None) -> tup
         for tr in trials:
             db = fold_database(seq, idx[rest], rest_depths, V, F, free, tr.block, databases)
             m = map_for(V, F, target, db, seq.intrinsics, tr.block, renderers)
+            rest_poses, rest_ts = seq.poses[idx[rest]], seq.timestamps[idx[rest]]
             for k in held:
+                excl, tr.n_withheld[k] = withheld(db, rest_poses, rest_ts, seq.poses[idx[k]], angles[k])
                 c0, w0 = time.process_time(), time.perf_counter()
-                r, _ = locate(m, depths[k], seq.intrinsics, tr.block)
+                r, _ = locate(m, depths[k], seq.intrinsics, tr.block, exclude=excl)
                 tr.cpu_s[k], tr.wall_s[k] = time.process_time() - c0, time.perf_counter() - w0
                 tr.T_wc[k], tr.confidence[k] = r.T_wc, r.confidence
             log.info(
@@ -349,6 +401,19 @@ def _plain(x):
     return x
 
 
+def withhold_summary(trial: Trial, base: dict) -> dict:
+    """The later-pass proxy as run: the angle range, the median angle drawn, the frames it withheld (median a held-out
+    frame) and the held-out frames relocalised with nothing withheld."""
+    a = np.asarray(trial.withhold_deg if trial.withhold_deg is not None else [], np.float64)
+    w = np.asarray(trial.n_withheld if trial.n_withheld is not None else [], np.int64)
+    return {
+        "range_deg": [float(x) for x in base["tune_withhold_deg"]],
+        "median_deg": float(np.median(a)) if len(a) else None,
+        "median_frames_withheld": float(np.median(w)) if len(w) else None,
+        "frames_with_nothing_withheld": int((w == 0).sum()),
+    }
+
+
 def write_outputs(out, rows, info, trials, seq, idx, folds, base: dict, command: str | None = None) -> dict:
     """tune.csv, choice.json and frames.csv into the folder `out` (atomically); returns the choice."""
     import pandas as pd
@@ -366,6 +431,7 @@ def write_outputs(out, rows, info, trials, seq, idx, folds, base: dict, command:
         "data": "held-out mapping frames only (leave-block-out); no query frame is read",
         "n_frames": len(idx),
         "tune_folds": int(base["tune_folds"]),
+        "withhold": withhold_summary(trials[0], base) if trials else None,
         "bootstrap": info,
         "command": command,
         "table": rows,
@@ -386,6 +452,8 @@ def write_outputs(out, rows, info, trials, seq, idx, folds, base: dict, command:
                     "t_m": t,
                     "r_deg": r,
                     "confidence": tr.confidence,
+                    "withhold_deg": tr.withhold_deg,
+                    "n_withheld": tr.n_withheld,
                     "cpu_s": tr.cpu_s,
                     "wall_s": tr.wall_s,
                 }
