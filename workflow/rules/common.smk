@@ -191,6 +191,14 @@ def scan_net():
     return rule_path(config["scan"]["net"]) if config["scan"].get("net") else siamese_file("model.pt", "depth")
 
 
+def scan_bow():
+    """The ORB-BoW vocabulary file the `orb_bow` descriptor reads when `scan.bow_vocabulary` names one (none when
+    it is learnt on the mapping frames, or for the other descriptors)."""
+    if config["scan"]["descriptor"] != "orb_bow" or not config["scan"].get("bow_vocabulary"):
+        return []
+    return rule_path(config["scan"]["bow_vocabulary"])
+
+
 def posenet_file(name, room="{scene}"):
     """posenet/<room>/...: a PoseNet room's frames, models, predictions and tables"""
     return res(f"posenet/{room}/{name}")

@@ -55,6 +55,7 @@ rule relocalise_scan:
         map=scan_file("map"),
         query=scan_file("query"),
         net=scan_net(),
+        bow=scan_bow(),
     output:
         run=directory(scan_file("reloc")),
     log:

@@ -123,15 +123,16 @@ def locate(
     block: dict,
     extra_poses: np.ndarray | None = None,
     exclude: np.ndarray | None = None,
+    colour=None,
 ):
     """Relocalise one query: coarse candidates by retrieval over the map's database (`retrieval.top_k`, the
     `candidates` best), each also turned by `candidate_yaws`, plus `extra_poses` (k, 4, 4) from elsewhere (the hook
     for PoseNet's prediction or a learned descriptor's retrieval), then `relocalise`. `exclude` (bool, one a
-    database frame): frames retrieval may not return (the threshold's impostors). Returns (Relocalisation,
-    database indices retrieved)."""
+    database frame): frames retrieval may not return (the threshold's impostors). `colour`: the query's colour
+    image or its path (descriptor `orb_bow` only). Returns (Relocalisation, database indices retrieved)."""
     from .retrieval import describe_block, top_k
 
-    query = describe_block(depth, K, block)
+    query = describe_block(depth, K, block, colour, scan_map.database.vocabulary)
     db, allowed = scan_map.database, np.arange(len(scan_map.database))
     if exclude is not None:
         allowed = np.flatnonzero(~np.asarray(exclude, bool))

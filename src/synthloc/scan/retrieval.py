@@ -8,9 +8,13 @@ unknown rather than 0 (`masked_thumbnail`, compared over the cells valid in both
 the fused map is blank wherever the mapping frames did not look). The learned one, `depth_net` (`net_descriptor`),
 runs the project's Siamese depth net (the file `scan.net`: a trained model.pt, or its init.pt, the untrained
 baseline a sceptic asks for) on the frame's HHA resized to the net's input, as the descriptor stage does for
-rendered frames, and L2-normalises the `net_layer` activations. Similarity is the dot product (the masked
-correlation for `depth_masked`); the candidates are the k most similar database frames, and their poses are the
-coarse guesses.
+rendered frames, and L2-normalises the `net_layer` activations. `orb_bow` is the loop-closure descriptor of
+feature-based SLAM (`synthloc.bow`: ORB features of the frame's colour image, words of a vocabulary, TF-IDF,
+L2-normalised), on the REAL frames' colour: the vocabulary is the file `scan.bow_vocabulary` (a `train_bow`
+vocabulary.npz) or, by default, learnt on the database's own mapping frames (`scan.bow_words` words, the scan's
+seed), so it needs no data beyond the capture; synthetic views are depth only, so `orb_bow` takes no views
+(`check_descriptor`). Similarity is the dot product (the masked correlation for `depth_masked`); the candidates
+are the k most similar database frames, and their poses are the coarse guesses.
 
 The database may be extended with rendered synthetic views (`Database.extend`, `views.view_database`). PoseNet's
 pose as one more candidate goes in through `extra_poses` of `candidates.locate` and needs no change here.
@@ -26,7 +30,7 @@ import numpy as np
 from ..geometry import Intrinsics
 from ..utils import SynthlocError
 
-DESCRIPTORS = ("depth_thumbnail", "hha_thumbnail", "depth_masked", "depth_net")
+DESCRIPTORS = ("depth_thumbnail", "hha_thumbnail", "depth_masked", "depth_net", "orb_bow")
 MASKED_MIN_CELLS = 0.3  # depth_masked: pairs sharing fewer valid cells than this share of all score -1
 MASKED_FULL_CELLS = 0.6  # ... and their correlation is scaled down below this share (little overlap, little trust)
 
@@ -100,13 +104,65 @@ def net_descriptor(depth: np.ndarray, K: Intrinsics, net: str | None, layer: str
     return l2_normalise(torch.flatten(f, 1).float().numpy())[0]
 
 
-def describe(depth: np.ndarray, K: Intrinsics, kind: str, size, net: str | None = None, layer: str = "fc6"):
+def check_descriptor(block: dict, where: str = "config key scan.descriptor") -> None:
+    """A descriptor the database can hold: `orb_bow` describes colour images, and synthetic views are depth only."""
+    if block["descriptor"] == "orb_bow" and block["views"]["enabled"]:
+        raise SynthlocError(
+            f"{where}: orb_bow describes the frames' colour images and synthetic views are depth only; set "
+            "scan.views.enabled: false (or --views '{enabled: false}') or another descriptor"
+        )
+
+
+def frame_colours(seq, idx, block: dict, where: str):
+    """The colour image paths of frames `idx` of `seq` when the descriptor needs them (`orb_bow`), else None; a
+    frame without colour is an error naming the folder."""
+    if block["descriptor"] != "orb_bow":
+        return None
+    paths = [seq.rgb_paths[int(i)] for i in idx]
+    missing = [float(seq.timestamps[int(i)]) for i, p in zip(idx, paths) if p is None]
+    if missing:
+        raise SynthlocError(
+            f"{where}: {len(missing)} frames have no colour image (first at t = {missing[0]:.3f} s); config key "
+            "scan.descriptor orb_bow needs the rgb image of every frame (rgb.txt)"
+        )
+    return paths
+
+
+def bow_vocabulary(colours, block: dict):
+    """The ORB-BoW vocabulary of the `scan` block: its file `bow_vocabulary`, or learnt on `colours` (the
+    database's mapping frames) with `bow_words` words and the scan's seed."""
+    from ..bow import Vocabulary, train_vocabulary
+    from ..utils import stable_seed
+
+    if block.get("bow_vocabulary"):
+        return Vocabulary.load(block["bow_vocabulary"])
+    if not colours:
+        raise SynthlocError("scan: the orb_bow descriptor needs colour images of the mapping frames to learn words on")
+    seed = stable_seed(block["seed"], "scan", "bow")
+    return train_vocabulary(colours, k=int(block["bow_words"]), seed=seed, meta={"sources": "scan mapping frames"})
+
+
+def describe(
+    depth: np.ndarray,
+    K: Intrinsics,
+    kind: str,
+    size,
+    net: str | None = None,
+    layer: str = "fc6",
+    colour=None,
+    vocabulary=None,
+):
     """The descriptor (float32; unit norm or zero, or `masked_thumbnail`'s values and mask) of one z-depth frame
-    (m, 0 = missing); `net`, `layer`: the depth net's file and layer (`depth_net` only)."""
+    (m, 0 = missing); `net`, `layer`: the depth net's file and layer (`depth_net` only); `colour` (image or path)
+    and `vocabulary`: the frame's colour and the words (`orb_bow` only)."""
     from ..descriptors import small_image
 
     if kind == "depth_net":
         return net_descriptor(depth, K, net, layer)
+    if kind == "orb_bow":
+        if colour is None or vocabulary is None:
+            raise SynthlocError("scan.descriptor orb_bow: the frame's colour image and a vocabulary are needed")
+        return vocabulary.describe(colour)
 
     if kind == "depth_thumbnail":
         return small_image(np.asarray(depth, np.float32), tuple(size))
@@ -128,6 +184,7 @@ class Database:
     poses: np.ndarray
     timestamps: np.ndarray
     source: np.ndarray
+    vocabulary: object = None  # orb_bow: the words the descriptors were made with (queries need the same)
 
     def extend(self, other: Database) -> Database:
         """This database and another's frames (e.g. rendered views) as one (an empty one adds nothing)."""
@@ -145,25 +202,37 @@ class Database:
             np.concatenate([self.poses, other.poses]),
             np.concatenate([self.timestamps, other.timestamps]),
             np.concatenate([self.source, other.source]),
+            self.vocabulary,
         )
 
     def subset(self, keep: np.ndarray) -> Database:
         """The frames where `keep` (bool or indices) holds."""
-        return Database(self.descriptors[keep], self.poses[keep], self.timestamps[keep], self.source[keep])
+        return Database(
+            self.descriptors[keep], self.poses[keep], self.timestamps[keep], self.source[keep], self.vocabulary
+        )
 
     def __len__(self) -> int:
         return len(self.poses)
 
 
-def describe_block(depth: np.ndarray, K: Intrinsics, block: dict) -> np.ndarray:
+def describe_block(depth: np.ndarray, K: Intrinsics, block: dict, colour=None, vocabulary=None) -> np.ndarray:
     """`describe` with the completed `scan` block's descriptor keys (descriptor, thumbnail_size, net, net_layer)."""
-    return describe(depth, K, block["descriptor"], block["thumbnail_size"], block.get("net"), block["net_layer"])
+    kind, size, net, layer = block["descriptor"], block["thumbnail_size"], block.get("net"), block["net_layer"]
+    return describe(depth, K, kind, size, net, layer, colour, vocabulary)
 
 
-def database_from_frames(depths, K: Intrinsics, poses, timestamps, block: dict) -> Database:
-    """A database of real frames: their descriptors (`describe_block`), poses and timestamps."""
+def database_from_frames(depths, K: Intrinsics, poses, timestamps, block: dict, colours=None) -> Database:
+    """A database of real frames: their descriptors (`describe_block`), poses and timestamps; `colours` (image
+    paths, `frame_colours`): for `orb_bow`, whose vocabulary (`bow_vocabulary`) the database keeps."""
+    poses, ts = np.asarray(poses, np.float64), np.asarray(timestamps, np.float64)
+    if block["descriptor"] == "orb_bow":
+        from ..bow import bow_descriptors
+
+        vocab = bow_vocabulary(colours, block)
+        desc = bow_descriptors(list(colours), vocab) if len(depths) else np.zeros((0, vocab.k), np.float32)
+        return Database(desc, poses, ts, np.full(len(desc), "real"), vocab)
     desc = np.stack([describe_block(d, K, block) for d in depths]) if len(depths) else np.zeros((0, 1), np.float32)
-    return Database(desc, np.asarray(poses, np.float64), np.asarray(timestamps, np.float64), np.full(len(desc), "real"))
+    return Database(desc, poses, ts, np.full(len(desc), "real"))
 
 
 def top_k(db: Database, query: np.ndarray, k: int, kind: str = "depth_thumbnail") -> np.ndarray:

@@ -10,14 +10,14 @@
 5. with `baselines` (default on), the baselines a sceptic asks for: ICP from the top-1 retrieved mapping frame's
    pose alone (`candidates.nearest_icp`: no turns, no ranking, the same ICP and map), and the database
    comparison: when the database holds synthetic views (`scan.views`), the same chain over the real mapping
-   frames only (`ScanMap.real_only`: do the rendered views earn their place?), else the same chain with views
-   added (`with_views`; the default, since scan-tune did not choose them on the mapping frames), each timed apart
-   from the chain;
+   frames only (`ScanMap.real_only`: do the rendered views earn their place?; the default, since scan-tune chose
+   views on the mapping frames), else the same chain with views added (`with_views`), each timed apart from the
+   chain; and PoseNet trained on the scan's renders, alone and as one more candidate (`posenet`);
 6. the outputs and, with ground truth, the evaluation (`evaluate`; the baseline paired per query against the
    chain), with the wall time of every stage.
 
-Not done yet (issue 23, the next step): learned descriptors (the depth net fine-tuned on the scan's renders) and
-PoseNet as extra candidates: the hook is `candidates.locate(extra_poses=...)`.
+Not done yet (issue 23): the depth net fine-tuned on the scan's renders (the `depth_net` descriptor runs the
+project's net as trained on synthetic rooms) and ORB-BoW on the real mapping colour as candidate sources.
 """
 
 from __future__ import annotations
@@ -129,10 +129,12 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     from .candidates import locate, nearest_icp
     from .capture import capture_report, nearest_mapping
     from .evaluate import evaluate, write_outputs
+    from .retrieval import check_descriptor, frame_colours
     from .scanmap import build_map
     from .threshold import leave_block_out
 
     b = complete(block, "scan")
+    check_descriptor(b)
     timing = {}
     t0 = time.perf_counter()
     mseq, has_map_gt = read_frames(map_dir, "mapping")
@@ -146,6 +148,7 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     qseq, has_gt = read_frames(query_dir, "query")
     mdepth = read_depths(mseq, checks, f"mapping folder {map_dir}")
     qdepth = read_depths(qseq, checks, f"query folder {query_dir}")
+    qcol = frame_colours(qseq, np.arange(len(qseq)), b, f"query folder {query_dir}") or [None] * len(qseq)
     timing["read_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -159,10 +162,10 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     views = bool(b["views"]["enabled"]) and bool((scan_map.database.source == "render").any())
     real_map = scan_map.real_only() if views else scan_map
     # the database comparison (issue 23): with views in the chain, the chain over the real frames alone; without,
-    # the chain with views added (rendered here for the full map only; the threshold stays the chain's)
-    other, other_map = (
-        (None, None) if not b["baselines"] else ("real_only", real_map) if views else ("with_views", None)
-    )
+    # the chain with views added (rendered here for the full map only; the threshold stays the chain's); none for
+    # orb_bow, which cannot describe a depth-only view
+    comparable = b["baselines"] and (views or b["descriptor"] != "orb_bow")
+    other, other_map = (None, None) if not comparable else ("real_only", real_map) if views else ("with_views", None)
     if other == "with_views":
         t1 = time.perf_counter()
         other_map = with_views(scan_map, mseq, b)
@@ -171,14 +174,14 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
     results, sources, nearest, base_fits, base_s = [], [], [], [], 0.0
     other_fits, other_nearest, other_s = [], [], 0.0
     for i, d in enumerate(qdepth):
-        reloc, idx = locate(scan_map, d, qseq.intrinsics, b)
+        reloc, idx = locate(scan_map, d, qseq.intrinsics, b, colour=qcol[i])
         results.append(reloc)
         won = reloc.candidate // n_yaws
         sources.append(str(scan_map.database.source[idx[won]]) if won < len(idx) else "extra")
         real_idx = idx
         if other_map is not None:  # the same chain over the other database; timed apart
             t1 = time.perf_counter()
-            r_other, o_idx = locate(other_map, d, qseq.intrinsics, b)
+            r_other, o_idx = locate(other_map, d, qseq.intrinsics, b, colour=qcol[i])
             other_fits.append(r_other.fit)
             other_nearest.append(int(o_idx[0]))
             other_s += time.perf_counter() - t1
@@ -257,8 +260,10 @@ def run_scan(map_dir, query_dir, out, block: dict | None = None, threads: int = 
 
 def main(conf, inputs, outputs, threads: int = 1) -> dict:
     """Rule relocalise_scan: the scan's `query` frames relocalised in its `map` with the `scan` block `block` (and
-    the depth net `net` when the descriptor is depth_net), into the folder `run`."""
+    the depth net `net` when the descriptor is depth_net, the vocabulary `bow` for orb_bow), into the folder `run`."""
     block = dict(conf["block"])
     if inputs.get("net"):  # the depth_net descriptor's model: the configured file or the run's depth net
         block["net"] = str(inputs.net)
+    if inputs.get("bow"):  # the orb_bow descriptor's vocabulary file, when one is configured
+        block["bow_vocabulary"] = str(inputs.bow)
     return run_scan(inputs.map, inputs.query, outputs.run, block, threads, dict(conf["checks"]))

@@ -122,7 +122,11 @@ def build_map(seq, idx, block: dict | None, threads: int = 1, depths=None) -> Sc
     stats: dict = {}
     V, F = fuse_mesh(depths, K, seq.poses[idx], b, stats)
     t2 = time.perf_counter()
-    db = database_from_frames(depths, K, seq.poses[idx], seq.timestamps[idx], b)
+    from .retrieval import check_descriptor, frame_colours
+
+    check_descriptor(b)
+    colours = frame_colours(seq, idx, b, f"mapping frames of {getattr(seq, 'name', 'the scan')}")
+    db = database_from_frames(depths, K, seq.poses[idx], seq.timestamps[idx], b, colours)
     t3 = time.perf_counter()
     if b["views"]["enabled"]:
         from .views import view_database

@@ -111,6 +111,7 @@ def leave_block_out(seq, idx, block: dict, threads: int = 1, depths=None) -> Thr
     `block`: the completed `scan` config block; `depths`: the frames' depth images already read (idx order).
     """
     from .candidates import locate
+    from .retrieval import frame_colours
     from .scanmap import build_map
 
     idx = np.asarray(idx, np.int64)
@@ -121,6 +122,7 @@ def leave_block_out(seq, idx, block: dict, threads: int = 1, depths=None) -> Thr
             f"(need at least 2 frames a block)"
         )
     depths = [seq.depth(int(i)) for i in idx] if depths is None else list(depths)
+    colours = frame_colours(seq, idx, block, f"mapping frames of {getattr(seq, 'name', 'the scan')}")
     impostors = bool(block["threshold_impostors"])
     radius = float(block["threshold_impostor_radius"])
     conf, T_est = np.zeros(len(idx)), np.zeros((len(idx), 4, 4))
@@ -130,11 +132,12 @@ def leave_block_out(seq, idx, block: dict, threads: int = 1, depths=None) -> Thr
         m = build_map(seq, idx[rest], block, threads, depths=[depths[k] for k in rest])
         centres = m.database.poses[:, :3, 3]
         for k in held:
-            r, _ = locate(m, depths[k], seq.intrinsics, block)
+            c = colours[k] if colours else None
+            r, _ = locate(m, depths[k], seq.intrinsics, block, colour=c)
             conf[k], T_est[k] = r.confidence, r.T_wc
             near = np.linalg.norm(centres - seq.poses[idx[k]][:3, 3], axis=1) < radius
             if impostors and not near.all():
-                r, _ = locate(m, depths[k], seq.intrinsics, block, exclude=near)
+                r, _ = locate(m, depths[k], seq.intrinsics, block, exclude=near, colour=c)
                 conf_i[k], T_imp[k], has_imp[k] = r.confidence, r.T_wc, True
         log.info("threshold fold %d/%d: %d frames relocalised against %d", f + 1, folds, len(held), len(rest))
     t_err, r_err = _errors(T_est, seq.poses[idx])

@@ -157,14 +157,17 @@ def setting_blocks(base: dict, grid: list[dict]) -> list[tuple[str, dict]]:
     """(name, the completed `scan` block: `base` with the setting's keys on top) of every setting, validated by the
     schema (an error names the setting and the config key)."""
     from ..schema import complete
+    from .retrieval import check_descriptor
 
     out = []
     for s in read_grid(grid):
         over = {k: v for k, v in s.items() if k != "name"}
         try:
-            out.append((s["name"], complete({**base, **over}, "scan")))
+            b = complete({**base, **over}, "scan")
+            check_descriptor(b)
         except SynthlocError as e:
             raise SynthlocError(f"scan-tune grid setting {s['name']}: {e}") from None
+        out.append((s["name"], b))
     return out
 
 
@@ -210,13 +213,14 @@ def fold_map(seq, idx, base: dict, depths, threads: int = 1):
 def fold_database(seq, idx, depths, V, F, free, block: dict, cache: dict):
     """The fold's retrieval database as a setting builds it (its `descriptor`, its `views`), once per distinct
     pair in `cache`."""
-    from .retrieval import database_from_frames
+    from .retrieval import database_from_frames, frame_colours
     from .views import view_database
 
     key = (block["descriptor"], json.dumps(block["views"], sort_keys=True))
     if key not in cache:
         K, P, ts = seq.intrinsics, seq.poses[idx], seq.timestamps[idx]
-        db = database_from_frames(depths, K, P, ts, block)
+        colours = frame_colours(seq, idx, block, f"mapping frames of {getattr(seq, 'name', 'the scan')}")
+        db = database_from_frames(depths, K, P, ts, block, colours)
         if block["views"]["enabled"]:
             db = db.extend(view_database(V, F, K, P, ts, free, block)[0])
         cache[key] = db
@@ -304,7 +308,8 @@ def study(seq, idx, base: dict, grid=None, threads: int = 1, depths=None) -> tup
             for k in held:
                 excl, tr.n_withheld[k] = withheld(db, rest_poses, rest_ts, seq.poses[idx[k]], angles[k])
                 c0, w0 = time.process_time(), time.perf_counter()
-                r, _ = locate(m, depths[k], seq.intrinsics, tr.block, exclude=excl)
+                c = seq.rgb_paths[int(idx[k])] if tr.block["descriptor"] == "orb_bow" else None
+                r, _ = locate(m, depths[k], seq.intrinsics, tr.block, exclude=excl, colour=c)
                 tr.cpu_s[k], tr.wall_s[k] = time.process_time() - c0, time.perf_counter() - w0
                 tr.T_wc[k], tr.confidence[k] = r.T_wc, r.confidence
             log.info(
@@ -472,6 +477,7 @@ def write_outputs(out, rows, info, trials, seq, idx, folds, base: dict, command:
 def tune(map_dir, out, block: dict | None = None, grid=None, threads: int = 1, checks=None, command=None) -> dict:
     """The study on the TUM folder `map_dir` (with poses), its files in `out`; returns the choice (`choice.json`)."""
     from ..schema import complete
+    from .retrieval import frame_colours
     from .run import read_depths, read_frames
 
     base = complete(block, "scan")
@@ -482,6 +488,8 @@ def tune(map_dir, out, block: dict | None = None, grid=None, threads: int = 1, c
     fold_blocks(len(seq), base["tune_folds"])
     depths = read_depths(seq, checks, f"mapping folder {map_dir}")
     idx = np.arange(len(seq))
+    for _, b in setting_blocks(base, grid):  # orb_bow needs every frame's colour: say so before the study starts
+        frame_colours(seq, idx, b, f"mapping folder {map_dir}")
     trials, folds = study(seq, idx, base, grid, threads, depths)
     rows, info = score(trials, seq, idx, folds, base)
     return write_outputs(out, rows, info, trials, seq, idx, folds, base, command)
