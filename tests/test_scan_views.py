@@ -22,7 +22,9 @@ from synthloc.schema import complete
 
 
 def block(**views):
-    return complete({**BLOCK, "views": {"enabled": True, **views}}, "scan")
+    """The scan block with views on and the masked thumbnail these tests were built on (the default is chosen by
+    scan-tune and may change)."""
+    return complete({**BLOCK, "descriptor": "depth_masked", "views": {"enabled": True, **views}}, "scan")
 
 
 @pytest.fixture(scope="module")

@@ -86,8 +86,10 @@ TUNE_HELP = """\
 Choose the scan's retrieval and ranking settings (candidate_yaws, candidates, refine_top, agreement_tau,
 render_stride, query_stride, descriptor, views) on the mapping frames alone, never on queries: the mapping
 frames are cut into --tune-folds blocks of consecutive frames, each block is relocalised against the map fused
-from the others, once per grid setting, and each setting is scored by the share of held-out frames within 5 cm /
-5 deg of their own poses (moving-block bootstrap interval), its median errors and its CPU time a frame. The
+from the others, once per grid setting (each held-out frame with the mapping frames turned less than an angle
+drawn from --tune-withhold-deg withheld from retrieval, with their views: a later pass's turn), and each setting
+is scored by the share of held-out frames within 5 cm / 5 deg of their own poses (moving-block bootstrap
+interval), its median errors and its CPU time a frame. The
 rule: the cheapest setting whose paired difference in share to the best has an interval reaching 0
 (`synthloc.scan.tune`).
 
@@ -96,7 +98,8 @@ input:  MAP, a TUM folder with poses (depth/, depth.txt, groundtruth.txt, camera
         optional name (other keys: the scan options below); default: the study grid of `synthloc.scan.tune.GRID`.
 output: DIR/tune.csv (one row per setting: its values, shares with intervals, paired difference to the best,
         medians, CPU and wall s a frame, best, chosen), DIR/choice.json (the rule, the chosen and best settings,
-        folds, bootstrap, the command), DIR/frames.csv (per setting and mapping frame: fold, errors, confidence).
+        folds, the withholding, bootstrap, the command), DIR/frames.csv (per setting and mapping frame: fold, errors,
+        confidence, the angle drawn and the frames withheld).
 """
 
 
