@@ -734,6 +734,20 @@ properties:
       n_bootstrap: {type: integer, minimum: 0, default: 1000, description: "Moving-block bootstrap replicates of the query errors (0 = no intervals)."}
       ci: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95, description: "Coverage of the intervals."}
       seed: {type: integer, minimum: 0, default: 0, description: "Seed of the mesh sampling, the synthetic views and the bootstrap draws."}
+      finetune:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "`synthloc scan-finetune MAP --net BASE --out DIR` (synthloc.scan.finetune): the depth net fine-tuned on renders of the scan around its mapping path, validated on the real mapping frames' pairs; its model.pt is a `net` for descriptor depth_net."
+        properties:
+          views_per_frame: {type: integer, minimum: 1, default: 6, description: "Training views rendered around each mapping pose (the views' perturbation and free-space test, this block's seed)."}
+          stride: {type: integer, minimum: 1, default: 4, description: "Pixel stride of the training renders (the net sees its input size, 112 px by default)."}
+          noise: {type: boolean, default: true, description: "Kinect noise on the training renders (at the sensor's resolution)."}
+          iterations: {type: integer, minimum: 1, default: 300, description: "Fine-tuning iterations, from the given net's weights."}
+          lr: {type: number, exclusiveMinimum: 0, default: 0.001, description: "Constant learning rate of the fine-tune (the given net's optimiser otherwise)."}
+          batch_size: {type: integer, minimum: 2, default: 32, description: "Pairs a batch."}
+          pairs: {type: integer, minimum: 2, default: 4000, description: "Balanced pairs drawn (half with overlap >= the net's positive_overlap) among the renders for training, and among the real mapping frames for validation."}
+          seed: {type: integer, minimum: 0, default: 0, description: "Seed of the training views, the pairs and the training order."}
       views:
         type: object
         additionalProperties: false

@@ -48,6 +48,7 @@ def register(sub) -> None:
     add_common(p)
     p.set_defaults(run=run_scan)
     register_tune(sub)
+    register_finetune(sub)
 
 
 def run_scan(args) -> None:
@@ -138,4 +139,51 @@ def run_tune(args) -> None:
         f"{args.out}: {len(rows)} settings on {choice['n_frames']} mapping frames ({choice['tune_folds']} folds); "
         f"chosen {c['setting']} ({100 * c[SHARE]:.0f} % within 5 cm / 5 deg, {c['cpu_s_per_frame']:.2f} s CPU a "
         f"frame), best {b['setting']} ({100 * b[SHARE]:.0f} %)"
+    )
+
+
+FINETUNE_HELP = """\
+Fine-tune the project's Siamese depth net on this scan: synthetic views rendered from the mesh fused from MAP,
+around its mapping path (in observed free space, Kinect noise), labelled by their 3D point overlap, trained in
+balanced pairs from the given net's weights (--finetune '{iterations: 300, lr: 0.001, ...}'); validated on the
+real mapping frames' own pairs, which it never trains on (ROC-AUC of the given net and of the fine-tuned one).
+Use the result as `synthloc scan MAP QUERY --descriptor depth_net --net DIR/model.pt`.
+
+input:  MAP, a TUM folder with poses; --net, a train_siamese depth model.pt (e.g.
+        results/models/siamese/depth/model.pt).
+output: DIR/model.pt (the fine-tuned net), DIR/train_log.csv (losses and validation AUC), DIR/finetune.json
+        (views, pairs, the validation AUC before and after, timings).
+"""
+
+
+def register_finetune(sub) -> None:
+    """Add the scan-finetune subcommand."""
+    p = sub.add_parser(
+        "scan-finetune",
+        help="fine-tune the depth net on renders of a scan (validated on its real mapping frames)",
+        description=FINETUNE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("map", metavar="MAP", help="the mapping TUM folder (with poses)")
+    p.add_argument("--out", required=True, help="the output folder")
+    add_block(p, "scan")
+    add_common(p)
+    p.set_defaults(run=run_finetune)
+
+
+def run_finetune(args) -> None:
+    """`synthloc scan-finetune`: `synthloc.scan.finetune.finetune_folder` with the scan block from the options."""
+    from ..scan.finetune import finetune_folder
+    from ..utils import SynthlocError
+
+    block = read_block(args, "scan")
+    if not block.get("net"):
+        raise SynthlocError(
+            "scan-finetune: --net (config key scan.net): the depth net model.pt to start from is needed"
+        )
+    info = finetune_folder(args.map, block["net"], args.out, block, threads=args.threads)
+    print(
+        f"{args.out}: {info['views']} views, {info['train_pairs']} training pairs, {info['iterations']} iterations; "
+        f"validation ROC-AUC on {info['val_pairs']} real mapping pairs {info['val_auc_base']:.3f} (given net) -> "
+        f"{info['val_auc_finetuned']:.3f} (fine-tuned)"
     )
