@@ -76,3 +76,17 @@ def test_the_workflow_feeds_the_scan_its_depth_net_only_when_asked(tmp_path, des
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     planned = "rule train_siamese:" in p.stdout and "models/siamese/depth/model.pt" in p.stdout
     assert planned == (descriptor == "depth_net"), p.stdout[-3000:]
+
+
+def test_the_workflow_fine_tunes_the_depth_net_on_the_scan_when_asked(tmp_path):
+    """With scan.finetune.enabled the depth_net descriptor runs the scan's own fine-tuned net: finetune_scan_net
+    (from the run's depth net) is planned before relocalise_scan, which reads its folder."""
+    import yaml
+    from conftest import ROOT, snakemake_with
+
+    cfg = yaml.safe_load((ROOT / "config" / "smoke.yaml").read_text())
+    cfg["scan"] = {**(cfg.get("scan") or {}), "descriptor": "depth_net", "finetune": {"enabled": True}}
+    p = snakemake_with(tmp_path, cfg, "-n", "--cores", "1", "scan")
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert "rule finetune_scan_net:" in p.stdout and "rule train_siamese:" in p.stdout, p.stdout[-3000:]
+    assert "scans/kitchen/net" in p.stdout

@@ -740,6 +740,7 @@ properties:
         default: {}
         description: "`synthloc scan-finetune MAP --net BASE --out DIR` (synthloc.scan.finetune): the depth net fine-tuned on renders of the scan around its mapping path, validated on the real mapping frames' pairs; its model.pt is a `net` for descriptor depth_net."
         properties:
+          enabled: {type: boolean, default: false, description: "In the workflow, with descriptor depth_net: fine-tune `net` (or the run's depth net) on each scan's renders first (rule finetune_scan_net) and retrieve with the fine-tuned net."}
           views_per_frame: {type: integer, minimum: 1, default: 6, description: "Training views rendered around each mapping pose (the views' perturbation and free-space test, this block's seed)."}
           stride: {type: integer, minimum: 1, default: 4, description: "Pixel stride of the training renders (the net sees its input size, 112 px by default)."}
           noise: {type: boolean, default: true, description: "Kinect noise on the training renders (at the sensor's resolution)."}

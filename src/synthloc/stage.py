@@ -43,6 +43,7 @@ STAGES = {  # rule -> the module whose `main` runs it
     "summarise_posenet": "synthloc.posenet.summary",
     "import_scan": "synthloc.scan.source",
     "relocalise_scan": "synthloc.scan.run",
+    "finetune_scan_net": "synthloc.scan.finetune",
     "plot_scan": "synthloc.scan.figures",
     "preview_sequences": "synthloc.previews",
     "plot_descriptor_distances": "synthloc.distance_figures",

@@ -183,12 +183,20 @@ def siamese_file(name, net="{net}"):
     return res(f"models/siamese/{net}/{name}")
 
 
-def scan_net():
-    """The depth net file the `depth_net` descriptor runs: `scan.net` when set, else the run's own trained depth
+def scan_base_net():
+    """The depth net the `depth_net` descriptor starts from: `scan.net` when set, else the run's own trained depth
     net (so the scan waits for train_siamese only when that descriptor is chosen); none for the other descriptors."""
     if config["scan"]["descriptor"] != "depth_net":
         return []
     return rule_path(config["scan"]["net"]) if config["scan"].get("net") else siamese_file("model.pt", "depth")
+
+
+def scan_net():
+    """The depth net the scan's `depth_net` descriptor runs: with `scan.finetune.enabled` the scan's own fine-tuned
+    net (finetune_scan_net: scans/<scan>/net/), else `scan_base_net()`."""
+    if scan_base_net() and config["scan"]["finetune"]["enabled"]:
+        return scan_file("net")
+    return scan_base_net()
 
 
 def scan_bow():

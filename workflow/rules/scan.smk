@@ -3,7 +3,8 @@
 # (results/scans/{scan}/reloc/: predictions.txt in the poses' own world frame, relocalised.txt, coarse.txt,
 # baseline_nearest_icp.txt, baseline_real_only.txt or baseline_with_views.txt, baseline_posenet.txt,
 # baseline_with_posenet.txt, predictions.csv, summary.json, capture.json, mesh.ply, mapping.txt)
-# and the report's figures (top.png, cdf.png).
+# and the report's figures (top.png, cdf.png); with `scan.descriptor: depth_net` and `scan.finetune.enabled`, the
+# depth net fine-tuned on the scan's renders first (results/scans/{scan}/net/: model.pt, train_log.csv, finetune.json).
 # The refusal threshold is chosen on the mapping frames alone (leave-block-out), never on the queries.
 
 SCAN_RUN_FILES = ("top.png", "cdf.png")
@@ -78,6 +79,32 @@ rule relocalise_scan:
         + (code("shards", "siamese") if scan_net() else ""),
     script:
         "../scripts/relocalise_scan.py"
+
+
+rule finetune_scan_net:
+    input:
+        map=scan_file("map"),
+        net=scan_base_net(),
+    output:
+        run=directory(scan_file("net")),
+    log:
+        log_of("finetune_scan_net", "{scan}"),
+    benchmark:
+        bench_of("finetune_scan_net", "{scan}")
+    wildcard_constraints:
+        scan=PLAN.scan_pattern(),
+    conda:
+        "../../envs/geometry.yaml"
+    threads: 1
+    resources:
+        mem_mb=6000,
+        runtime=30,
+    params:
+        block=config["scan"],
+        checks=config["checks"],
+        code=code("scan.finetune"),
+    script:
+        "../scripts/finetune_scan_net.py"
 
 
 rule plot_scan:

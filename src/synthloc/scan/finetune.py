@@ -277,3 +277,9 @@ def finetune_folder(map_dir, base: str, out, block: dict | None = None, threads:
     V, F = fuse_mesh(depths, seq.intrinsics, seq.poses, b, stats)
     free = stats["free_space"]
     return finetune(base, V, F, seq.intrinsics, seq.poses, depths, free, b, Path(out), threads, seq.timestamps)
+
+
+def main(conf, inputs, outputs, threads: int = 1) -> dict:
+    """Rule finetune_scan_net: the depth net `net` fine-tuned on renders of the scan fused from `map` (the `scan`
+    block `block`, its `finetune` settings), into the folder `run`."""
+    return finetune_folder(inputs.map, str(inputs.net), outputs.run, dict(conf["block"]), threads, dict(conf["checks"]))

@@ -262,8 +262,9 @@ def main(conf, inputs, outputs, threads: int = 1) -> dict:
     """Rule relocalise_scan: the scan's `query` frames relocalised in its `map` with the `scan` block `block` (and
     the depth net `net` when the descriptor is depth_net, the vocabulary `bow` for orb_bow), into the folder `run`."""
     block = dict(conf["block"])
-    if inputs.get("net"):  # the depth_net descriptor's model: the configured file or the run's depth net
-        block["net"] = str(inputs.net)
+    if inputs.get("net"):  # the depth_net descriptor's model: the configured file, the run's depth net, or the
+        net = Path(str(inputs.net))  # scan's fine-tuned one (finetune_scan_net's folder)
+        block["net"] = str(net / "model.pt" if net.is_dir() else net)
     if inputs.get("bow"):  # the orb_bow descriptor's vocabulary file, when one is configured
         block["bow_vocabulary"] = str(inputs.bow)
     return run_scan(inputs.map, inputs.query, outputs.run, block, threads, dict(conf["checks"]))

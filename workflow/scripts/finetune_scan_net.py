@@ -1,0 +1,3 @@
+from synthloc.smk import stage
+
+stage(snakemake)  # the rule's entry: synthloc.stage.STAGES
