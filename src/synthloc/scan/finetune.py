@@ -61,7 +61,6 @@ def world_points(depths, K, poses, stride: int = 2, max_depth: float = 8.0) -> l
 def balanced_pairs(O: np.ndarray, positive: float, n: int, seed: int, trajectory: str):
     """A table of up to n pairs (i < j) of the overlap matrix O, half with O >= positive (label 1), half below
     (label 0), drawn without replacement where there are enough (the shards' columns, `contracts.shards`)."""
-    import pandas as pd
 
     i, j = np.triu_indices(len(O), 1)
     o = O[i, j]
@@ -75,34 +74,32 @@ def balanced_pairs(O: np.ndarray, positive: float, n: int, seed: int, trajectory
     k = max(1, int(n) // 2)
     take = [rng.choice(s, size=k, replace=len(s) < k) for s in (pos, neg)]
     sel = np.concatenate(take)
-    return pd.DataFrame(
-        {
-            "trajectory": pd.Series([trajectory] * len(sel), dtype="string"),
-            "i": i[sel].astype(np.int32),
-            "j": j[sel].astype(np.int32),
-            "O": o[sel].astype(np.float32),
-            "label": (o[sel] >= positive).astype(np.int8),
-            "hard": np.zeros(len(sel), np.int8),
-        }
-    )
+    return pair_table(i[sel], j[sel], o[sel], positive, trajectory)
 
 
 def all_pairs(O: np.ndarray, positive: float, trajectory: str):
     """Every pair (i < j) of the overlap matrix O, labelled 1 where O >= positive: the validation pairs (an AUC
     needs no balance, and no pair is drawn twice)."""
-    import pandas as pd
 
     i, j = np.triu_indices(len(O), 1)
     o = O[i, j]
     if not (o >= positive).any() or (o >= positive).all():
         raise SynthlocError(f"scan finetune: the {trajectory} frames give no pairs on one side of overlap {positive}")
+    return pair_table(i, j, o, positive, trajectory)
+
+
+def pair_table(i, j, o, positive: float, trajectory: str):
+    """Pairs (frame indices i, j, overlap o) as the shards' table (`contracts.shards`): label 1 where o >= positive,
+    no hard negatives."""
+    import pandas as pd
+
     return pd.DataFrame(
         {
             "trajectory": pd.Series([trajectory] * len(i), dtype="string"),
-            "i": i.astype(np.int32),
-            "j": j.astype(np.int32),
-            "O": o.astype(np.float32),
-            "label": (o >= positive).astype(np.int8),
+            "i": np.asarray(i).astype(np.int32),
+            "j": np.asarray(j).astype(np.int32),
+            "O": np.asarray(o).astype(np.float32),
+            "label": (np.asarray(o) >= positive).astype(np.int8),
             "hard": np.zeros(len(i), np.int8),
         }
     )
