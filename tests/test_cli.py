@@ -65,7 +65,16 @@ STAGES = {
     "evaluate": ["--overlap", "--descriptors", "--score", "--gap-json", "--revisit-gap-s", "--n-bootstrap", "--seed"],
     "relocalise": ["--model", "--max-test-frames", "--device", "--threads"],
     "scan": ["--out", "--icp-voxels", "--candidate-yaws", "--threshold-folds", "--inlier-distance", "--threads"],
-    "scan-tune": ["--out", "--grid", "--tune-folds", "--candidate-yaws", "--refine-top", "--threads"],
+    "scan-tune": [
+        "--out",
+        "--grid",
+        "--tune-folds",
+        "--tune-withhold-deg",
+        "--candidate-yaws",
+        "--refine-top",
+        "--threads",
+    ],
+    "scan-finetune": ["--out", "--net", "--finetune", "--threads"],
     "stage": ["--list", "--describe", "--input", "--output", "--set", "--config", "--threads"],
 }
 

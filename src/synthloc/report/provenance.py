@@ -52,6 +52,7 @@ STAGE_OF_RULE = {
     "summarise_posenet": "posenet",
     "import_scan": "scan",
     "relocalise_scan": "scan",
+    "finetune_scan_net": "scan",
     "plot_scan": "scan",
     "preview_sequences": "report",
     "plot_descriptor_distances": "report",
