@@ -127,8 +127,10 @@ def tuned_sentence(block: dict) -> str:
         f"The retrieval and ranking defaults ({', '.join(TUNED)}) were chosen on the default scan's mapping frames "
         "alone (redkitchen frames 0-490), by leave-block-out over three blocks of consecutive mapping frames, each "
         "held-out frame with the mapping frames turned less than a drawn 3-65 deg from it withheld from retrieval (a "
-        "later pass's turn, the proxy), and a rule fixed beforehand, never on query frames: `synthloc scan-tune "
-        "results/scans/<scan>/map --out DIR` shows it (config/README.md, 'Bring your scan', has the table)."
+        "later pass's turn, the proxy, added after the default scan's queries had shown views helping; its range is "
+        "issue 23's description of a later pass), and a rule fixed beforehand, never on query frames: "
+        "`synthloc scan-tune results/scans/<scan>/map --out DIR` shows it (config/README.md, 'Bring your scan', "
+        "has the table)."
     )
     if own:
         text += f" This run sets {', '.join(own)} itself (not chosen by that study)."

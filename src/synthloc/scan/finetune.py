@@ -178,8 +178,8 @@ def finetune(base: str, V, F, K, mposes, mdepths, free, block: dict, out, thread
         raise SynthlocError(
             f"{base} (scan finetune --net): a net trained on {meta.get('modality')!r}; need the depth net"
         )
-    size, T = int(meta["input_size"]), float((meta.get("siamese") or {}).get("positive_overlap", 0.75))
     cfg = net_settings(meta, block)
+    size, T = int(meta["input_size"]), float(cfg.positive_overlap)
     st = view_settings(block)
     P, _, dropped = view_poses(mposes, free, st)
     vK = K.strided(st.stride)
